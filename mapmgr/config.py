@@ -1,0 +1,92 @@
+"""Typed configuration: frozen dataclasses with defaults in code and a YAML overlay.
+
+Each component defines its own frozen dataclass (the seed's parameter names, its defaults).
+``overlay(cls_instance, mapping, where)`` returns a new instance with the mapping's values,
+rejecting unknown keys with a suggestion and values of the wrong type, naming the key.
+"""
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import typing
+from pathlib import Path
+from typing import Any, TypeVar
+
+import yaml
+
+from readers.errors import ConfigError
+
+T = TypeVar("T")
+
+
+def overlay(base: T, values: dict[str, Any] | None, where: str = "config") -> T:
+    """``base`` with ``values`` applied; nested dataclasses take nested mappings."""
+    if values is None:
+        return base
+    if not isinstance(values, dict):
+        raise ConfigError(f"{where}: expected a mapping of keys to values, got {type(values).__name__}")
+    fields = {f.name: f for f in dataclasses.fields(base)}
+    hints = typing.get_type_hints(type(base))
+    changes: dict[str, Any] = {}
+    for key, value in values.items():
+        if key not in fields:
+            close = difflib.get_close_matches(str(key), list(fields), n=1)
+            hint = f"; did you mean '{close[0]}'?" if close else f"; known keys: {', '.join(sorted(fields))}"
+            raise ConfigError(f"{where}: unknown key '{key}'{hint}")
+        current = getattr(base, key)
+        if dataclasses.is_dataclass(current):
+            changes[key] = overlay(current, value, f"{where}.{key}")
+        else:
+            changes[key] = _coerce(value, hints.get(key), f"{where}.{key}")
+    return dataclasses.replace(base, **changes)
+
+
+def _coerce(value: Any, hint: Any, where: str) -> Any:
+    origin = typing.get_origin(hint)
+    if hint is bool:
+        if isinstance(value, bool):
+            return value
+        raise ConfigError(f"{where}: expected true or false, got {value!r}")
+    if hint is int:
+        if isinstance(value, int) and not isinstance(value, bool):
+            return value
+        raise ConfigError(f"{where}: expected an integer, got {value!r}")
+    if hint is float:
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            return float(value)
+        raise ConfigError(f"{where}: expected a number, got {value!r}")
+    if hint is str:
+        if isinstance(value, str):
+            return value
+        raise ConfigError(f"{where}: expected a string, got {value!r}")
+    if origin is typing.Literal:
+        allowed = typing.get_args(hint)
+        if value in allowed:
+            return value
+        raise ConfigError(f"{where}: expected one of {', '.join(map(str, allowed))}, got {value!r}")
+    if origin in (tuple, list):
+        if isinstance(value, (list, tuple)):
+            return tuple(value) if origin is tuple else list(value)
+        raise ConfigError(f"{where}: expected a list, got {value!r}")
+    return value
+
+
+def load_yaml(path: str | Path) -> dict[str, Any]:
+    p = Path(path)
+    try:
+        text = p.read_text()
+    except OSError as e:
+        raise ConfigError(f"{p}: cannot read config file ({e.strerror})") from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as e:
+        raise ConfigError(f"{p}: not valid YAML ({str(e).splitlines()[0]})") from None
+    if data is None:
+        return {}
+    if not isinstance(data, dict):
+        raise ConfigError(f"{p}: expected a mapping at the top level")
+    return data
+
+
+def to_dict(cfg: Any) -> dict[str, Any]:
+    return dataclasses.asdict(cfg)

@@ -1,0 +1,26 @@
+"""The project's one exception root and its per-area subclasses.
+
+Every message says what was bad, what was expected and what to do. The CLI turns any
+``MapmgrError`` into one line on stderr and exit code 2.
+"""
+from __future__ import annotations
+
+
+class MapmgrError(Exception):
+    """Root of every error mapmgr raises on purpose (bad input, bad config, bad state)."""
+
+
+class LogFormatError(MapmgrError):
+    """A log file is empty, truncated, foreign or otherwise unreadable."""
+
+
+class TopicError(MapmgrError):
+    """A topic is missing, or several topics fit and the user must choose."""
+
+
+class TfLookupError(MapmgrError):
+    """A transform cannot be looked up: unknown frame, no chain, or a time outside the data."""
+
+
+class ConfigError(MapmgrError):
+    """A configuration file or value is invalid (unknown key, wrong type, out of range)."""

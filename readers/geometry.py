@@ -1,0 +1,92 @@
+"""Small geometry over values shared by every package: quaternions, yaw, SE(2) poses.
+
+Poses are float64 arrays (x, y, yaw). Functions accept a single pose (shape [3]) or a stack
+(shape [N,3]) and never mutate their inputs.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+
+def wrap_angle(a):
+    """Angle(s) wrapped to [-pi, pi)."""
+    return (np.asarray(a) + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def yaw_from_quat(q_xyzw) -> float:
+    x, y, z, w = (float(v) for v in q_xyzw)
+    return float(np.arctan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z)))
+
+
+def quat_from_yaw(yaw_rad: float) -> np.ndarray:
+    h = 0.5 * float(yaw_rad)
+    return np.array([0.0, 0.0, np.sin(h), np.cos(h)])
+
+
+def quat_to_matrix(q_xyzw) -> np.ndarray:
+    x, y, z, w = np.asarray(q_xyzw, dtype=np.float64) / np.linalg.norm(q_xyzw)
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+def quat_multiply(a_xyzw, b_xyzw) -> np.ndarray:
+    ax, ay, az, aw = a_xyzw
+    bx, by, bz, bw = b_xyzw
+    return np.array([
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by - ax * bz + ay * bw + az * bx,
+        aw * bz + ax * by - ay * bx + az * bw,
+        aw * bw - ax * bx - ay * by - az * bz,
+    ])
+
+
+def quat_conjugate(q_xyzw) -> np.ndarray:
+    x, y, z, w = q_xyzw
+    return np.array([-x, -y, -z, w])
+
+
+def quat_slerp(q0, q1, t: float) -> np.ndarray:
+    q0 = np.asarray(q0, dtype=np.float64)
+    q1 = np.asarray(q1, dtype=np.float64)
+    d = float(np.dot(q0, q1))
+    if d < 0.0:
+        q1, d = -q1, -d
+    if d > 0.9995:
+        q = q0 + t * (q1 - q0)
+        return q / np.linalg.norm(q)
+    th = np.arccos(d)
+    return (np.sin((1 - t) * th) * q0 + np.sin(t * th) * q1) / np.sin(th)
+
+
+def se2_compose(a, b) -> np.ndarray:
+    """a ⊕ b: pose b expressed in frame a, returned in a's parent frame."""
+    a = np.asarray(a, dtype=np.float64)
+    b = np.asarray(b, dtype=np.float64)
+    c, s = np.cos(a[..., 2]), np.sin(a[..., 2])
+    x = a[..., 0] + c * b[..., 0] - s * b[..., 1]
+    y = a[..., 1] + s * b[..., 0] + c * b[..., 1]
+    return np.stack([x, y, wrap_angle(a[..., 2] + b[..., 2])], axis=-1)
+
+
+def se2_inverse(a) -> np.ndarray:
+    a = np.asarray(a, dtype=np.float64)
+    c, s = np.cos(a[..., 2]), np.sin(a[..., 2])
+    x = -c * a[..., 0] - s * a[..., 1]
+    y = s * a[..., 0] - c * a[..., 1]
+    return np.stack([x, y, wrap_angle(-a[..., 2])], axis=-1)
+
+
+def se2_between(a, b) -> np.ndarray:
+    """a^-1 ⊕ b: pose b in the frame of pose a."""
+    return se2_compose(se2_inverse(a), b)
+
+
+def se2_transform_points(pose, pts_xy) -> np.ndarray:
+    """Points float[N,2] given in the frame of ``pose`` → in the pose's parent frame."""
+    pose = np.asarray(pose, dtype=np.float64)
+    c, s = np.cos(pose[2]), np.sin(pose[2])
+    R = np.array([[c, -s], [s, c]])
+    return np.asarray(pts_xy, dtype=np.float64) @ R.T + pose[:2]
