@@ -1,0 +1,2 @@
+"""Perception stages of the Map Manager: laser projection, environment (door) detector,
+SLAM-configuration choice, link-point feature matcher and ICP verification."""
