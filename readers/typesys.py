@@ -76,13 +76,28 @@ def _complete(typs: dict, base: Typestore, wanted: Iterable[str]) -> dict:
     return out
 
 
+_STORE_CACHE: dict[tuple, Typestore] = {}
+_STORE_CACHE_MAX = 32
+
+
 def build_typestore(definitions: Iterable[Definition], *, ros_version: int,
                     where: str) -> Typestore:
-    """A fresh store holding the log's own definitions, completed from the built-in store.
+    """A store holding the log's own definitions, completed from the built-in store.
 
+    Stores are cached by their definitions, so logs with the same types (the files of a split
+    bag, repeated runs) share one store and rosbags generates its deserialisers once.
     ``where`` names the log in error messages.
     """
-    defs = list(definitions)
+    defs = sorted(set(definitions), key=lambda d: (d.msgtype, d.format, d.text))
+    key = (ros_version, tuple(defs))
+    if key not in _STORE_CACHE:
+        if len(_STORE_CACHE) >= _STORE_CACHE_MAX:
+            _STORE_CACHE.pop(next(iter(_STORE_CACHE)))
+        _STORE_CACHE[key] = _build(defs, ros_version, where)
+    return _STORE_CACHE[key]
+
+
+def _build(defs: list[Definition], ros_version: int, where: str) -> Typestore:
     typs: dict = {}
     for defn in defs:
         try:
@@ -117,3 +132,29 @@ def field_type(store: Typestore, msgtype: str, field: str) -> tuple:
         if name == field:
             return desc
     return ()
+
+
+def deserializer(store: Typestore, encoding: str, msgtype: str):
+    """``payload -> message`` for one type: rosbags' generated deserialiser for it, looked up
+    once (what ``Typestore.deserialize_ros1/_cdr`` do per call), with the same size checks."""
+    msgdef = store.get_msgdef(msgtype)
+    cls = msgdef.cls
+    if encoding == "ros1":
+        fn = msgdef.deserialize_ros1
+
+        def des_ros1(data):
+            msg, pos = fn(data, 0, cls, store)
+            if pos != len(data):
+                raise ValueError(f"ROS1 message size mismatch for {msgtype!r}")
+            return msg
+        return des_ros1
+    le, be = msgdef.deserialize_cdr_le, msgdef.deserialize_cdr_be
+
+    def des_cdr(data):
+        if len(data) < 4 or data[0] != 0 or data[1] > 1:
+            raise ValueError("invalid or unsupported CDR encapsulation")
+        msg, pos = (le if data[1] else be)(memoryview(data)[4:], 0, cls, store)
+        if pos + 4 + 3 < len(data):
+            raise ValueError(f"CDR message size mismatch for {msgtype!r}")
+        return msg
+    return des_cdr
