@@ -1,0 +1,2 @@
+"""Trajectory evaluation: the Kuemmerle relations metric (two variants) and ATE after SE(2)
+alignment."""

@@ -1,0 +1,7 @@
+from __future__ import annotations
+
+from readers.errors import MapmgrError
+
+
+class EvaluationError(MapmgrError):
+    """An evaluation input is unreadable, empty, or does not overlap the trajectory."""

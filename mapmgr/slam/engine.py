@@ -1,0 +1,306 @@
+"""``Slam2D``: the SLAM stage. ``update(record) -> events`` for LaserScan and odometry records
+(``Odometry``, or ``Pose2D`` when the log's own poses are the odometry), ``finish()`` at the end.
+
+Front end: every scan is matched against the older active submap, from the odometry
+prediction (Gauss-Newton only), or with a correlative search first at keyframes and when there
+is no trustworthy odometry. Keyframes (motion thresholds) become graph nodes joined by the
+front end's relative poses; loop closures come from ``LoopCloser``. Non-keyframe scans hang from
+their keyframe by the front-end relative pose, so the optimised pose of every scan is
+``T_keyframe ⊕ rel``.
+"""
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+from mapmgr.slam.config import SlamConfig
+from mapmgr.slam.errors import SlamError
+from mapmgr.slam.events import InputWarning, KeyframeAdded, ScanPosed
+from mapmgr.slam.graph import Constraint, PoseGraph, odometry_cov
+from mapmgr.slam.loop_closure import LoopCloser
+from mapmgr.slam.matcher import SearchLevels, correlative_search, refine
+from mapmgr.slam.odometry import OdometryBuffer, OdometryCalibration
+from mapmgr.slam.scan_points import densify_polyline, scan_hits_xy, transform_xy, voxel_downsample
+from mapmgr.slam.submaps import SubmapSet
+from readers.geometry import se2_between, se2_compose
+from readers.records import LaserScan, Odometry, Pose2D
+
+MIN_POINTS = 10
+
+
+def _subsample(pts: np.ndarray, n: int) -> np.ndarray:
+    return pts if len(pts) <= n else pts[np.linspace(0, len(pts) - 1, n).astype(int)]
+
+
+@dataclass
+class Keyframe:
+    node_id: int
+    stamp_ns: int
+    scan_index: int
+    local_pose: np.ndarray
+    pts_xy: np.ndarray  # downsampled hits, scan frame
+
+
+class Slam2D:
+    def __init__(self, cfg: SlamConfig, odometry_type: type | None = Odometry,
+                 first_node_id: int = 0, initial_global=None):
+        self.cfg = cfg
+        self.odometry_type = odometry_type
+        self.odom = OdometryBuffer(cfg.odometry)
+        self.graph = PoseGraph(cfg.graph, cfg.loop_closure)
+        self.submaps = SubmapSet(cfg.submaps, cfg.matcher)
+        self.loops = LoopCloser(cfg, self.graph, self.submaps)
+        self.keyframes: list[Keyframe] = []
+        self._next_node = first_node_id
+        self._initial_global = None if initial_global is None else np.asarray(initial_global, dtype=np.float64)
+        self._pending: deque[tuple[int, LaserScan]] = deque()
+        self._n_scans = 0
+        self._last_stamp_ns: int | None = None
+        self._last_local: np.ndarray | None = None
+        self._last_velocity = np.zeros(3)  # per second, scan-only mode
+        self._last_scan_ns: int | None = None
+        self._front_levels: tuple[int, int, SearchLevels] | None = None
+        self._odom_rel: np.ndarray | None = None
+        self._jump_alternative = np.zeros(3)
+        self._kf_motion = np.zeros(3)  # predicted motion since the last keyframe (window growth)
+        self.calibration = OdometryCalibration(cfg.odometry)
+
+    # -- stream -------------------------------------------------------------------------
+    def update(self, record) -> list:
+        events: list = []
+        if isinstance(record, LaserScan):
+            if self._last_stamp_ns is not None and record.stamp_ns <= self._last_stamp_ns:
+                events.append(InputWarning(record.stamp_ns, "scan_out_of_order",
+                                           f"scan at {record.stamp_ns} ns is not after the previous "
+                                           f"one ({self._last_stamp_ns} ns); dropped"))
+            else:
+                self._last_stamp_ns = record.stamp_ns
+                self._pending.append((self._n_scans, record))
+                self._n_scans += 1
+        elif self.odometry_type is not None and isinstance(record, self.odometry_type):
+            self.odom.add(record.stamp_ns, record.pose2d() if isinstance(record, Odometry)
+                          else record.as_array())
+        events += self._drain(record.stamp_ns)
+        return events
+
+    def finish(self) -> list:
+        events = self._drain(None)
+        if self.cfg.graph.final_batch and self.graph.n_nodes > 1:
+            self.graph.optimize_batch()
+        return events
+
+    def _drain(self, now_ns: int | None) -> list:
+        events: list = []
+        wait_ns = int(self.cfg.odometry.max_gap_s * 1e9)
+        while self._pending:
+            idx, scan = self._pending[0]
+            latest = self.odom.latest_ns
+            ready = (now_ns is None or self.odometry_type is None
+                     or (latest is not None and latest >= scan.stamp_ns)
+                     or now_ns > scan.stamp_ns + wait_ns)
+            if not ready:
+                break
+            self._pending.popleft()
+            events += self._process(idx, scan)
+        return events
+
+    # -- one scan -----------------------------------------------------------------------
+    def _predict(self, scan: LaserScan, events: list) -> tuple[np.ndarray, str]:
+        """Predicted local pose and how far to trust it: "odom", "jump" or "none"."""
+        if self._last_local is None:  # the map frame starts at the first odometry pose
+            if self._initial_global is not None:
+                return self._initial_global.copy(), "none"
+            first = self.odom.at(scan.stamp_ns) if self.odometry_type is not None else None
+            return (np.zeros(3) if first is None else first), "odom"
+        rel, why = (None, None)
+        if self.odometry_type is not None:
+            rel, why = self.odom.motion(self._last_scan_ns, scan.stamp_ns)
+            if why is not None and len(self.odom):
+                events.append(InputWarning(scan.stamp_ns, why,
+                                           f"{why.replace('_', ' ')} before scan at {scan.stamp_ns} ns; "
+                                           "searching a wider window"))
+        if rel is None:
+            dt = (scan.stamp_ns - self._last_scan_ns) * 1e-9
+            self._odom_rel = None
+            return se2_compose(self._last_local, self._last_velocity * min(dt, 1.0)), "none"
+        self._odom_rel = rel if why is None else None
+        if why is not None:  # a stall caught up at once, or a jump of the odometry frame
+            dt = (scan.stamp_ns - self._last_scan_ns) * 1e-9
+            self._jump_alternative = se2_compose(self._last_local, self._last_velocity * min(dt, 1.0))
+        return se2_compose(self._last_local, self.calibration.apply(rel)), "odom" if why is None else "jump"
+
+    def _process(self, idx: int, scan: LaserScan) -> list:
+        events: list = []
+        hits = scan_hits_xy(scan, self.cfg.scan_filter)
+        pts = voxel_downsample(hits, self.cfg.scan_filter.voxel_m)
+        if len(pts) < MIN_POINTS:
+            events.append(InputWarning(scan.stamp_ns, "scan_empty",
+                                       f"scan at {scan.stamp_ns} ns has {len(pts)} usable beams "
+                                       f"(need {MIN_POINTS}); skipped"))
+            return events
+        guess, trust = self._predict(scan, events)
+        local, score = self._match(scan, pts, guess, trust, events)
+        if trust == "jump":  # odometry jumped: also try the constant-velocity prediction
+            alt, alt_score = self._match(scan, pts, self._jump_alternative, "none", [])
+            if alt_score > score:
+                local, score = alt, alt_score
+        if self._odom_rel is not None and self._last_local is not None and score >= self.cfg.matcher.min_score:
+            self.calibration.observe(self._odom_rel, se2_between(self._last_local, local))
+        if self._last_local is not None and self._last_scan_ns is not None:
+            dt = max((scan.stamp_ns - self._last_scan_ns) * 1e-9, 1e-3)
+            self._last_velocity = se2_between(self._last_local, local) / dt
+        self._last_local, self._last_scan_ns = local, scan.stamp_ns
+        self.odom.prune_before(scan.stamp_ns)
+        if self._is_keyframe(scan, local):
+            events += self._add_keyframe(idx, scan, local, pts, hits)
+        kf = self.keyframes[-1]
+        events.append(ScanPosed(idx, scan.stamp_ns, kf.node_id, se2_between(kf.local_pose, local), score))
+        return events
+
+    def _is_keyframe(self, scan: LaserScan, local: np.ndarray) -> bool:
+        if not self.keyframes:
+            return True
+        kc = self.cfg.keyframes
+        kf = self.keyframes[-1]
+        rel = se2_between(kf.local_pose, local)
+        return (np.hypot(rel[0], rel[1]) >= kc.min_translation_m
+                or abs(rel[2]) >= np.deg2rad(kc.min_rotation_deg)
+                or (scan.stamp_ns - kf.stamp_ns) * 1e-9 >= kc.max_interval_s)
+
+    def _match(self, scan, pts, guess, trust, events) -> tuple[np.ndarray, float]:
+        target = self.submaps.matching_target()
+        if target is None:
+            return guess, 1.0
+        mc = self.cfg.matcher
+        pre = guess
+        if trust != "odom" or self._would_be_keyframe(guess):
+            step = se2_between(self._last_local, guess)
+            wxy = mc.search_xy_m + mc.search_xy_per_m * float(np.hypot(step[0], step[1]))
+            wyaw = np.deg2rad(mc.search_yaw_deg) + mc.search_yaw_per_rad * abs(float(step[2]))
+            if trust != "odom":
+                wxy = max(wxy, mc.no_odometry_search_xy_m)
+                wyaw = max(wyaw, np.deg2rad(mc.no_odometry_search_yaw_deg))
+            lv = self._front_search_levels(target, wxy)
+            sp = ((mc.search_prior_forward_m, mc.search_prior_lateral_m, mc.search_prior_yaw_rad)
+                  if mc.use_prior and trust == "odom" else None)
+            pre, _ = correlative_search(lv, _subsample(pts, mc.max_search_points), guess, wxy, wyaw,
+                                        np.deg2rad(mc.yaw_step_deg), prior_sigmas=sp)
+        prior = (mc.prior_forward_m, mc.prior_lateral_m, mc.prior_yaw_rad) if mc.use_prior and trust == "odom" else None
+        res = refine(target.field, pts, pre, mc.refine_iterations, prior_sigmas=prior)
+        if pre is guess and self._moved_far(guess, res.pose):
+            # refinement alone moved far from the prediction: check with a correlative search
+            return self._match_searched(scan, pts, guess, trust, target, events)
+        if res.score < mc.min_score:
+            events.append(InputWarning(scan.stamp_ns, "low_match_score",
+                                       f"scan at {scan.stamp_ns} ns matched with score {res.score:.2f} "
+                                       f"< {mc.min_score}; keeping the prediction"))
+            return guess, res.score
+        return res.pose, res.score
+
+    def _moved_far(self, a, b) -> bool:
+        mc = self.cfg.matcher
+        d = se2_between(a, b)
+        return bool(np.hypot(d[0], d[1]) > mc.refine_max_shift_m or abs(d[2]) > np.deg2rad(mc.refine_max_turn_deg))
+
+    def _match_searched(self, scan, pts, guess, trust, target, events) -> tuple[np.ndarray, float]:
+        mc = self.cfg.matcher
+        step = se2_between(self._last_local, guess)
+        wxy = mc.search_xy_m + mc.search_xy_per_m * float(np.hypot(step[0], step[1]))
+        wyaw = np.deg2rad(mc.search_yaw_deg) + mc.search_yaw_per_rad * abs(float(step[2]))
+        lv = self._front_search_levels(target, wxy)
+        sp = (mc.search_prior_forward_m, mc.search_prior_lateral_m, mc.search_prior_yaw_rad) \
+            if mc.use_prior and trust == "odom" else None
+        pre, _ = correlative_search(lv, _subsample(pts, mc.max_search_points), guess, wxy, wyaw,
+                                    np.deg2rad(mc.yaw_step_deg), prior_sigmas=sp)
+        prior = (mc.prior_forward_m, mc.prior_lateral_m, mc.prior_yaw_rad) if mc.use_prior and trust == "odom" else None
+        res = refine(target.field, pts, pre, mc.refine_iterations, prior_sigmas=prior)
+        if res.score < mc.min_score:
+            events.append(InputWarning(scan.stamp_ns, "low_match_score",
+                                       f"scan at {scan.stamp_ns} ns matched with score {res.score:.2f} "
+                                       f"< {mc.min_score}; keeping the prediction"))
+            return guess, res.score
+        return res.pose, res.score
+
+    def _would_be_keyframe(self, guess) -> bool:
+        if not self.keyframes:
+            return True
+        kc = self.cfg.keyframes
+        rel = se2_between(self.keyframes[-1].local_pose, guess)
+        return np.hypot(rel[0], rel[1]) >= kc.min_translation_m or abs(rel[2]) >= np.deg2rad(kc.min_rotation_deg)
+
+    def _front_search_levels(self, target, window_m: float) -> SearchLevels:
+        pad = int(np.ceil(window_m / self.cfg.matcher.resolution_m)) + 1
+        key = (target.submap_id, target.n_keyframes, pad)
+        if self._front_levels is None or self._front_levels[:3] != key:
+            self._front_levels = (*key, SearchLevels(target.field, self.cfg.matcher.bnb_levels, pad))
+        return self._front_levels[3]
+
+    def _add_keyframe(self, idx, scan, local, pts, hits) -> list:
+        node = self._next_node
+        self._next_node += 1
+        events: list = [KeyframeAdded(node, scan.stamp_ns, idx)]
+        if self.keyframes:
+            prev = self.keyframes[-1]
+            rel = se2_between(prev.local_pose, local)
+            self.graph.add_node(node, se2_compose(self.graph.pose(prev.node_id), rel))
+            self.graph.add_constraint(Constraint(prev.node_id, node, "odometry", rel,
+                                                 odometry_cov(rel, self.cfg.graph)))
+        else:
+            self.graph.add_node(node, local if self._initial_global is None else self._initial_global)
+            if getattr(self, "_seed_prior", None) is not None:
+                self.graph.add_constraint(Constraint(node, node, "prior", self._seed_start, self._seed_prior))
+        self.graph.update()
+        kf = Keyframe(node, scan.stamp_ns, idx, local.copy(), pts)
+        self.keyframes.append(kf)
+        sc = self.cfg.submaps
+        near = hits[np.hypot(hits[:, 0], hits[:, 1]) <= sc.insert_max_range_m]
+        dense = densify_polyline(near, sc.densify_step_m, sc.densify_max_gap_m)
+        self.submaps.insert(node, local, transform_xy(local, dense))
+        events += self.loops.maybe_close(kf)
+        return events
+
+    # -- an old map to extend ---------------------------------------------------------------
+    def seed_from_map(self, stored, start_pose=None, start_sigmas=(1.0, 1.0, 0.2)) -> dict[int, int]:
+        """Load a stored map's keyframes, scans and constraints before the first record, so the
+        new run extends it ("mapping on an old map"): its submaps become loop-closure targets,
+        and the new trajectory starts at ``start_pose`` (default: the map's last pose), tied to
+        the old graph by a weak prior until a loop closure connects them. Returns the mapping
+        from stored node ids to graph node ids."""
+        if self.keyframes or self._n_scans:
+            raise SlamError("seed_from_map must be called before the first record")
+        ids = {}
+        kf_idx = np.flatnonzero(stored.is_keyframe)
+        for k in kf_idx:
+            node = self._next_node
+            self._next_node += 1
+            ids[int(stored.node_ids[k])] = node
+            pose = stored.poses[k]
+            self.graph.add_node(node, pose)
+            hits = scan_hits_xy(stored.scans[k], self.cfg.scan_filter)
+            pts = voxel_downsample(hits, self.cfg.scan_filter.voxel_m)
+            self.keyframes.append(Keyframe(node, int(stored.stamps_ns[k]), -1, pose.copy(), pts))
+            sc = self.cfg.submaps
+            near = hits[np.hypot(hits[:, 0], hits[:, 1]) <= sc.insert_max_range_m]
+            self.submaps.insert(node, pose, transform_xy(pose, densify_polyline(near, sc.densify_step_m,
+                                                                                sc.densify_max_gap_m)))
+        for c in stored.constraints:
+            if c.kind != "prior" and c.accepted and c.i in ids and c.j in ids:
+                self.graph.add_constraint(Constraint(ids[c.i], ids[c.j], c.kind, c.rel, c.cov, True, c.score))
+        self.graph.update()
+        for sm in self.submaps.active():
+            sm.finished = True
+            sm.field.compact()
+        self._seed_keyframes = len(self.keyframes)
+        start = stored.poses[-1] if start_pose is None else np.asarray(start_pose, dtype=np.float64)
+        self._initial_global = start
+        self._seed_prior = np.diag(np.square(start_sigmas))
+        self._seed_start = start
+        self.keyframes_seeded = list(self.keyframes)
+        self.keyframes = []
+        return ids
+
+    # -- results ------------------------------------------------------------------------
+    def keyframe_poses(self) -> dict[int, np.ndarray]:
+        return self.graph.poses()
