@@ -22,6 +22,13 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "match": ("cli.match:match", "Match two images (or folders) with SIFT/AKAZE: link-point check."),
     "icp": ("cli.icp:icp", "Register two point clouds with ICP: link-point verification."),
     "eapd": ("cli.eapd:eapd", "EAPD polygon maps: build from a log, explore a simulated world."),
+    "replay": ("cli.replay:replay", "Replay logs through the Map Manager into a workspace."),
+    "save-maps": ("cli.savemaps:save_maps", "Write each map of a workspace as map_server .pgm/.yaml."),
+    "graph": ("cli.graph:graph", "Show, optimise and plot a workspace's topological graph."),
+    "export-mcap": ("cli.exportmcap:export_mcap",
+                    "Export a workspace as MCAP (grids, link-point markers) for Foxglove/RViz."),
+    "maps": ("cli.workspace:maps", "List, show or delete the maps of a workspace."),
+    "linkpoints": ("cli.workspace:linkpoints", "List, show or delete the link points of a workspace."),
 }
 
 
@@ -50,7 +57,9 @@ def cli():
     \b
     Examples:
       mapmgr info sample_logs/campus.mcap
-      mapmgr info ../shared/data/bags/evo/nav2_turtlebot.mcap --json
+      mapmgr replay sample_logs/campus.mcap -w ws/campus
+      mapmgr save-maps ws/campus
+      mapmgr graph ws/campus --plot ws/campus/graph.png
     """
 
 

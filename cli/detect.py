@@ -1,0 +1,115 @@
+"""``mapmgr detect LOG... [--json]``: door passages, link-point candidates, environment changes
+and the SLAM configuration chosen per segment (map)."""
+from __future__ import annotations
+
+import json
+import sys
+
+import click
+
+from mapmgr.config import load_yaml, overlay
+from mapmgr.events import event_to_dict
+from mapmgr.perception.configchoice import ConfigChoiceConfig
+from mapmgr.perception.detectlog import DetectResult, detect_log, pick_sources
+from mapmgr.perception.detector import DetectorConfig
+from readers.errors import ConfigError
+from readers.open import open_log
+
+CRITERIA = ("range", "psnr", "ssim", "cnn")
+
+
+def load_configs(path: str | None, criteria, cnn_model: str | None):
+    data = load_yaml(path) if path else {}
+    unknown = set(data) - {"environment_detector", "config_choice"}
+    if unknown:
+        raise ConfigError(f"{path}: unknown section(s) {', '.join(sorted(unknown))}; expected "
+                          f"environment_detector, config_choice")
+    det = overlay(DetectorConfig(), data.get("environment_detector"), "environment_detector")
+    base = overlay(ConfigChoiceConfig(), data.get("config_choice"), "config_choice")
+    if cnn_model:
+        base = overlay(base, {"cnn_model_path": cnn_model}, "--cnn-model")
+    crits = list(criteria) or [base.config_criterion]
+    return det, [overlay(base, {"config_criterion": c}, "--criterion") for c in crits]
+
+
+def to_dict(res: DetectResult, t0_ns: int) -> dict:
+    return {
+        "sources": res.sources.__dict__, "n_scans": res.n_scans,
+        "events": [_event(e, t0_ns) for e in res.events],
+        "segments": [{"start_ns": s.start_ns, "end_ns": s.end_ns,
+                      "t0_s": (s.start_ns - t0_ns) * 1e-9, "t1_s": (s.end_ns - t0_ns) * 1e-9,
+                      "choices": {k: (None if v is None else
+                                      {"profile": v.profile, "value": v.value, "threshold": v.threshold})
+                                  for k, v in s.choices.items()}} for s in res.segments]}
+
+
+def _event(e, t0_ns: int) -> dict:
+    d = {**event_to_dict(e), "t_s": (e.log_time_ns - t0_ns) * 1e-9}
+    if "crossing_time_ns" in d:
+        d["crossing_t_s"] = (d["crossing_time_ns"] - t0_ns) * 1e-9
+    return d
+
+
+def render_text(d: dict) -> str:
+    src = d["sources"]
+    lines = [f"scans: {d['n_scans']} from {src['scan_topic']}"
+             f"{' (point cloud projected)' if src['scan_is_cloud'] else ''}; odometry: "
+             f"{src['odom_topic'] or 'none'}", "", "events:"]
+    for e in d["events"]:
+        if e["kind"] == "DoorPassed":
+            what = f"criteria {'+'.join(e['criteria'])}, crossed at {e['crossing_t_s']:.3f} s"
+        elif e["kind"] == "CandidateTriggered":
+            what = f"door {e['distance_m']:.2f} m ahead"
+        else:
+            what = f"bounding box rate {e['bbox_rate_mps']:.1f} m/s"
+        lines.append(f"  {e['t_s']:9.3f} s  {e['kind']:<19} {what}")
+    lines += ["", "segments (maps):"]
+    for s in d["segments"]:
+        ch = ", ".join(f"{k}: {v['profile']} ({v['value']:.2f} vs {v['threshold']:g})" if v else f"{k}: no data"
+                       for k, v in s["choices"].items())
+        lines.append(f"  {s['t0_s']:9.3f} .. {s['t1_s']:9.3f} s  {ch}")
+    return "\n".join(lines)
+
+
+@click.command("detect")
+@click.argument("logs", metavar="LOG...", nargs=-1, required=True, type=click.Path(path_type=str))
+@click.option("--scan-topic", help="PointCloud (projected) or LaserScan topic (default: the one "
+                                   "point-cloud topic, else the one scan topic).")
+@click.option("--odom-topic", help="Odometry topic for the yaw (default: /odom, or the only one).")
+@click.option("--depth-topic", help="Depth images for the psnr/ssim criteria.")
+@click.option("--camera-topic", help="Front camera for the cnn criterion.")
+@click.option("--criterion", "criteria", multiple=True, type=click.Choice(CRITERIA),
+              help="Configuration criterion to evaluate per segment; repeat for several "
+                   "(default: config_criterion of the config, 'range').")
+@click.option("--cnn-model", type=click.Path(path_type=str), help="ONNX scene classifier (cnn).")
+@click.option("--config", "config_path", type=click.Path(path_type=str),
+              help="YAML with sections environment_detector and config_choice (seed names).")
+@click.option("--seed", type=int, help="Simulator seed when LOG is a world file.")
+@click.option("--json", "as_json", is_flag=True, help="Print JSON.")
+@click.option("--progress/--no-progress", default=None, help="Progress bar on stderr.")
+def detect(logs, scan_topic, odom_topic, depth_topic, camera_topic, criteria, cnn_model,
+           config_path, seed, as_json, progress):
+    """Run the environment detector (door passages by the seed's three criteria, link-point
+    candidates, environment changes) over a log, and choose the SLAM configuration (indoor or
+    outdoor) of every segment between passages.
+
+    \b
+    Examples:
+      mapmgr detect sample_logs/campus.mcap
+      mapmgr detect sample_logs/corridor.yaml --criterion range --criterion ssim --json
+      mapmgr detect log.bag --scan-topic /velodyne_points --config params.yaml
+    """
+    det_cfg, choice_cfgs = load_configs(config_path, criteria, cnn_model)
+    show = sys.stderr.isatty() if progress is None else progress
+    with open_log(list(logs), seed=seed) as log:
+        src = pick_sources(log.topics(), scan_topic=scan_topic, odom_topic=odom_topic,
+                           depth_topic=depth_topic, camera_topic=camera_topic)
+        n = next((t.count for t in log.topics() if t.name == src.scan_topic), None)
+        if show:
+            with click.progressbar(length=n, label="detecting", file=sys.stderr) as bar:
+                res = detect_log(log, det_cfg, choice_cfgs, sources=src, progress=bar.update)
+        else:
+            res = detect_log(log, det_cfg, choice_cfgs, sources=src)
+    t0 = res.segments[0].start_ns if res.segments else 0
+    d = to_dict(res, t0)
+    click.echo(json.dumps(d, indent=2) if as_json else render_text(d))

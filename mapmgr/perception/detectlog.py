@@ -1,0 +1,180 @@
+"""Run the environment detector and the configuration choice over a whole log.
+
+``detect_log`` reads the scan source (a point cloud projected as ``pointcloud_to_laserscan``
+does, the seed's way, or a LaserScan topic), odometry for the detector's yaw, and what the
+configuration criteria need (depth images, front camera), and returns the door passages,
+candidates and environment changes, and one configuration choice per segment (map) between
+passages. ``match_passages`` scores passages against a simulator's truth crossings.
+"""
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from mapmgr.events import (CandidateTriggered, ConfigChosen, DoorPassed, EnvironmentChanged,
+                           Event)
+from mapmgr.perception.configchoice import ConfigChoiceConfig, ConfigChooser
+from mapmgr.perception.detector import DetectorConfig, EnvironmentDetector
+from readers.errors import TopicError
+from readers.records import DepthImage, Image, LaserScan, Odometry, PointCloud
+
+
+@dataclass(frozen=True)
+class Sources:
+    scan_topic: str  # the LaserScan or PointCloud topic the detector reads
+    scan_is_cloud: bool
+    odom_topic: str | None
+    depth_topic: str | None
+    camera_topic: str | None
+
+    def topics(self) -> list[str]:
+        return [t for t in (self.scan_topic, self.odom_topic, self.depth_topic,
+                            self.camera_topic) if t]
+
+
+@dataclass(frozen=True)
+class Segment:
+    start_ns: int
+    end_ns: int
+    choices: dict[str, ConfigChosen | None]  # criterion -> choice (None: no data in segment)
+
+
+@dataclass(frozen=True)
+class DetectResult:
+    sources: Sources
+    n_scans: int
+    events: list[Event]  # DoorPassed, CandidateTriggered, EnvironmentChanged (DoorSeen dropped)
+    segments: list[Segment] = field(default_factory=list)
+
+    def passages(self) -> list[DoorPassed]:
+        return [e for e in self.events if isinstance(e, DoorPassed)]
+
+
+def pick_sources(topics, *, scan_topic=None, odom_topic=None, depth_topic=None,
+                 camera_topic=None) -> Sources:
+    """Topics by record type; a PointCloud beats a LaserScan (the seed projects the lidar)."""
+    by_type: dict[str, list[str]] = {}
+    for t in topics:
+        by_type.setdefault(t.record_type or "", []).append(t.name)
+    names = {t.name: t.record_type for t in topics}
+
+    def check(name, kinds):
+        if name not in names:
+            raise TopicError(f"topic {name!r} not in the log; topics: {', '.join(sorted(names))}")
+        if names[name] not in kinds:
+            raise TopicError(f"topic {name!r} holds {names[name]}, expected {' or '.join(kinds)}")
+        return name
+
+    if scan_topic:
+        scan_topic = check(scan_topic, ("PointCloud", "LaserScan"))
+    else:
+        cands = by_type.get("PointCloud", []) or by_type.get("LaserScan", [])
+        if len(cands) != 1:
+            raise TopicError(f"{len(cands)} point-cloud/scan topics fit "
+                             f"({', '.join(cands) or 'none'}); pass --scan-topic")
+        scan_topic = cands[0]
+    odoms = by_type.get("Odometry", [])
+    odom = check(odom_topic, ("Odometry",)) if odom_topic else (
+        "/odom" if "/odom" in odoms else (odoms[0] if len(odoms) == 1 else None))
+    depth = check(depth_topic, ("DepthImage",)) if depth_topic else _only(by_type, "DepthImage")
+    images = by_type.get("Image", [])
+    cam = check(camera_topic, ("Image",)) if camera_topic else (
+        images[0] if len(images) == 1 else next((n for n in images if "front" in n), None))
+    return Sources(scan_topic, names[scan_topic] == "PointCloud", odom, depth, cam)
+
+
+def _only(by_type, kind):
+    names = by_type.get(kind, [])
+    return names[0] if len(names) == 1 else None
+
+
+class _SegmentChooser:
+    """One ConfigChooser per criterion, reset at each segment start, fed after ``settle_s``."""
+
+    def __init__(self, cfgs: list[ConfigChoiceConfig], projection, settle_s: float):
+        self.choosers = {c.config_criterion: ConfigChooser(c, projection) for c in cfgs}
+        self.settle_ns = int(settle_s * 1e9)
+        self.start_ns: int | None = None
+        self.decided: dict[str, ConfigChosen] = {}
+        self.segments: list[Segment] = []
+
+    def feed(self, rec) -> None:
+        if self.start_ns is None:
+            self.start_ns = rec.log_time_ns
+        if rec.log_time_ns < self.start_ns + self.settle_ns:
+            return
+        for crit, ch in self.choosers.items():
+            if crit in self.decided:
+                continue
+            ch.update(rec)
+            if ch.n_values == ch.n_needed:
+                self.decided[crit] = ch.decide(rec.log_time_ns)
+
+    def close(self, end_ns: int) -> None:
+        if self.start_ns is None:
+            return
+        choices = {}
+        for crit, ch in self.choosers.items():
+            choices[crit] = self.decided.get(crit) or (ch.decide(end_ns) if ch.n_values else None)
+            ch.reset()
+        self.segments.append(Segment(self.start_ns, end_ns, choices))
+        self.start_ns, self.decided = end_ns, {}
+
+
+def detect_log(log, cfg: DetectorConfig = DetectorConfig(),
+               choice_cfgs: list[ConfigChoiceConfig] | None = None, *, sources: Sources | None = None,
+               settle_s: float = 1.0, progress: Callable[[int], None] | None = None) -> DetectResult:
+    """``log``: an open LogSet/reader (``readers.open.open_log``)."""
+    src = sources or pick_sources(log.topics())
+    choice_cfgs = [ConfigChoiceConfig()] if choice_cfgs is None else choice_cfgs
+    det = EnvironmentDetector(cfg)
+    seg = _SegmentChooser(choice_cfgs, cfg.projection, settle_s)
+    events: list[Event] = []
+    n_scans, last_ns = 0, 0
+    for rec in log.iter_records(src.topics()):
+        last_ns = rec.log_time_ns
+        if isinstance(rec, Odometry):
+            det.update(rec)
+            continue
+        if isinstance(rec, (LaserScan, PointCloud)) and rec.topic == src.scan_topic:
+            n_scans += 1
+            out = [e for e in det.update(rec) if isinstance(e, (DoorPassed, CandidateTriggered,
+                                                                EnvironmentChanged))]
+            events += out
+            for e in out:
+                if isinstance(e, DoorPassed):
+                    seg.close(e.crossing_time_ns)
+            if progress is not None:
+                progress(1)
+        if isinstance(rec, (LaserScan, PointCloud, DepthImage, Image)):
+            seg.feed(rec)
+    seg.close(last_ns)
+    return DetectResult(src, n_scans, events, seg.segments)
+
+
+def match_passages(passages: list[DoorPassed], truth_crossings: list[dict],
+                   tol_s: float = 2.0) -> dict:
+    """Greedy one-to-one matching by time (|error| <= tol_s) of detected to true crossings
+    (dicts with ``stamp_ns``). Returns tp, fp, fn, precision, recall, the time errors (s) and
+    the matched truth indices."""
+    used: set[int] = set()
+    errors, matched = [], []
+    for p in sorted(passages, key=lambda e: e.crossing_time_ns):
+        best, best_err = None, tol_s
+        for i, c in enumerate(truth_crossings):
+            err = abs(p.crossing_time_ns - c["stamp_ns"]) * 1e-9
+            if i not in used and err <= best_err:
+                best, best_err = i, err
+        if best is not None:
+            used.add(best)
+            errors.append(best_err)
+            matched.append(best)
+    tp = len(errors)
+    fp, fn = len(passages) - tp, len(truth_crossings) - tp
+    return {"tp": tp, "fp": fp, "fn": fn,
+            "precision": tp / len(passages) if passages else 1.0,
+            "recall": tp / len(truth_crossings) if truth_crossings else 1.0,
+            "time_errors_s": errors, "median_time_error_s": float(np.median(errors)) if errors else None,
+            "matched": sorted(matched)}

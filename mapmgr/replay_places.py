@@ -1,0 +1,143 @@
+"""CHECK_PLACE for the replay: is the place behind the door already known?
+
+After a door passage the current front-camera images are compared (SIFT/AKAZE + RANSAC,
+``mapmgr.perception.matcher``) with the stored images of the places the global tracker offers
+(inside its search radius): a candidate's REAR image (taken standing in front of the door,
+looking back into its map: what the robot sees after coming through that door from the other
+side, the seed's Fig. 3) and a link point's front and rear images. The median score over
+``num_last_imgs`` images decides. A recognised candidate must also pass the ICP check of its
+stored point cloud against the current one (``mapmgr.perception.icp``), which gives the robot's
+pose relative to the candidate.
+
+``PlaceCheck`` is a stage: ``update(image) -> PlaceDecision | None``; it answers once, after at
+most ``num_last_imgs`` images (earlier when more than half of the window already decides every
+place: the same accept/reject verdict as the full window's median, with fewer images).
+"""
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from mapmgr.perception.icp import IcpConfig, register
+from mapmgr.perception.matcher import Features, MatcherConfig, decide, extract_features, match_features
+from mapmgr.perception.errors import PerceptionError
+from mapmgr.tracker import SearchHit
+from readers.records import Image
+
+
+MATCH_RNG_SEED = 0
+
+
+def place_key(kind: str, place_id: int) -> str:
+    """The ``PlaceRecognised.stored_id`` of a place: ``candidate:<id>`` or ``link_point:<id>``."""
+    return f"{kind}:{int(place_id)}"
+
+
+def parse_place_key(key: str) -> tuple[str, int]:
+    kind, _, ident = key.partition(":")
+    return kind, int(ident)
+
+
+@dataclass(frozen=True)
+class PlaceDecision:
+    log_time_ns: int
+    stored_id: str | None  # None: not recognised
+    side: str | None  # which stored image matched best: front or rear
+    median_score: float
+    threshold: float
+    places_compared: int
+    best_median: float
+
+
+class FeatureCache:
+    """Features of stored place images, extracted once."""
+
+    def __init__(self, cfg: MatcherConfig) -> None:
+        self.cfg = cfg
+        self._f: dict[tuple[str, str], Features] = {}
+
+    def get(self, key: str, side: str, pixels: np.ndarray) -> Features:
+        k = (key, side)
+        if k not in self._f:
+            self._f[k] = extract_features(pixels, self.cfg)
+        return self._f[k]
+
+    def forget(self, key: str) -> None:
+        for k in [k for k in self._f if k[0] == key]:
+            del self._f[k]
+
+
+class PlaceCheck:
+    """Compare the next ``num_last_imgs`` front images with the offered places."""
+
+    def __init__(self, cfg: MatcherConfig, cache: FeatureCache, hits: list[SearchHit],
+                 images: dict[str, dict[str, np.ndarray]], started_ns: int,
+                 sides: dict[str, tuple[str, ...]] | None = None) -> None:
+        self.cfg = cfg
+        self.started_ns = started_ns
+        self.stored: list[tuple[str, str, Features]] = []
+        for h in hits:
+            key = place_key(h.kind, h.place_id)
+            default = ("rear",) if h.kind == "candidate" else ("front", "rear")
+            for side in (sides or {}).get(key, default):
+                px = images.get(key, {}).get(side)
+                if px is not None:
+                    self.stored.append((key, side, cache.get(key, side, px)))
+        self.places = sorted({k for k, _, _ in self.stored})
+        self._scores: dict[int, deque[int]] = {i: deque(maxlen=cfg.num_last_imgs) for i in range(len(self.stored))}
+        self._n = 0
+        self.excluded: set[str] = set()
+
+    def update(self, image: Image) -> PlaceDecision | None:
+        if image.log_time_ns < self.started_ns:  # before the robot crossed the door line
+            return None
+        if not self.stored:
+            return PlaceDecision(image.log_time_ns, None, None, 0.0, float(self.cfg.feature_matching_thr), 0, 0.0)
+        try:
+            current = extract_features(image.pixels, self.cfg)
+        except PerceptionError:
+            return None
+        for i, (_, _, stored) in enumerate(self.stored):
+            # FLANN's randomised kd-trees draw from OpenCV's global RNG: without a fixed seed per
+            # pair a score depends on every match computed before it in the process, and a resumed
+            # replay would not repeat the interrupted one
+            cv2.setRNGSeed(MATCH_RNG_SEED)
+            self._scores[i].append(match_features(stored, current, self.cfg).score)
+        self._n += 1
+        if self._n < self.cfg.num_last_imgs and not self._settled():
+            return None
+        return self.decision(image.log_time_ns)
+
+    def _settled(self) -> bool:
+        """Every place's verdict is fixed before the window is full: more than half of the
+        ``num_last_imgs`` scores already lie above (or all at or below) the threshold, so the
+        window's median lies there too, whatever the remaining images score."""
+        k = self.cfg.num_last_imgs // 2 + 1
+        thr = self.cfg.feature_matching_thr
+        for q in self._scores.values():
+            above = sum(s > thr for s in q)
+            if above < k and len(q) - above < k:
+                return False
+        return True
+
+    def decision(self, t_ns: int) -> PlaceDecision:
+        """The best place not excluded (e.g. refused by ICP) over the images seen so far."""
+        best_key, best_side, best = None, None, -1.0
+        for i, (key, side, _) in enumerate(self.stored):
+            if not self._scores[i]:
+                continue
+            d = decide(self._scores[i], self.cfg)
+            if key not in self.excluded and d.median_score > best:
+                best_key, best_side, best = key, side, d.median_score
+        ok = best > self.cfg.feature_matching_thr
+        return PlaceDecision(t_ns, best_key if ok else None, best_side if ok else None, max(best, 0.0),
+                             float(self.cfg.feature_matching_thr), len(self.places), max(best, 0.0))
+
+
+def verify_by_icp(stored_xyz: np.ndarray, current_xyz: np.ndarray, guess_T_stored_current: np.ndarray,
+                  cfg: IcpConfig):
+    """ICP of the current cloud (source) to the stored one (target) from the tracker's guess."""
+    return register(current_xyz, stored_xyz, cfg, guess_T_stored_current)

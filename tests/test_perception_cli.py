@@ -1,0 +1,102 @@
+"""The detect / match / icp commands, invoked directly through click's test runner."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from cli.detect import detect
+from cli.icp import icp
+from cli.match import match
+from mapmgr.perception.detectlog import match_passages
+from mapmgr.events import DoorPassed
+
+SAMPLE_LOGS = Path(__file__).resolve().parents[1] / "sample_logs"
+
+
+def run(cmd, args):
+    r = CliRunner().invoke(cmd, args, catch_exceptions=True)
+    return r
+
+
+def sample(name: str) -> tuple[Path, dict]:
+    log, tr = SAMPLE_LOGS / f"{name}.mcap", SAMPLE_LOGS / f"{name}.truth.json"
+    if not (log.is_file() and tr.is_file()):
+        pytest.skip(f"sample log {log.name} or its truth file not committed yet")
+    return log, json.loads(tr.read_text())
+
+
+@pytest.mark.parametrize("name", ["campus", "corridor"])
+def test_detect_on_sample_logs_against_truth(name):
+    log, truth = sample(name)
+    r = run(detect, [str(log), "--json", "--no-progress", "--criterion", "range",
+                     "--criterion", "ssim"])
+    assert r.exit_code == 0, r.output
+    d = json.loads(r.output)
+    passed = [DoorPassed(e["log_time_ns"], tuple(e["criteria"]), e["front_time_ns"],
+                         e["crossing_time_ns"]) for e in d["events"] if e["kind"] == "DoorPassed"]
+    m = match_passages(passed, truth["door_crossings"], tol_s=2.0)
+    assert m["fn"] == 0 and m["fp"] == 0
+    assert m["median_time_error_s"] <= 0.5
+    # one segment per area visit, each with the area's kind for both criteria
+    kinds = [a["kind"] for a in truth["area_over_time"]]
+    assert len(d["segments"]) == len(kinds)
+    for seg, kind in zip(d["segments"], kinds):
+        assert {c["profile"] for c in seg["choices"].values()} == {kind}
+
+
+def test_detect_text_output_and_bad_topic():
+    log, _ = sample("campus")
+    r = run(detect, [str(log), "--no-progress"])
+    assert r.exit_code == 0 and "DoorPassed" in r.output and "segments (maps):" in r.output
+    r = run(detect, [str(log), "--no-progress", "--scan-topic", "/nope"])
+    assert r.exit_code != 0 and "not in the log" in str(r.exception)
+
+
+def test_match_images_and_folders(tmp_path):
+    rng = np.random.default_rng(0)
+    img = np.full((240, 320, 3), 120, np.uint8)
+    for _ in range(150):
+        x, y = (int(v) for v in rng.integers(0, 300, 2))
+        cv2.circle(img, (x, y % 230), int(rng.integers(3, 15)),
+                   tuple(int(v) for v in rng.integers(0, 255, 3)), -1)
+    cur = tmp_path / "cur"
+    cur.mkdir()
+    for k in range(3):
+        cv2.imwrite(str(cur / f"{k}.png"), np.roll(img, 4 * k, axis=1))
+    cv2.imwrite(str(tmp_path / "stored.png"), img)
+    cv2.imwrite(str(tmp_path / "other.png"), cv2.GaussianBlur(rng.integers(0, 255, (240, 320, 3)).astype(np.uint8), (0, 0), 3))
+    r = run(match, [str(tmp_path / "stored.png"), str(cur), "--json"])
+    assert r.exit_code == 0, r.output
+    d = json.loads(r.output)
+    assert d["accepted"] and len(d["stored"][0]["pairs"]) == 3
+    assert d["stored"][0]["median"] > d["stored"][0]["threshold"]
+    r = run(match, [str(tmp_path / "other.png"), str(cur), "--detector", "akaze"])
+    assert r.exit_code == 0 and "rejected" in r.output
+    r = run(match, [str(tmp_path / "nothing.png"), str(cur)])
+    assert r.exit_code != 0 and "no such image" in str(r.exception)
+
+
+def test_icp_on_real_clouds(shared_data):
+    d = shared_data / "clouds" / "open3d"
+    r = run(icp, [str(d / "cloud_bin_0.pcd"), str(d / "cloud_bin_1.pcd"), "--json"])
+    assert r.exit_code == 0, r.output
+    out = json.loads(r.output)
+    # the two fragments share one frame: the registration is close to identity
+    assert np.linalg.norm(out["translation_m"]) < 0.05 and out["rotation_deg"] < 1.0
+    assert out["accepted"] and out["fitness_score_m2"] <= out["icp_fitness_score_thr"]
+
+
+def test_icp_from_a_log_at_a_time():
+    log, _ = sample("campus")
+    r = run(icp, [f"{log}@3", f"{log}@4", "--json"])
+    assert r.exit_code == 0, r.output
+    out = json.loads(r.output)
+    # one second apart while standing/driving slowly indoors: small motion, a good fit
+    assert np.linalg.norm(out["translation_m"]) < 2.0 and out["accepted"]
+    r = run(icp, [f"{log}@abc", f"{log}@4"])
+    assert r.exit_code != 0 and "not a time" in str(r.exception)

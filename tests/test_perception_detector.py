@@ -1,0 +1,223 @@
+"""Environment detector on synthetic scans ray-cast here from wall segments (fast tests)."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from mapmgr.events import CandidateTriggered, DoorPassed, DoorSeen, EnvironmentChanged
+from mapmgr.perception.detector import DetectorConfig, EnvironmentDetector
+from mapmgr.perception.scanfeatures import clean_ranges, find_openings, lowpass_bbox
+from readers.records import LaserScan, Odometry
+from readers.geometry import quat_from_yaw
+
+N_BEAMS = 360
+ANGLES = -math.pi + (2 * math.pi / N_BEAMS) * np.arange(N_BEAMS)
+
+
+def raycast(pose, segments, max_range=30.0):
+    """Ranges of a 360-beam scan at pose (x, y, yaw) among segments [(x0, y0, x1, y1)]."""
+    x, y, yaw = pose
+    d = np.column_stack((np.cos(ANGLES + yaw), np.sin(ANGLES + yaw)))
+    best = np.full(N_BEAMS, np.inf)
+    for x0, y0, x1, y1 in segments:
+        e = np.array([x1 - x0, y1 - y0])
+        w = np.array([x0 - x, y0 - y])
+        den = d[:, 0] * e[1] - d[:, 1] * e[0]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = (w[0] * e[1] - w[1] * e[0]) / den
+            s = (w[0] * d[:, 1] - w[1] * d[:, 0]) / den
+        hit = (np.abs(den) > 1e-12) & (t > 0) & (s >= 0) & (s <= 1)
+        best = np.where(hit & (t < best), t, best)
+    best[best > max_range] = np.inf
+    return best.astype(np.float32)
+
+
+def two_rooms(door_w=1.0, perpendicular=False):
+    """Room A: x in [-5, 0], y in [-3, 3]; room B: x in [0, 6], y in [-4, 4] (or, with
+    ``perpendicular``, y in [-0.5, 4]: B's south wall starts at the door's right jamb, at a right
+    angle to the door wall). The door is centred on x = 0, y = 0."""
+    h = door_w / 2
+    b_lo = -h if perpendicular else -4.0
+    return [(-5, -3, 0, -3), (-5, 3, 0, 3), (-5, -3, -5, 3),  # room A
+            (0, -4, 0, -h), (0, h, 0, 4),  # the door wall
+            (0, b_lo, 6, b_lo), (0, 4, 6, 4), (6, b_lo, 6, 4)]  # room B
+
+
+def scan_at(t_s, pose, segments):
+    t_ns = int(1_000_000_000 + t_s * 1e9)
+    return LaserScan("/scan", t_ns, t_ns, "laser", float(ANGLES[0]), 2 * math.pi / N_BEAMS,
+                     raycast(pose, segments), 0.1, 30.0)
+
+
+def odom_at(t_s, yaw):
+    t_ns = int(1_000_000_000 + t_s * 1e9)
+    z = np.zeros(3)
+    return Odometry("/odom", t_ns, t_ns, "odom", "base", z, quat_from_yaw(yaw), np.eye(6), z, z,
+                    np.eye(6))
+
+
+def drive(detector, segments, poses_at, t_end_s, rate_hz=10.0, with_odom=True):
+    events = []
+    for k in range(int(t_end_s * rate_hz) + 1):
+        t = k / rate_hz
+        pose = poses_at(t)
+        if with_odom:
+            detector.update(odom_at(t, pose[2]))
+        events += detector.update(scan_at(t, pose, segments))
+    return events
+
+
+def straight_through(speed=0.4, start_x=-3.0, y=0.0, yaw=0.0):
+    return lambda t: (start_x + speed * t * math.cos(yaw), y + speed * t * math.sin(yaw), yaw)
+
+
+def passages(events):
+    return [e for e in events if isinstance(e, DoorPassed)]
+
+
+def test_opening_found_with_its_geometry():
+    r = clean_ranges(raycast((-2.0, 0.0, 0.0), two_rooms(1.0))[None, :], 30.0)
+    op = find_openings(r, ANGLES, math.radians(60), 1.0, 4.0, 0.6, 2.5, math.radians(10),
+                       math.radians(15))
+    assert op.found[0]
+    # jamb points are the last wall beams before the opening: width within a beam's footprint
+    assert op.width_m[0] == pytest.approx(1.0, abs=0.1)
+    assert op.distance_m[0] == pytest.approx(2.0, abs=0.05)
+    assert abs(op.bearing_rad[0]) < math.radians(2) and op.is_straight[0]
+
+
+def test_no_opening_in_a_closed_room():
+    closed = [(-5, -3, 0, -3), (-5, 3, 0, 3), (-5, -3, -5, 3), (0, -3, 0, 3)]
+    r = clean_ranges(raycast((-2.0, 0.0, 0.0), closed)[None, :], 30.0)
+    op = find_openings(r, ANGLES, math.radians(60), 1.0, 4.0, 0.6, 2.5, 0.2, 0.3)
+    assert not op.found[0]
+
+
+@pytest.mark.parametrize("speed", [0.3, 0.5, 1.0])
+@pytest.mark.parametrize("rate_hz", [10.0, 2.0])
+def test_one_passage_through_a_door_with_the_crossing_time(speed, rate_hz):
+    det = EnvironmentDetector()
+    events = drive(det, two_rooms(), straight_through(speed), 6.0 / speed, rate_hz)
+    got = passages(events)
+    assert len(got) == 1
+    true_cross_s = 3.0 / speed  # from x = -3 to the door line x = 0
+    err_s = abs((got[0].crossing_time_ns - 1_000_000_000) * 1e-9 - true_cross_s)
+    assert err_s <= 0.3
+    assert set(got[0].criteria) >= {"front", "rear"}
+
+
+def test_oblique_crossing_is_detected():
+    yaw = math.radians(25)
+    poses = lambda t: (-3.0 + 0.4 * t * math.cos(yaw), -3.0 * math.tan(yaw) + 0.4 * t * math.sin(yaw), yaw)
+    got = passages(drive(EnvironmentDetector(), two_rooms(1.2), poses, 15.0))
+    assert len(got) == 1
+
+
+def test_turning_round_in_front_of_a_door_is_no_passage():
+    # stand 1.2 m in front of the door, turn by 180 deg, then drive away from it
+    def poses(t):
+        if t < 3.0:
+            return (-1.2, 0.0, 0.0)
+        if t < 6.0:
+            return (-1.2, 0.0, math.pi * (t - 3.0) / 3.0)
+        return (-1.2 - 0.4 * (t - 6.0), 0.0, math.pi)
+    for odom in (True, False):
+        events = drive(EnvironmentDetector(), two_rooms(), poses, 12.0, with_odom=odom)
+        assert passages(events) == []
+        assert any(isinstance(e, DoorSeen) and e.side == "rear" for e in events)
+
+
+def test_candidate_when_standing_straight_in_front():
+    stand = lambda t: (-1.5, 0.0, 0.0)
+    events = drive(EnvironmentDetector(), two_rooms(), stand, 3.0, rate_hz=2.0)
+    cands = [e for e in events if isinstance(e, CandidateTriggered)]
+    assert len(cands) == 1  # once per standing, not every scan
+    # the third detection in a row triggers it: at t = 1.0 s with 2 Hz scans
+    assert cands[0].log_time_ns == 1_000_000_000 + 1_000_000_000
+    assert cands[0].distance_m == pytest.approx(1.5, abs=0.05)
+
+
+def test_no_candidate_when_oblique_or_driving():
+    oblique = lambda t: (-1.5, 0.8, math.radians(-40))
+    assert not [e for e in drive(EnvironmentDetector(), two_rooms(), oblique, 3.0)
+                if isinstance(e, CandidateTriggered)]
+    driving = straight_through(0.4, start_x=-3.5)  # 0.2 m per scan at 2 Hz
+    events = drive(EnvironmentDetector(), two_rooms(), driving, 5.0, rate_hz=2.0)
+    assert not [e for e in events if isinstance(e, CandidateTriggered)]
+
+
+def test_timer_resets_after_time_limit():
+    # seen from the front, then the robot waits 12 s (> 10 s) before a rear view appears:
+    # the front detection has expired, so front + rear is not a passage
+    cfg = DetectorConfig(time_limit_door_detection=3.0, deriv_range_thr=1e9)
+
+    def poses(t):
+        if t < 7.5:
+            return (-3.0 + 0.4 * t, 0.0, 0.0)  # reaches x = 0 at 7.5 s
+        if t < 20.0:
+            return (0.0, 0.0, 0.0)
+        return (0.4 * (t - 20.0), 0.0, 0.0)
+    assert passages(drive(EnvironmentDetector(cfg), two_rooms(), poses, 24.0)) == []
+    cfg_long = DetectorConfig(time_limit_door_detection=30.0, deriv_range_thr=1e9)
+    assert len(passages(drive(EnvironmentDetector(cfg_long), two_rooms(), poses, 24.0))) == 1
+
+
+def office_to_corridor(door_w=1.0):
+    """Office x in [-5, 0]; a 2.4 m wide corridor x in [0, 2.4], y in [-h, 15] whose south wall
+    starts at the door's right jamb at a right angle to the door wall (the seed's hard case)."""
+    h = door_w / 2
+    return [(-5, -3, 0, -3), (-5, 3, 0, 3), (-5, -3, -5, 3), (0, -3, 0, -h), (0, h, 0, 15),
+            (0, -h, 2.4, -h), (2.4, -h, 2.4, 15), (0, 15, 2.4, 15)]
+
+
+def test_perpendicular_wall_seed_criteria_need_criterion_three():
+    segs = office_to_corridor()
+    poses = lambda t: (min(-3.0 + 0.4 * t, 1.2), 0.0, 0.0)  # crosses x = 0 at 7.5 s
+    seed_doors = DetectorConfig(deriv_range_thr=1e9, kink_door_rel=0.0)
+    ev_doors = drive(EnvironmentDetector(seed_doors), segs, poses, 14.0)
+    # the right jamb has no jump seen from the office: no front detection, only the rear one
+    assert not any(isinstance(e, DoorSeen) and e.side == "front" for e in ev_doors)
+    assert any(isinstance(e, DoorSeen) and e.side == "rear" for e in ev_doors)
+    assert passages(ev_doors) == []
+    ev_env = drive(EnvironmentDetector(DetectorConfig(kink_door_rel=0.0)), segs, poses, 14.0)
+    assert any(isinstance(e, EnvironmentChanged) for e in ev_env)
+    got = passages(ev_env)
+    assert len(got) == 1 and set(got[0].criteria) == {"environment", "rear"}
+    assert abs((got[0].crossing_time_ns - 1_000_000_000) * 1e-9 - 7.5) <= 0.5
+
+
+def test_perpendicular_wall_found_by_a_kink_jamb():
+    segs = office_to_corridor()
+    poses = lambda t: (min(-3.0 + 0.4 * t, 1.2), 0.0, 0.0)
+    events = drive(EnvironmentDetector(DetectorConfig(deriv_range_thr=1e9)), segs, poses, 14.0)
+    front = [e for e in events if isinstance(e, DoorSeen) and e.side == "front"]
+    assert front and front[0].width_m == pytest.approx(1.0, abs=0.15)
+    got = passages(events)
+    assert len(got) == 1 and set(got[0].criteria) == {"front", "rear"}
+    assert abs((got[0].crossing_time_ns - 1_000_000_000) * 1e-9 - 7.5) <= 0.3
+
+
+def test_bbox_turns_with_odometry_yaw():
+    r = clean_ranges(raycast((0.0, 0.0, 0.0), [(-4, -2, 4, -2), (-4, 2, 4, 2), (-4, -2, -4, 2),
+                                                (4, -2, 4, 2)])[None, :], 30.0)
+    box = lowpass_bbox(r, ANGLES, 1, 0)
+    assert box[0] == pytest.approx([-4, 4, -2, 2], abs=0.05)
+    # the same room seen after turning by 90 deg, boxed in the odometry frame
+    r90 = clean_ranges(raycast((0.0, 0.0, math.pi / 2), [(-4, -2, 4, -2), (-4, 2, 4, 2),
+                                                         (-4, -2, -4, 2), (4, -2, 4, 2)])[None, :], 30.0)
+    assert lowpass_bbox(r90, ANGLES, 1, 0, np.array([math.pi / 2]))[0] == pytest.approx(
+        [-4, 4, -2, 2], abs=0.05)
+
+
+def test_batch_run_equals_update():
+    segs = two_rooms()
+    poses = straight_through(0.5)
+    times = [int(1_000_000_000 + k * 1e8) for k in range(120)]
+    ranges = np.stack([raycast(poses(k / 10.0), segs) for k in range(120)])
+    yaws = np.array([poses(k / 10.0)[2] for k in range(120)])
+    batch = EnvironmentDetector().run(times, ranges, ANGLES, yaws)
+    streamed = drive(EnvironmentDetector(), segs, poses, 11.9, 10.0)
+    assert batch == streamed
+    assert passages(batch)
