@@ -55,7 +55,7 @@ class LogWriter:
         self._pending: list[Transform] = []
 
     def __enter__(self) -> "LogWriter":
-        self._backend = {"mcap": _Mcap, "ros1": _Ros1, "ros2-sqlite3": _Ros2Sqlite}[self.fmt](
+        self._backend = {"mcap": McapWriter, "ros1": _Ros1, "ros2-sqlite3": _Ros2Sqlite}[self.fmt](
             self.path, self.chunk_size)
         return self
 
@@ -117,7 +117,7 @@ def write_log(records: Iterable[Record], path: str | Path, fmt: str = "mcap",
     return w.summary
 
 
-class _Mcap:
+class McapWriter:
     def __init__(self, path: Path, chunk_size: int) -> None:
         from mcap.writer import CompressionType, Writer
         from rosbags.typesys import Stores, get_typestore

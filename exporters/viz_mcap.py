@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from exporters.logwriter import _Mcap
+from exporters.logwriter import McapWriter
 from readers.geometry import quat_from_yaw
 from readers.records import Transform
 
@@ -34,7 +34,7 @@ def map_frame(map_id: int) -> str:
 
 class _Out:
     def __init__(self, path: Path) -> None:
-        self.m = _Mcap(path, 4 << 20)
+        self.m = McapWriter(path, 4 << 20)
         self.T = self.m.store.types
         self.f = self.m.factory
         self.n = 0

@@ -18,6 +18,7 @@ from typing import Any, Literal, Mapping
 import yaml
 
 from mapmgr.config import overlay
+from mapmgr.perception.configchoice import ConfigChoiceConfig as _Choice
 from readers.errors import ConfigError
 
 MappingMode = Literal["automated", "manual"]
@@ -53,11 +54,13 @@ class MapManagerConfig:
     initial_variance_theta: float = 0.0025  # rad²
     use_global_tracker: bool = True
     record_imgs_and_pc: bool = True
-    config_criterion: ConfigCriterion = "range"
-    range_thr: float = 10.0  # m: beyond this the long-distance (outdoor) configuration is used
-    ssim_thr: float = 0.5
-    psnr_thr: float = 20.0  # dB
-    num_depth_imgs: int = 5
+    # The configuration-choice keys sit here under the seed's names; their defaults are the ones the
+    # chooser defines and measured (mapmgr/perception/configchoice.py), so they exist once.
+    config_criterion: ConfigCriterion = _Choice.config_criterion
+    range_thr: float = _Choice.range_thr  # m: beyond this the long-distance (outdoor) config is used
+    ssim_thr: float = _Choice.ssim_thr
+    psnr_thr: float = _Choice.psnr_thr  # dB
+    num_depth_imgs: int = _Choice.num_depth_imgs
     tracker: TrackerConfig = TrackerConfig()
     graph_optimization: GraphOptConfig = GraphOptConfig()
 

@@ -170,7 +170,7 @@ class Actions(RecognitionMixin):
         try:
             e.tracker.start(e.topo, e.current_map)
         except TopologyError:
-            e.tracker._map_id = None  # a map without a chain to the world: no global pose
+            e.tracker.stop()  # a map without a chain to the world: no global pose
         e.last_sample_ns = None
 
     def _store_candidate(self, step, tx) -> None:

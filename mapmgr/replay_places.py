@@ -18,7 +18,6 @@ from __future__ import annotations
 from collections import deque
 from dataclasses import dataclass
 
-import cv2
 import numpy as np
 
 from mapmgr.perception.icp import IcpConfig, register
@@ -26,9 +25,6 @@ from mapmgr.perception.matcher import Features, MatcherConfig, decide, extract_f
 from mapmgr.perception.errors import PerceptionError
 from mapmgr.tracker import SearchHit
 from readers.records import Image
-
-
-MATCH_RNG_SEED = 0
 
 
 def place_key(kind: str, place_id: int) -> str:
@@ -101,10 +97,6 @@ class PlaceCheck:
         except PerceptionError:
             return None
         for i, (_, _, stored) in enumerate(self.stored):
-            # FLANN's randomised kd-trees draw from OpenCV's global RNG: without a fixed seed per
-            # pair a score depends on every match computed before it in the process, and a resumed
-            # replay would not repeat the interrupted one
-            cv2.setRNGSeed(MATCH_RNG_SEED)
             self._scores[i].append(match_features(stored, current, self.cfg).score)
         self._n += 1
         if self._n < self.cfg.num_last_imgs and not self._settled():

@@ -129,7 +129,22 @@ def slam_db_path(workspace: str | Path, map_id: int) -> Path:
 
 # --- opening, schema checks, locking ------------------------------------------------------
 def _probe(db: Path) -> int:
-    """The schema version of an existing file, read-only; raises SchemaError when unusable."""
+    """The schema version of an existing file, read-only; raises SchemaError when unusable.
+
+    A read-only look at a WAL database makes SQLite create empty ``-wal``/``-shm`` side files;
+    those this probe created are removed again, so a refused workspace is left as it was."""
+    wal, shm = db.with_name(db.name + "-wal"), db.with_name(db.name + "-shm")
+    had_wal, had_shm = wal.exists(), shm.exists()
+    try:
+        return _probe_open(db)
+    finally:
+        if not had_wal and wal.exists() and wal.stat().st_size == 0:
+            wal.unlink(missing_ok=True)
+        if not had_shm and not wal.exists():  # no WAL left: nobody else is using the index
+            shm.unlink(missing_ok=True)
+
+
+def _probe_open(db: Path) -> int:
     try:
         con = sqlite3.connect(f"file:{db}?mode=ro", uri=True)
     except sqlite3.Error as e:

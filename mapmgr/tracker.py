@@ -73,6 +73,13 @@ class GlobalTracker:
         self._require_started()
         return self._T_world_map
 
+    def stop(self) -> None:
+        """No global pose until the next ``start`` (a map with no chain to the world yet)."""
+        self._map_id = None
+        self._T_world_map = None
+        self._path = []
+        self.last = None
+
     def start(self, topology: Topology, map_id: int) -> None:
         """Start_Mapping: the chain from the world to ``map_id`` (recomputed on every start)."""
         weight = self.cfg.tracker.path_weight

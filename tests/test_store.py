@@ -135,6 +135,19 @@ def test_newer_schema_is_refused_and_file_untouched(tmp_path):
     assert not (tmp_path / f"{DB_NAME}-wal").exists()
 
 
+def test_newer_wal_workspace_is_refused_without_leaving_side_files(tmp_path):
+    chain_workspace(tmp_path)
+    con = sqlite3.connect(tmp_path / DB_NAME)
+    con.execute("PRAGMA user_version=7")  # the workspace stays in WAL mode
+    con.close()
+    listing = sorted(p.name for p in tmp_path.iterdir())
+    before = sha(tmp_path / DB_NAME)
+    with pytest.raises(SchemaError, match="newer mapmgr"):
+        Workspace.open(tmp_path)
+    assert sha(tmp_path / DB_NAME) == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == listing
+
+
 @pytest.mark.parametrize("content", [b"", b"garbage" * 1000, b"SQLite format 3\x00" + b"\x07" * 5000])
 def test_corrupt_or_foreign_file_is_refused_and_untouched(tmp_path, content):
     (tmp_path / DB_NAME).write_bytes(content)

@@ -176,6 +176,9 @@ def extract_features(pixels: np.ndarray, cfg: MatcherConfig = MatcherConfig()) -
     return Features(xy, desc, cfg.detector, (int(gray.shape[0]), int(gray.shape[1])))
 
 
+RNG_SEED = 0
+
+
 def _knn_matcher(detector: str):
     """Exact brute force for AKAZE's binary descriptors; a FLANN kd-forest for SIFT (about 5x
     faster at a few thousand descriptors, and deterministic for a fixed OpenCV build)."""
@@ -237,6 +240,10 @@ def match_features(a: Features, b: Features, cfg: MatcherConfig = MatcherConfig(
     """Match ``b`` (current) against ``a`` (stored). The model maps points of b to a."""
     if a.detector != b.detector:
         raise PerceptionError(f"cannot match {a.detector} features against {b.detector} features")
+    # FLANN's randomised kd-trees and RANSAC draw from OpenCV's global RNG: seed it per pair so a
+    # score depends only on the two images, not on every match computed before in the process
+    # (a resumed replay must repeat the interrupted one).
+    cv2.setRNGSeed(RNG_SEED)
     ia, ib = _ratio_matches(a, b, cfg.nndr())
     pa, pb = a.keypoints_xy[ia], b.keypoints_xy[ib]
     if cfg.geometric_check == "none":
