@@ -3,7 +3,7 @@
 #
 # Installs whatever is missing on a fresh Debian machine with Python 3.11 (the Debian libraries the
 # wheels need, a virtualenv in .venv, the package with its test extras), then runs:
-#   demo   the main job on the committed sample log
+#   demo   the main job on the committed sample log (replay, save-maps, graph into out/campus)
 #   test   the test suite (pytest; extra args go to pytest)
 #   bench  the benchmarks (figures and ratios against baselines measured in the same run)
 set -euo pipefail
@@ -56,9 +56,13 @@ export MPLBACKEND=Agg
 
 case "$MODE" in
   demo)
-    OUT=${1:-out/demo}
-    mkdir -p "$OUT"
-    mapmgr info sample_logs/campus/campus.mcap
+    # The main job: replay the committed campus log (the seed's Fig. 1 tour) through the Map
+    # Manager, save every map as map_server .pgm/.yaml, and draw the topological graph.
+    WS=${1:-out/campus}
+    mapmgr info sample_logs/campus.mcap
+    mapmgr replay sample_logs/campus.mcap -w "$WS" --force
+    mapmgr save-maps "$WS" --force
+    mapmgr graph "$WS" --plot "$WS/graph.png"
     ;;
   test)
     set +e
