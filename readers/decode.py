@@ -23,20 +23,21 @@ Decoder = Callable[[object, str, int], tuple]
 NS = 1_000_000_000
 
 
-def fast_constructor(cls):
+def fast_constructor(cls, *, freeze: bool = True):
     """A positional constructor for a frozen record class that fills ``__dict__`` directly and
     then runs ``__post_init__`` (which freezes the arrays) — the same object the dataclass
     ``__init__`` builds, at about half the cost (the frozen ``__init__`` goes through
     ``object.__setattr__`` once per field). Every field must be passed. Falls back to the class
-    itself for a slotted class."""
+    itself for a slotted class. ``freeze=False`` skips ``__post_init__``: for callers that pass
+    only read-only arrays (``readers/fastdecode.py``)."""
     if "__slots__" in cls.__dict__ or not hasattr(cls, "__dataclass_fields__"):
         return cls
     names = [f.name for f in fields(cls)]
     body = "".join(f"    d[{n!r}] = {n}\n" for n in names)
     src = (f"def make_{cls.__name__}({', '.join(names)}):\n    obj = new(cls)\n"
            f"    d = obj.__dict__\n{body}    post(obj)\n    return obj\n")
-    scope = {"new": object.__new__, "cls": cls,
-             "post": getattr(cls, "__post_init__", lambda obj: None)}
+    post = getattr(cls, "__post_init__", None) if freeze else None
+    scope = {"new": object.__new__, "cls": cls, "post": post or (lambda obj: None)}
     exec(src, scope)  # noqa: S102 - code built from the dataclass's own field names
     return scope[f"make_{cls.__name__}"]
 
@@ -215,18 +216,25 @@ def make_channel(store, key, topic: str, msgtype: str, encoding: str, count: int
 
 
 def iter_channel_records(raw: Iterable[tuple[object, int, bytes]], channels: dict, des: dict,
-                         where: str) -> Iterator[Record]:
+                         where: str, fast: dict | None = None) -> Iterator[Record]:
     """Deserialise and decode ``(channel key, log_time_ns, payload)`` triples, in order.
 
-    ``des`` maps a channel key to its ``payload -> message`` function (rosbags' deserialiser).
+    ``des`` maps a channel key to its ``payload -> message`` function (rosbags' deserialiser);
+    ``fast`` maps some keys to a ``(payload, topic, log_time_ns) -> records`` decoder that reads
+    the raw bytes itself (``readers/fastdecode.py``), used instead.
     """
     key = None
     t = 0
-    plan = {k: (des[k], c.decode, c.topic) for k, c in channels.items()}
+    fast = fast or {}
+    plan = {k: (None, fast[k], c.topic) if fast.get(k) else (des[k], c.decode, c.topic)
+            for k, c in channels.items()}
     try:
         for key, t, data in raw:
             deserialize, decode, topic = plan[key]
-            yield from decode(deserialize(data), topic, t)
+            if deserialize is None:
+                yield from decode(data, topic, t)
+            else:
+                yield from decode(deserialize(data), topic, t)
     except LogFormatError:
         raise
     except Exception as exc:  # rosbags SerdeError, struct.error, storage errors on a cut file

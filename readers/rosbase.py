@@ -15,6 +15,7 @@ from typing import Iterator, Sequence
 from readers.base import TopicInfo
 from readers.decode import IMAGE_TYPES, Channel, image_kind, iter_channel_records
 from readers.errors import LogFormatError, MapmgrError, TopicError
+from readers.fastdecode import fast_decoder, rosbags_path
 from readers.records import Record
 from readers.typesys import deserializer
 
@@ -154,7 +155,9 @@ class RosReaderBase:
             return iter(())
         deser = {k: deserializer(self.stores[c.encoding], c.encoding, c.msgtype)
                  for k, c in chosen.items()}
-        return iter_channel_records(self._raw(set(chosen)), chosen, deser, str(self.path))
+        fast = {k: fast_decoder(self.stores[c.encoding], c.encoding, c.msgtype,
+                                rosbags_path(deser[k], c.decode)) for k, c in chosen.items()}
+        return iter_channel_records(self._raw(set(chosen)), chosen, deser, str(self.path), fast)
 
     def iter_stamps(self) -> Iterator[tuple[Channel, int, int | None]]:
         """(channel, log_time_ns, header stamp_ns or None) of every message, without decoding."""
