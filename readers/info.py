@@ -10,6 +10,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Callable, Iterable
 
+from readers.carmen import CarmenReader
 from readers.decode import is_static_topic
 from readers.open import make_reader
 from readers.rosbase import RosReaderBase
@@ -141,6 +142,8 @@ def log_info(path: str | Path, *, progress: Callable[[int], None] | None = None,
             progress(n % progress_every)
         extra = [f"channel {c} uses a message encoding mapmgr does not decode"
                  for c in getattr(reader, "unsupported", [])]
+        if isinstance(reader, CarmenReader):  # lines the reader skipped, with counts
+            extra += [f"{path}: skipped {w}" for w in reader.warnings()]
         ordered = [stats[k] for k in sorted(stats)]
         expects_tf = isinstance(reader, RosReaderBase) or any(
             t.record_type == "Transform" for t in ordered)

@@ -117,3 +117,12 @@ def test_carmen_log_gets_no_tf_warning(shared_data):
     assert res.format == "carmen" and res.compression == "gzip"
     assert not any("tf_static" in w for w in res.warnings)
     assert {t.name: t.count for t in res.topics}["/carmen/FLASER"] == 440
+
+
+def test_carmen_skipped_lines_are_reported(shared_data):
+    # FR079 repeats each corrected pose as an ODOM line with a zero timestamp after every FLASER
+    # (4791 of them, see the data README's counts: 9725 ODOM, 4934 in time order)
+    res = log_info(shared_data / "carmen/freiburg-079-corrected.log.gz")
+    skipped = [w for w in res.warnings if "skipped backwards log time (ODOM)" in w]
+    assert len(skipped) == 1 and ": 4791 lines" in skipped[0]
+    assert {t.name: t.count for t in res.topics}["/carmen/ODOM"] == 9725 - 4791
