@@ -21,6 +21,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
+import yaml
+
 from mapmgr import mmconfig
 from mapmgr.config import load_yaml
 from mapmgr.perception.configchoice import ConfigChoiceConfig
@@ -83,6 +85,15 @@ def load_config(path: str | Path | None = None, values: dict | None = None) -> m
     if rc.local_covariance not in ("slam", "initial"):
         raise ConfigError(f"{where}.replay.local_covariance: expected slam or initial, got {rc.local_covariance!r}")
     return cfg
+
+
+def dump_config(cfg: mmconfig.EffectiveConfig) -> str:
+    """The effective configuration as YAML that ``load_config`` reads back: the seed's
+    configuration-choice keys appear once, at the top level."""
+    plain = mmconfig.to_plain(cfg)
+    for k in SEED_CHOICE_KEYS:
+        plain["config_choice"].pop(k, None)
+    return yaml.safe_dump(plain, sort_keys=False, default_flow_style=False)
 
 
 def choice_config(cfg: mmconfig.EffectiveConfig) -> ConfigChoiceConfig:
