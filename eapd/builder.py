@@ -1,0 +1,142 @@
+"""The map-building stage: scans + a pose source -> the polygon map, one record at a time.
+
+``MapBuilder.update(record)`` takes laser scans and pose records (``Pose2D`` laser poses of a
+CARMEN log, ``Odometry``, or ``Transform`` from a fixed frame). Scans wait until the pose track
+has passed their stamp, then get an interpolated pose and are merged; scans without a pose are
+skipped and reported as ``ScanSkipped`` events with the reason. ``finish()`` settles the rest.
+"""
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+from typing import Iterable, Literal
+
+import numpy as np
+
+from eapd.config import MapConfig
+from eapd.errors import PoseMissingError
+from eapd.polymap import PolygonMap
+from eapd.poses import PoseTrack, pose_of_record
+from readers.records import LaserScan, Record
+
+PoseSource = Literal["log", "odom", "tf"]
+
+
+@dataclass(frozen=True)
+class ScanIntegrated:
+    stamp_ns: int
+    n_beams: int
+    n_invalid: int
+    T_map_laser: tuple
+
+
+@dataclass(frozen=True)
+class ScanSkipped:
+    stamp_ns: int
+    reason: str
+
+
+class MapBuilder:
+    def __init__(self, config: MapConfig | None = None, *, pose_source: PoseSource = "log",
+                 scan_topic: str | None = None, tf_frame: str | None = None,
+                 T_base_laser: np.ndarray | None = None, max_pending: int = 10_000,
+                 max_pose_gap_ns: int = 500_000_000, merge: str = "tree") -> None:
+        self.map = PolygonMap(config, merge=merge)
+        self.pose_source = pose_source
+        self.scan_topic = scan_topic
+        self.tf_frame = tf_frame
+        self.T_base_laser = T_base_laser
+        self.track = PoseTrack(max_gap_ns=max_pose_gap_ns)
+        self._pending: deque[LaserScan] = deque()
+        self._max_pending = max_pending
+        self.n_integrated = 0
+        self.n_skipped = 0
+        self.n_invalid_beams = 0
+
+    def update(self, record: Record) -> list:
+        if isinstance(record, LaserScan):
+            if self.scan_topic is None or record.topic == self.scan_topic:
+                self._pending.append(record)
+                return self._drain(final=len(self._pending) > self._max_pending)
+            return []
+        pose = pose_of_record(record, self.pose_source, self.tf_frame, self.T_base_laser)
+        if pose is None:
+            return []
+        self.track.add(record.stamp_ns, pose)
+        return self._drain(final=False)
+
+    def finish(self) -> list:
+        return self._drain(final=True)
+
+    def _drain(self, final: bool) -> list:
+        events = []
+        while self._pending and (final or self.track.covers(self._pending[0].stamp_ns)):
+            events.append(self._integrate(self._pending.popleft()))
+        if self._pending:
+            self.track.drop_before(self._pending[0].stamp_ns)
+        return events
+
+    def _integrate(self, scan: LaserScan):
+        try:
+            T = self.track.at(scan.stamp_ns)
+        except PoseMissingError as e:
+            self.n_skipped += 1
+            return ScanSkipped(scan.stamp_ns, str(e))
+        sp = self.map.add_scan(scan, T)
+        self.n_integrated += 1
+        self.n_invalid_beams += sp.n_invalid
+        return ScanIntegrated(scan.stamp_ns, sp.n_beams, sp.n_invalid, tuple(T))
+
+
+def build_from_records(records: Iterable[Record], builder: MapBuilder, on_event=None) -> MapBuilder:
+    """Feed a whole record stream through ``builder`` (``on_event`` sees every event)."""
+    for rec in records:
+        for ev in builder.update(rec):
+            if on_event:
+                on_event(ev)
+    for ev in builder.finish():
+        if on_event:
+            on_event(ev)
+    return builder
+
+
+
+@dataclass(frozen=True)
+class BuildResult:
+    snapshot: "object"  # MapSnapshot
+    n_integrated: int
+    n_skipped: int
+    n_invalid_beams: int
+    first_skip_reasons: tuple  # up to 5 reasons, for the report
+
+
+def build_map(records: Iterable[Record], config: MapConfig | None = None, *,
+              pose_source: PoseSource = "log", scan_topic: str | None = None,
+              tf_frame: str | None = None, T_base_laser: np.ndarray | None = None,
+              on_event=None) -> BuildResult:
+    """A whole record stream -> the polygon map (the library call behind ``eapd build``)."""
+    builder = MapBuilder(config, pose_source=pose_source, scan_topic=scan_topic,
+                         tf_frame=tf_frame, T_base_laser=T_base_laser)
+    reasons: list[str] = []
+
+    def see(ev):
+        if isinstance(ev, ScanSkipped) and len(reasons) < 5:
+            reasons.append(ev.reason)
+        if on_event:
+            on_event(ev)
+
+    build_from_records(records, builder, see)
+    return BuildResult(builder.map.snapshot(), builder.n_integrated, builder.n_skipped,
+                       builder.n_invalid_beams, tuple(reasons))
+
+
+def build_from_posed_scans(pairs: Iterable[tuple[LaserScan, np.ndarray]],
+                           config: MapConfig | None = None) -> BuildResult:
+    """Scans that already carry their laser pose (e.g. from a SLAM run)."""
+    pm = PolygonMap(config)
+    n = n_invalid = 0
+    for scan, T in pairs:
+        sp = pm.add_scan(scan, np.asarray(T, dtype=float))
+        n += 1
+        n_invalid += sp.n_invalid
+    return BuildResult(pm.snapshot(), n, 0, n_invalid, ())

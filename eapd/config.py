@@ -1,0 +1,47 @@
+"""Typed EAPD configuration: the seed's parameter names and values (thesis 5.2, params_set.yaml).
+
+``robot_radius`` 0.2 m, ``poly_epsilon`` 0.05 m and ``map_laser_range`` 5.0 m are the values the
+thesis used; ``clean_map`` defaults to false as in the EAPD package. The remaining fields are
+this implementation's own knobs, named with their units.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+
+@dataclass(frozen=True)
+class MapConfig:
+    robot_radius: float = 0.2  # m; C-space is the free space offset inward by this
+    poly_epsilon: float = 0.05  # m; the map boundary stays within this of the scans' free space
+    map_laser_range: float = 5.0  # m; beams longer than this (or without return) end in frontiers
+    clean_map: bool = False  # drop obstacles that lie inside space already seen free
+    obstacle_edge_factor: float = 12.0  # an edge between two returns is an obstacle when shorter
+    obstacle_edge_min_m: float = 0.10  # than max(min_m, factor * range * beam_step)
+    min_frontier_length_m: float = 0.3  # shorter frontier pieces are not goals
+    min_hole_area_m2: float = 0.0025  # holes smaller than poly_epsilon^2 are dropped from the map
+    min_cspace_area_m2: float = 0.01  # smaller C-space pieces are dropped (noise islands)
+    batch_scans: int = 16  # scans unioned in one Clipper sweep before merging into their tile
+
+
+@dataclass(frozen=True)
+class PlannerConfig:
+    strategy: Literal["nearest", "information_gain"] = "nearest"
+    frontier_reach_tolerance_m: float = 0.15  # a frontier is reachable if C-space comes this close
+    #   (beyond robot_radius) to it
+    start_snap_m: float = 0.3  # a start this close to the C-space is moved onto it
+    information_gain_lambda: float = 0.2  # 1/m; utility = gain * exp(-lambda * path length)
+
+
+@dataclass(frozen=True)
+class ExploreConfig:
+    map: MapConfig = field(default_factory=MapConfig)
+    planner: PlannerConfig = field(default_factory=PlannerConfig)
+    body_radius_m: float = 0.15  # the simulated robot's bumper; robot_radius plans with a margin
+    speed_mps: float = 0.5
+    scan_period_s: float = 0.2
+    replan_period_s: float = 2.0
+    max_time_s: float = 1800.0
+    max_plan_failures_in_row: int = 20  # then the run stops (each failure blacklists a goal)
+    coverage_goal: float = 0.95
+    grid_resolution_m: float = 0.05  # for coverage and the grid baseline

@@ -1,0 +1,198 @@
+"""Closed-loop exploration (the whole EAPD loop with a simulator instead of the robot).
+
+The loop is the same for every map representation: scan, integrate, (re)plan to a frontier,
+follow the path in straight segments at ``speed_mps``, scanning every ``scan_period_s``.
+Strategies differ in their map and planner: ``PolygonStrategy`` is EAPD (polygon map, C-space,
+visibility graph); ``eapd.grid_explore.GridStrategy`` is the explore_lite-style grid baseline.
+
+The world enters through two callables: ``sensor(pose_xyyaw, t_s) -> LaserScan`` and
+``clearance(xy) -> metres to the nearest wall`` (the simulated robot stops rather than drive
+closer than ``body_radius_m`` to a wall: a blocked path, whose goal is blacklisted).
+Compute time is measured only when the caller passes a ``clock`` (no wall clock otherwise).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable, Protocol
+
+import numpy as np
+
+from eapd.clipper import Region
+from eapd.config import ExploreConfig
+from eapd.errors import ExplorationFinished, PlanningError
+from eapd.frontiers import select_frontier
+from eapd.polymap import PolygonMap
+from eapd.visgraph import VisibilityGraph
+from readers.records import LaserScan
+
+
+class Strategy(Protocol):
+    name: str
+
+    def integrate(self, scan: LaserScan, pose_xyyaw: np.ndarray) -> None: ...
+
+    def plan(self, robot_xy: np.ndarray, exclude_xy: list) -> np.ndarray: ...
+
+    def covered_m2(self, truth: Region) -> float: ...
+
+    def memory_bytes(self) -> dict: ...
+
+
+class PolygonStrategy:
+    name = "eapd-polygon"
+
+    def __init__(self, cfg: ExploreConfig) -> None:
+        self.cfg = cfg
+        self.map = PolygonMap(cfg.map)
+
+    def integrate(self, scan, pose_xyyaw) -> None:
+        self.map.add_scan(scan, pose_xyyaw)
+
+    def plan(self, robot_xy, exclude_xy) -> np.ndarray:
+        snap = self.map.snapshot()
+        graph = VisibilityGraph(snap.cspace())
+        _, path = select_frontier(snap, robot_xy, self.cfg.planner, graph, exclude_xy)
+        return path.points_m
+
+    def covered_m2(self, truth: Region) -> float:
+        return self.map.raw_free().intersection(truth).area_m2()
+
+    def memory_bytes(self) -> dict:
+        s = self.map.snapshot()
+        n = s.free.n_vertices() + sum(len(l) for l in s.obstacle_lines_m + s.frontier_lines_m)
+        return {"vertices": n, "float64_bytes": 16 * n}
+
+
+@dataclass
+class ExploreResult:
+    strategy: str
+    finished: bool  # True: no frontier qualified any more (the seed's "exploration finished")
+    stop_reason: str
+    time_s: float
+    path_length_m: float
+    coverage: float
+    coverage_log: list = field(default_factory=list)  # (t_s, path_m, coverage)
+    track_xyyaw: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    scans: list = field(default_factory=list)  # (LaserScan, pose) for the run log
+    n_plans: int = 0
+    n_blocked: int = 0
+    n_plan_failures: int = 0
+    compute_s: float = 0.0
+    path_to_95_m: float | None = None
+    time_to_95_s: float | None = None
+    memory: dict = field(default_factory=dict)
+
+
+class _Run:
+    """Explicit state of one exploration run."""
+
+    def __init__(self, strategy: Strategy, sensor, clearance, start_xyyaw, truth: Region,
+                 cfg: ExploreConfig, clock) -> None:
+        self.s, self.sensor, self.clearance, self.cfg, self.clock = strategy, sensor, clearance, cfg, clock
+        self.pose = np.asarray(start_xyyaw, dtype=float).copy()
+        self.truth, self.truth_m2 = truth, truth.area_m2()
+        self.t_s = 0.0
+        self.res = ExploreResult(strategy.name, False, "", 0.0, 0.0, 0.0)
+        self.track = [self.pose.copy()]
+        self.excluded: list = []
+
+    def timed(self, fn, *a):
+        if self.clock is None:
+            return fn(*a)
+        t0 = self.clock()
+        try:
+            return fn(*a)
+        finally:
+            self.res.compute_s += self.clock() - t0
+
+    def scan(self) -> None:
+        scan = self.sensor(self.pose, self.t_s)
+        self.res.scans.append((scan, self.pose.copy()))
+        self.timed(self.s.integrate, scan, self.pose.copy())
+
+    def log_coverage(self) -> float:
+        cov = self.timed(self.s.covered_m2, self.truth) / self.truth_m2 if self.truth_m2 > 0 else 0.0
+        self.res.coverage_log.append((self.t_s, self.res.path_length_m, cov))
+        if cov >= self.cfg.coverage_goal and self.res.path_to_95_m is None:
+            self.res.path_to_95_m, self.res.time_to_95_s = self.res.path_length_m, self.t_s
+        return cov
+
+    def step_to(self, xy: np.ndarray) -> bool:
+        """Advance one step towards xy; False when the robot would get too close to a wall."""
+        d = xy - self.pose[:2]
+        dist = float(np.hypot(*d))
+        step = min(dist, self.cfg.speed_mps * self.cfg.scan_period_s)
+        if dist > 1e-9:
+            nxt = self.pose[:2] + d / dist * step
+            if self.clearance(nxt) < self.cfg.body_radius_m:
+                return False
+            self.pose = np.array([nxt[0], nxt[1], np.arctan2(d[1], d[0])])
+            self.res.path_length_m += step
+        self.t_s += self.cfg.scan_period_s
+        self.track.append(self.pose.copy())
+        self.scan()
+        return True
+
+
+def run_exploration(strategy: Strategy, sensor: Callable, clearance: Callable, start_xyyaw,
+                    truth: Region, cfg: ExploreConfig | None = None,
+                    clock: Callable[[], float] | None = None) -> ExploreResult:
+    cfg = cfg or ExploreConfig()
+    run = _Run(strategy, sensor, clearance, start_xyyaw, truth, cfg, clock)
+    for k in range(4):  # look around once: the laser may not cover 360 deg
+        run.pose[2] = float(start_xyyaw[2]) + k * np.pi / 2
+        run.scan()
+        run.t_s += cfg.scan_period_s
+    run.log_coverage()
+    failures_in_row = 0
+    while run.t_s < cfg.max_time_s:
+        try:
+            path = run.timed(strategy.plan, run.pose[:2].copy(), run.excluded)
+            run.res.n_plans += 1
+            failures_in_row = 0
+        except ExplorationFinished:
+            run.res.finished, run.res.stop_reason = True, "no frontier qualifies"
+            break
+        except PlanningError as e:
+            run.res.n_plan_failures += 1
+            failures_in_row += 1
+            if failures_in_row > cfg_max_failures(cfg):
+                run.res.stop_reason = f"planning keeps failing: {e}"
+                break
+            run.t_s += cfg.scan_period_s
+            run.scan()
+            continue
+        _follow(run, path)
+        run.log_coverage()
+    else:
+        run.res.stop_reason = f"time limit {cfg.max_time_s} s"
+    res = run.res
+    res.time_s, res.coverage = run.t_s, run.log_coverage()
+    res.track_xyyaw = np.vstack(run.track)
+    res.memory = strategy.memory_bytes()
+    return res
+
+
+def cfg_max_failures(cfg: ExploreConfig) -> int:
+    """Consecutive planning failures tolerated (each one blacklists a goal in the baseline)."""
+    return cfg.max_plan_failures_in_row
+
+
+def _follow(run: _Run, path: np.ndarray) -> None:
+    """Drive along the path until its end or ``replan_period_s``; a blocked step blacklists
+    the goal (the simulated robot cannot fit)."""
+    t_end = run.t_s + run.cfg.replan_period_s
+    if float(np.hypot(*np.diff(path, axis=0).T).sum()) < 0.05:
+        # at the goal and its frontier is still there: looking from here does not clear it
+        run.excluded.append(path[-1].copy())
+        run.t_s += run.cfg.scan_period_s
+        run.scan()
+        return
+    for wp in path[1:]:
+        while np.hypot(*(wp - run.pose[:2])) > 1e-6:
+            if not run.step_to(wp):
+                run.res.n_blocked += 1
+                run.excluded.append(path[-1].copy())
+                return
+            if run.t_s >= t_end:
+                return

@@ -1,0 +1,199 @@
+"""Frontier goals and their selection (the seed's planner node, 2.2.1).
+
+A frontier line is a piece of the free-space boundary that is not an obstacle (already long
+enough: see ``MapSnapshot``). It becomes a goal candidate at the C-space point nearest to it;
+it qualifies when that point is within ``robot_radius + frontier_reach_tolerance_m`` of the
+frontier (the robot can get there and look) and a path leads to it. Strategies:
+
+* ``nearest``: the qualifying frontier with the shortest path (the default);
+* ``information_gain``: maximise ``gain * exp(-lambda * path_length)``, where ``gain`` is
+  the area within ``map_laser_range`` of the goal not yet known as free space.
+
+No qualifying frontier raises ``ExplorationFinished``.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from eapd.clipper import Region
+from eapd.config import PlannerConfig
+from eapd.errors import ExplorationFinished, PlanningError, StartNotFreeError
+from eapd.polygons import polyline_length_m
+from eapd.polymap import MapSnapshot
+from eapd.visgraph import Path, VisibilityGraph
+
+_SAMPLE_STEP_M = 0.1
+_INWARD_M = 0.005  # goals sit this far inside the C-space boundary
+
+
+@dataclass(frozen=True)
+class FrontierGoal:
+    frontier_index: int
+    goal_xy: np.ndarray
+    frontier_length_m: float
+    reach_m: float  # distance from the goal to the frontier
+    path_length_m: float = np.inf
+    gain_m2: float = 0.0
+    utility: float = 0.0
+
+
+def _edges(region: Region):
+    a_list, b_list = [], []
+    for r in region.rings_m():
+        a_list.append(r)
+        b_list.append(np.roll(r, -1, axis=0))
+    if not a_list:
+        return np.zeros((0, 2)), np.zeros((0, 2))
+    return np.vstack(a_list), np.vstack(b_list)
+
+
+def _resample(line: np.ndarray, step_m: float) -> np.ndarray:
+    seg = np.hypot(*np.diff(line, axis=0).T)
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    n = max(2, int(np.ceil(s[-1] / step_m)) + 1)
+    t = np.linspace(0.0, s[-1], n)
+    return np.column_stack([np.interp(t, s, line[:, 0]), np.interp(t, s, line[:, 1])])
+
+
+def nearest_on_edges(pts: np.ndarray, a: np.ndarray, b: np.ndarray):
+    """For each point: (nearest point on any edge, its distance, the edge index)."""
+    ab = b - a
+    L2 = np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-18)
+    t = np.clip(np.einsum("pij,ij->pi", pts[:, None, :] - a[None], ab) / L2, 0.0, 1.0)
+    proj = a[None] + t[..., None] * ab[None]
+    d = np.hypot(*(proj - pts[:, None, :]).transpose(2, 0, 1))
+    e = np.argmin(d, axis=1)
+    k = np.arange(len(pts))
+    return proj[k, e], d[k, e], e
+
+
+def frontier_goals(snapshot: MapSnapshot, cfg: PlannerConfig,
+                   cspace: Region | None = None) -> list[FrontierGoal]:
+    """A goal point in ``cspace`` (default: the whole C-space; pass the robot's piece of it
+    to ask what the robot can reach) for every frontier it comes close enough to."""
+    cspace = snapshot.cspace() if cspace is None else cspace
+    a, b = _edges(cspace)
+    if len(a) == 0:
+        return []
+    reach_max = snapshot.config.robot_radius + cfg.frontier_reach_tolerance_m
+    goals = []
+    for i, line in enumerate(snapshot.frontier_lines_m):
+        samples = _resample(line, _SAMPLE_STEP_M)
+        proj, dist, edge = nearest_on_edges(samples, a, b)
+        j = int(np.argmin(dist))
+        if dist[j] > reach_max:
+            continue
+        e = b[edge[j]] - a[edge[j]]
+        inward = np.array([-e[1], e[0]]) / max(np.hypot(*e), 1e-12)  # free space is on the left
+        g = proj[j] + _INWARD_M * inward
+        if not cspace.contains_xy(*g):
+            g = proj[j]
+        goals.append(FrontierGoal(i, g, polyline_length_m(line), float(dist[j])))
+    return goals
+
+
+def information_gain_m2(snapshot: MapSnapshot, goal_xy, n_rays: int = 90) -> float:
+    """Unknown area the laser could see from the goal: rays of ``map_laser_range`` stop at
+    known obstacle lines; the area they sweep minus the known free space (optimistic, as
+    unknown space may hide obstacles)."""
+    R = snapshot.config.map_laser_range
+    g = np.asarray(goal_xy, dtype=float)
+    ang = np.linspace(0, 2 * np.pi, n_rays, endpoint=False)
+    d = np.column_stack([np.cos(ang), np.sin(ang)])
+    reach = np.full(n_rays, R)
+    lines = [l for l in snapshot.obstacle_lines_m if len(l) >= 2]
+    if lines:
+        a = np.vstack([l[:-1] for l in lines])
+        e = np.vstack([np.diff(l, axis=0) for l in lines])
+        near = np.hypot(*(np.minimum(np.abs(a - g), np.abs(a + e - g))).T) <= R + np.hypot(*e.T)
+        a, e = a[near], e[near]
+        den = d[:, None, 0] * e[None, :, 1] - d[:, None, 1] * e[None, :, 0]
+        ap = a[None] - g
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = (ap[..., 0] * e[None, :, 1] - ap[..., 1] * e[None, :, 0]) / den
+            u = (ap[..., 0] * d[:, None, 1] - ap[..., 1] * d[:, None, 0]) / den
+        ok = (np.abs(den) > 1e-12) & (t > 1e-6) & (u >= 0) & (u <= 1)
+        if ok.size:
+            reach = np.minimum(reach, np.where(ok, t, np.inf).min(axis=1))
+    fan = Region.from_rings([g + d * reach[:, None]])
+    return max(0.0, fan.area_m2() - fan.intersection(snapshot.free).area_m2())
+
+
+def select_frontier(snapshot: MapSnapshot, robot_xy, cfg: PlannerConfig | None = None,
+                    graph: VisibilityGraph | None = None,
+                    exclude_xy: Sequence = (), exclude_radius_m: float = 0.5) -> tuple[FrontierGoal, Path]:
+    """The next exploration goal and the path to it; ``ExplorationFinished`` if none qualifies.
+
+    Goals within ``exclude_radius_m`` of a point of ``exclude_xy`` (goals that failed before)
+    do not qualify.
+    """
+    cfg = cfg or PlannerConfig()
+    graph = graph or VisibilityGraph(snapshot.cspace())
+    start = _snap_start(graph, np.asarray(robot_xy, dtype=float), cfg.start_snap_m)
+    lengths, s = graph.distances_from(start)
+    piece = graph.component_of(start)
+    own = graph.cspace.components()[piece] if piece is not None else graph.cspace
+    reachable = _optimistic_piece(snapshot, start)
+    scored = []
+    bad = np.asarray(exclude_xy, dtype=float).reshape(-1, 2)
+    for g in frontier_goals(snapshot, cfg, own):
+        if len(bad) and np.hypot(*(bad - g.goal_xy).T).min() < exclude_radius_m:
+            continue
+        if not _touches(reachable, snapshot.frontier_lines_m[g.frontier_index]):
+            continue  # behind a gap narrower than 2 * robot_radius: the robot cannot fit
+        L = graph.path_length_to(lengths, s, g.goal_xy)
+        if not np.isfinite(L):
+            continue  # unreachable: another piece of the C-space
+        gain = information_gain_m2(snapshot, g.goal_xy) if cfg.strategy == "information_gain" else 0.0
+        util = gain * np.exp(-cfg.information_gain_lambda * L) if cfg.strategy == "information_gain" else -L
+        scored.append(FrontierGoal(g.frontier_index, g.goal_xy, g.frontier_length_m, g.reach_m, L, gain, util))
+    if not scored:
+        raise ExplorationFinished(f"exploration finished: none of {len(snapshot.frontier_lines_m)} "
+                                  "frontiers is large enough and reachable in the C-space")
+    best = max(scored, key=lambda g: g.utility)
+    return best, graph.plan(start, best.goal_xy)
+
+
+def _optimistic_piece(snapshot: MapSnapshot, xy: np.ndarray) -> Region:
+    """The piece of the optimistic C-space the robot is in (or nearest to)."""
+    pieces = snapshot.optimistic_cspace().components()
+    for p in pieces:
+        if p.contains_xy(*xy):
+            return p
+    best, best_d = Region.empty(), np.inf
+    for p in pieces:
+        a, b = _edges(p)
+        d = nearest_on_edges(xy[None], a, b)[1][0]
+        if d < best_d:
+            best, best_d = p, d
+    return best
+
+
+def _touches(piece: Region, line: np.ndarray, tol_m: float = 0.05) -> bool:
+    """Some point of the frontier line lies in the piece or within ``tol_m`` of it."""
+    a, b = _edges(piece)
+    if len(a) == 0:
+        return False
+    samples = _resample(line, _SAMPLE_STEP_M)
+    return bool(nearest_on_edges(samples, a, b)[1].min() <= tol_m
+                or any(piece.contains_xy(*p) for p in samples[:: max(1, len(samples) // 8)]))
+
+
+def _snap_start(graph: VisibilityGraph, xy: np.ndarray, snap_m: float) -> np.ndarray:
+    """The robot's position, moved onto the C-space when it is slightly outside it."""
+    if graph.cspace.contains_xy(*xy):
+        return xy
+    a, b = _edges(graph.cspace)
+    if len(a) == 0:
+        raise PlanningError("the C-space is empty: the map has no room for the robot (robot_radius too large?)")
+    proj, dist, edge = nearest_on_edges(xy[None], a, b)
+    if dist[0] > snap_m:
+        raise StartNotFreeError(f"robot at ({xy[0]:.2f}, {xy[1]:.2f}) is {dist[0]:.2f} m outside the "
+                                f"C-space (more than start_snap_m={snap_m})")
+    e = b[edge[0]] - a[edge[0]]
+    inward = np.array([-e[1], e[0]]) / max(np.hypot(*e), 1e-12)
+    p = proj[0] + _INWARD_M * inward
+    return p if graph.cspace.contains_xy(*p) else proj[0]

@@ -1,0 +1,163 @@
+"""Geometry over float rings (metres): simplification, areas, segment tests, validity.
+
+Rings are float64[N,2] arrays without the closing vertex repeated. Nothing here scales to
+integers; that lives in :mod:`eapd.clipper`.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+
+def signed_area_m2(ring: np.ndarray) -> float:
+    x, y = ring[:, 0], ring[:, 1]
+    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
+
+
+def point_segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distances of points p[N,2] to the segment a-b."""
+    ab = b - a
+    L2 = float(ab @ ab)
+    if L2 == 0.0:
+        return np.hypot(*(p - a).T)
+    t = np.clip(((p - a) @ ab) / L2, 0.0, 1.0)
+    d = p - (a + t[:, None] * ab)
+    return np.hypot(d[:, 0], d[:, 1])
+
+
+def simplify_indices(pts: np.ndarray, tol_m: float, fixed: np.ndarray | None = None) -> np.ndarray:
+    """Douglas-Peucker on an open polyline: indices of the kept vertices (ends always kept).
+
+    Every dropped vertex is within ``tol_m`` of the kept polyline. Vertices flagged in
+    ``fixed`` are kept too (the polyline is split there first). All open intervals are split
+    in the same vectorised pass; since intervals are independent this keeps exactly the
+    vertices of the recursive formulation.
+    """
+    n = len(pts)
+    keep = np.zeros(n, dtype=bool) if fixed is None else np.asarray(fixed, dtype=bool).copy()
+    keep[0] = keep[-1] = True
+    if n <= 2 or tol_m <= 0:
+        return np.arange(n) if tol_m <= 0 else np.flatnonzero(keep)
+    idx = np.arange(n)
+    while True:
+        kept = np.flatnonzero(keep)
+        k = np.minimum(np.searchsorted(kept, idx, side="right") - 1, len(kept) - 2)
+        a, b = pts[kept[k]], pts[kept[k + 1]]
+        ab = b - a
+        L2 = np.einsum("ij,ij->i", ab, ab)
+        good = L2 > 0
+        t = np.einsum("ij,ij->i", pts - a, ab) / np.where(good, L2, 1.0)
+        t = np.clip(np.where(good, t, 0.0), 0.0, 1.0)
+        d = np.hypot(*(pts - (a + t[:, None] * ab)).T)
+        d[keep] = -1.0
+        m = np.maximum.reduceat(d, kept[:-1])  # farthest distance per interval
+        hit = (d == m[k]) & (m[k] > tol_m)
+        if not hit.any():
+            return kept
+        first = np.flatnonzero(hit)
+        _, pos = np.unique(k[first], return_index=True)
+        keep[first[pos]] = True
+
+
+def simplify_polyline(pts: np.ndarray, tol_m: float) -> np.ndarray:
+    """Douglas-Peucker: every dropped vertex is within ``tol_m`` of the kept polyline."""
+    return pts[simplify_indices(pts, tol_m)]
+
+
+def simplify_ring_indices(ring: np.ndarray, tol_m: float, fixed: np.ndarray | None = None) -> np.ndarray:
+    """Douglas-Peucker on a closed ring, split at vertex 0 and the vertex farthest from it."""
+    n = len(ring)
+    if n <= 3:
+        return np.arange(n)
+    far = int(np.argmax(np.hypot(*(ring - ring[0]).T)))
+    if far == 0:
+        return np.array([0])
+    fx = np.zeros(n, dtype=bool) if fixed is None else np.asarray(fixed, dtype=bool)
+    ia = simplify_indices(ring[: far + 1], tol_m, fx[: far + 1])
+    closed = np.vstack([ring[far:], ring[:1]])
+    ib = simplify_indices(closed, tol_m, np.concatenate([fx[far:], fx[:1]])) + far
+    return np.concatenate([ia[:-1], ib[:-1]])
+
+
+def simplify_ring(ring: np.ndarray, tol_m: float) -> np.ndarray:
+    return ring[simplify_ring_indices(ring, tol_m)]
+
+
+def polyline_length_m(pts: np.ndarray) -> float:
+    if len(pts) < 2:
+        return 0.0
+    return float(np.hypot(*np.diff(pts, axis=0).T).sum())
+
+
+def point_along(pts: np.ndarray, s_m: float) -> np.ndarray:
+    """The point at arc length ``s_m`` along a polyline (clamped to its ends)."""
+    seg = np.hypot(*np.diff(pts, axis=0).T)
+    cum = np.concatenate([[0.0], np.cumsum(seg)])
+    s = min(max(s_m, 0.0), cum[-1])
+    i = min(int(np.searchsorted(cum, s, side="right")) - 1, len(seg) - 1)
+    t = 0.0 if seg[i] == 0 else (s - cum[i]) / seg[i]
+    return pts[i] + t * (pts[i + 1] - pts[i])
+
+
+def _orient(ax, ay, bx, by, cx, cy):
+    return (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
+
+
+def segments_cross(p1: np.ndarray, p2: np.ndarray, q1: np.ndarray, q2: np.ndarray) -> np.ndarray:
+    """Proper crossings (interiors intersect at one point) between broadcastable segment sets.
+
+    Touching at an end point or collinear overlap does not count; callers that need those
+    handle them separately.
+    """
+    d1 = _orient(q1[..., 0], q1[..., 1], q2[..., 0], q2[..., 1], p1[..., 0], p1[..., 1])
+    d2 = _orient(q1[..., 0], q1[..., 1], q2[..., 0], q2[..., 1], p2[..., 0], p2[..., 1])
+    d3 = _orient(p1[..., 0], p1[..., 1], p2[..., 0], p2[..., 1], q1[..., 0], q1[..., 1])
+    d4 = _orient(p1[..., 0], p1[..., 1], p2[..., 0], p2[..., 1], q2[..., 0], q2[..., 1])
+    return (d1 * d2 < 0) & (d3 * d4 < 0)
+
+
+def ring_edges(rings: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """All edges of the rings as (start[E,2], end[E,2], ring_index[E])."""
+    starts, ends, idx = [], [], []
+    for k, r in enumerate(rings):
+        starts.append(r)
+        ends.append(np.roll(r, -1, axis=0))
+        idx.append(np.full(len(r), k))
+    if not starts:
+        z = np.zeros((0, 2))
+        return z, z, np.zeros(0, dtype=int)
+    return np.vstack(starts), np.vstack(ends), np.concatenate(idx)
+
+
+def count_self_intersections(rings: list[np.ndarray], chunk: int = 512, tol_m: float = 1e-4) -> int:
+    """Proper crossings between any two edges of the rings (0 for a valid polygon set).
+
+    A crossing where an end point lies within ``tol_m`` of the other edge's line is integer
+    rounding (Clipper snaps to 0.1 mm and may leave a vertex a fraction of a unit across an
+    edge it touches), not a self-intersection, and is not counted.
+    """
+    a, b, _ = ring_edges(rings)
+    n = len(a)
+    lo, hi = np.minimum(a, b), np.maximum(a, b)
+    total = 0
+    for s in range(0, n, chunk):
+        e = slice(s, min(s + chunk, n))
+        overlap = ((lo[e, None, 0] <= hi[None, :, 0]) & (hi[e, None, 0] >= lo[None, :, 0])
+                   & (lo[e, None, 1] <= hi[None, :, 1]) & (hi[e, None, 1] >= lo[None, :, 1]))
+        ii, jj = np.nonzero(overlap)
+        ii = ii + s
+        m = jj > ii
+        ii, jj = ii[m], jj[m]
+        if len(ii):
+            hit = segments_cross(a[ii], b[ii], a[jj], b[jj])
+            ii, jj = ii[hit], jj[hit]
+            if len(ii):
+                total += int((_min_end_distance(a[ii], b[ii], a[jj], b[jj]) >= tol_m).sum())
+    return total
+
+
+def _min_end_distance(p1, p2, q1, q2) -> np.ndarray:
+    """Smallest distance of an end point of one segment to the other segment's line."""
+    def dist(a, b, c):
+        ab = b - a
+        return np.abs(_orient(a[:, 0], a[:, 1], b[:, 0], b[:, 1], c[:, 0], c[:, 1])) / np.hypot(ab[:, 0], ab[:, 1])
+    return np.minimum.reduce([dist(q1, q2, p1), dist(q1, q2, p2), dist(p1, p2, q1), dist(p1, p2, q2)])

@@ -1,0 +1,191 @@
+"""The polygon map (the seed's map node): free space and obstacles, kept as two structures.
+
+``PolygonMap.add_scan`` turns a scan into its free polygon and obstacle polylines and feeds
+both into merge trees (flat cost per scan). ``snapshot()`` assembles the published map:
+free space simplified with ``poly_epsilon``, obstacles, the obstacle and frontier pieces of
+the free-space boundary, and (on demand) the C-space.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+from eapd.clipper import Region, buffer_polylines, clip_polylines_inside, clip_polylines_outside
+from eapd.clipper import simplify_rings, union_regions
+from eapd.config import MapConfig
+from eapd.merge_tree import MergeTree, TiledUnion
+from eapd.polygons import polyline_length_m, signed_area_m2, simplify_ring
+from eapd.scan_polygon import ScanPolygon, scan_to_polygon
+from readers.records import LaserScan
+
+
+@dataclass(frozen=True)
+class MapSnapshot:
+    """An immutable view of the polygon map at one moment."""
+
+    config: MapConfig
+    free: Region  # free space, simplified (within poly_epsilon of the scans' union)
+    obstacles: Region  # obstacle bands (obstacle polylines grown by poly_epsilon)
+    obstacle_lines_m: tuple  # pieces of the free boundary on obstacles
+    frontier_lines_m: tuple  # pieces of the free boundary that are not obstacles, long enough
+    n_scans: int
+    _cspace: list = field(default_factory=list, repr=False, compare=False)
+
+    def cspace(self) -> Region:
+        """Free space offset inward by ``robot_radius`` minus obstacles grown by it (cached).
+
+        Mitred joins (never closer to an obstacle than round ones, and far fewer vertices);
+        the result is simplified by ``poly_epsilon / 2`` and shrunk by as much again, so the
+        simplification never moves the boundary towards an obstacle by more than a rounding
+        error; pieces smaller than ``min_cspace_area_m2`` are dropped.
+        """
+        if not self._cspace:
+            cfg = self.config
+            r, tol = cfg.robot_radius, 0.5 * cfg.poly_epsilon
+            c = self.free.offset(-r, round_joins=False)
+            inner = self.interior_obstacles()
+            if not inner.is_empty():  # bands are poly_epsilon wide already
+                c = c.difference(inner.offset(r - cfg.poly_epsilon, round_joins=False))
+            c = simplify_rings(c.rings_m(), tol, simplify_ring).offset(-tol, round_joins=False)
+            pieces = [p for p in c.components() if p.area_m2() >= cfg.min_cspace_area_m2]
+            self._cspace.append(union_regions(pieces) if pieces else Region.empty())
+        return self._cspace[0]
+
+    def optimistic_cspace(self) -> Region:
+        """Free space minus the obstacles grown by ``robot_radius``: frontier edges are not
+        grown, since unknown space may be free. Where two parts of it meet only through a gap
+        between obstacles narrower than ``2 * robot_radius``, they stay apart however much
+        more is seen: the test for frontiers the robot cannot fit through."""
+        if len(self._cspace) < 2:
+            if not self._cspace:
+                self.cspace()
+            r = self.config.robot_radius
+            grown = buffer_polylines(self.obstacle_lines_m, r)
+            inner = self.interior_obstacles()
+            if not inner.is_empty():
+                grown = grown.union(inner.offset(r - self.config.poly_epsilon, round_joins=False))
+            self._cspace.append(self.free.difference(grown))
+        return self._cspace[1]
+
+    def interior_obstacles(self) -> Region:
+        """Obstacles lying inside the free space (the ones on its boundary are already kept
+        at ``robot_radius`` by the inward offset)."""
+        if self.obstacles.is_empty():
+            return self.obstacles
+        return self.obstacles.intersection(self.free.offset(-2 * self.config.poly_epsilon, round_joins=False))
+
+    def frontier_length_m(self) -> float:
+        return sum(polyline_length_m(f) for f in self.frontier_lines_m)
+
+
+class PolygonMap:
+    """Incremental polygon map. ``merge='tree'`` (batches + a binary merge tree, the default:
+    cost per scan grows like log(n)), ``'tiles'`` (per-tile unions: bounded cost per scan, but
+    slower than the tree on building-sized logs, see the benchmark) or ``'naive'`` (each scan
+    into the whole map: the baseline)."""
+
+    def __init__(self, config: MapConfig | None = None, *,
+                 merge: Literal["tiles", "tree", "naive"] = "tree") -> None:
+        self.config = config or MapConfig()
+        self._merge = merge
+        b, tile = self.config.batch_scans, 2.0 * self.config.map_laser_range
+        make = {"tiles": lambda: TiledUnion(tile, b), "tree": lambda: MergeTree(b)}.get(merge)
+        if make is None and merge != "naive":
+            raise ValueError(f"merge must be tiles, tree or naive, got {merge!r}")
+        self._free = make() if make else None
+        self._obst = make() if make else None
+        self._naive_free = Region.empty()
+        self._naive_obst = Region.empty()
+        self._snapshot: MapSnapshot | None = None
+        self.n_scans = 0
+
+    def add_scan(self, scan: LaserScan, T_map_laser: np.ndarray) -> ScanPolygon:
+        sp = scan_to_polygon(scan, T_map_laser, self.config)
+        self.add_polygon(sp, T_map_laser[:2])
+        return sp
+
+    def add_polygon(self, sp: ScanPolygon, anchor_xy=None) -> None:
+        if sp.is_empty:
+            return
+        obst = buffer_polylines(sp.obstacle_polylines_m, self.config.poly_epsilon)
+        if anchor_xy is None:
+            anchor_xy = sp.ring_m[0]
+        if self._merge == "tiles":
+            self._free.add(sp.free, anchor_xy)
+            self._obst.add(obst, anchor_xy)
+        elif self._merge == "tree":
+            self._free.add(sp.free)
+            self._obst.add(obst)
+        else:
+            self._naive_free = self._naive_free.union(sp.free)
+            self._naive_obst = self._naive_obst.union(obst)
+        self.n_scans += 1
+        self._snapshot = None
+
+    def raw_free(self) -> Region:
+        """The exact union of the scans' free polygons (before map simplification)."""
+        return self._free.result() if self._free is not None else self._naive_free
+
+    def raw_obstacles(self) -> Region:
+        return self._obst.result() if self._obst is not None else self._naive_obst
+
+    def snapshot(self) -> MapSnapshot:
+        if self._snapshot is None:
+            self._snapshot = build_snapshot(self.raw_free(), self.raw_obstacles(),
+                                            self.config, self.n_scans)
+        return self._snapshot
+
+
+def build_snapshot(free_raw: Region, obst_raw: Region, cfg: MapConfig, n_scans: int) -> MapSnapshot:
+    eps = cfg.poly_epsilon
+    obstacles = obst_raw
+    if cfg.clean_map and not obstacles.is_empty():
+        obstacles = obstacles.difference(free_raw.offset(-2 * eps, round_joins=False))
+    free = simplify_rings([r for r in free_raw.rings_m() if not _is_tiny_hole(r, cfg.min_hole_area_m2)],
+                          0.5 * eps, simplify_ring)
+    boundary = free.boundary_polylines_m()
+    near_obst = obstacles  # bands of poly_epsilon around every obstacle polyline
+    obstacle_lines = [p for p in clip_polylines_inside(boundary, near_obst) if polyline_length_m(p) > 0]
+    frontier_pieces = join_polylines(clip_polylines_outside(boundary, near_obst))
+    frontiers = [p for p in frontier_pieces if polyline_length_m(p) >= cfg.min_frontier_length_m]
+    return MapSnapshot(config=cfg, free=free, obstacles=obstacles,
+                       obstacle_lines_m=tuple(join_polylines(obstacle_lines)),
+                       frontier_lines_m=tuple(frontiers), n_scans=n_scans)
+
+
+def _is_tiny_hole(ring: np.ndarray, min_area_m2: float) -> bool:
+    """A hole smaller than the map resolution (``poly_epsilon`` squared by default)."""
+    a = signed_area_m2(ring)
+    return a < 0 and -a < min_area_m2
+
+
+def join_polylines(lines: list[np.ndarray], tol_m: float = 1e-4) -> list[np.ndarray]:
+    """Chain polylines whose end meets another's start (clipping splits rings at vertex 0)."""
+    lines = [np.asarray(l) for l in lines if len(l) >= 2]
+    key = lambda p: (int(round(p[0] / tol_m)), int(round(p[1] / tol_m)))  # noqa: E731
+    by_start: dict = {}
+    for i, l in enumerate(lines):
+        by_start.setdefault(key(l[0]), []).append(i)
+    used = [False] * len(lines)
+    has_pred = set()
+    for i, l in enumerate(lines):
+        for j in by_start.get(key(l[-1]), []):
+            if j != i:
+                has_pred.add(j)
+    out = []
+    order = [i for i in range(len(lines)) if i not in has_pred] + list(range(len(lines)))
+    for i in order:
+        if used[i]:
+            continue
+        used[i] = True
+        chain = [lines[i]]
+        while True:
+            nxt = [j for j in by_start.get(key(chain[-1][-1]), []) if not used[j]]
+            if not nxt:
+                break
+            used[nxt[0]] = True
+            chain.append(lines[nxt[0]][1:])
+        out.append(np.vstack(chain))
+    return out

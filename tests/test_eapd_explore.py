@@ -1,0 +1,108 @@
+"""Closed-loop exploration: EAPD and the grid baseline in ray-cast worlds and the simulator."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from cli.eapd import eapd
+from eapd.clipper import Region
+from eapd.config import ExploreConfig
+from eapd.explore import PolygonStrategy, run_exploration
+from eapd.grid import GridGeometry
+from eapd.grid_explore import GridStrategy
+from eapd.polygons import count_self_intersections
+from tests.test_eapd_support import cast_scan, min_wall_distance
+
+# a 6 x 5 room with a 0.9 m door up into a 6 x 3 hall, and a 3 x 5 closet behind a 0.25 m slit
+_W = [
+    [[0, 0], [9, 0]], [[9, 0], [9, 5]], [[9, 5], [6, 5]],  # closet outline (and room's south wall)
+    [[6, 0], [6, 2.375]], [[6, 2.625], [6, 5]],  # the wall with the slit
+    [[0, 0], [0, 8]], [[0, 8], [6, 8]], [[6, 8], [6, 5]],  # west, hall north, hall east
+    [[0, 5], [1.05, 5]], [[1.95, 5], [6, 5]],  # room/hall wall with the door at x = 1.05..1.95
+]
+WALLS = np.array(_W, dtype=float)
+TRUTH = Region.from_rings([np.array([[0, 0], [6, 0], [6, 8], [0, 8]], dtype=float)])  # closet excluded
+START = np.array([2.0, 2.5, 0.0])
+
+
+def _sensor(pose, t_s):
+    return cast_scan(WALLS, pose, n_beams=541, fov_rad=np.deg2rad(270), range_max_m=20.0,
+                     stamp_ns=int(t_s * 1e9))
+
+
+def _clearance(xy):
+    return float(min_wall_distance(WALLS, np.asarray(xy, dtype=float)[None])[0])
+
+
+@pytest.fixture(scope="module")
+def polygon_run():
+    cfg = ExploreConfig(max_time_s=300)
+    strat = PolygonStrategy(cfg)
+    return run_exploration(strat, _sensor, _clearance, START, TRUTH, cfg), strat
+
+
+def test_eapd_explores_everything_it_can_reach_and_reports_finished(polygon_run):
+    res, strat = polygon_run
+    assert res.finished and res.stop_reason == "no frontier qualifies"
+    assert res.coverage > 0.95 and res.path_to_95_m is not None
+    assert res.n_blocked == 0  # the C-space kept the robot clear of every wall
+    assert count_self_intersections(strat.map.snapshot().free.rings_m()) == 0
+
+
+def test_eapd_never_chases_the_frontier_behind_the_slit(polygon_run):
+    res, _ = polygon_run
+    track = res.track_xyyaw[:, :2]
+    assert track[:, 0].max() < 6.0 - 0.2  # never in (or at) the slit
+    assert min_wall_distance(WALLS, track).min() >= 0.15
+    times = [t for t, _, _ in res.coverage_log]
+    assert times == sorted(times)
+
+
+def test_grid_baseline_runs_on_the_same_world():
+    cfg = ExploreConfig(max_time_s=120)
+    geo = GridGeometry.covering((-1, -1), (10, 9), 0.05)
+    res = run_exploration(GridStrategy(cfg, geo), _sensor, _clearance, START, TRUTH, cfg)
+    assert res.coverage > 0.8
+    assert res.memory["cells"] == geo.shape[0] * geo.shape[1]
+
+
+SIM_WORLD = """name: tiny
+seed: 3
+start_time_s: 1700000000.0
+areas:
+  - {id: room, kind: indoor, wall_height_m: 2.5, polygon: [[0, 0], [5, 0], [5, 4], [0, 4], [0, 0]]}
+  - {id: side, kind: indoor, wall_height_m: 2.5, polygon: [[5, 0], [8, 0], [8, 4], [5, 4], [5, 0]]}
+doors:
+  - {id: d, between: [room, side], center: [5, 2], width_m: 1.0}
+route:
+  start: [1.5, 2.0]
+  start_yaw_deg: 0
+  waypoints:
+    - [2.5, 2.0]
+"""
+
+
+def test_cli_explore_writes_map_run_log_and_coverage_and_the_log_replays(tmp_path):
+    pytest.importorskip("readers.sim.world")
+    world = tmp_path / "tiny.yaml"
+    world.write_text(SIM_WORLD)
+    out = tmp_path / "run"
+    res = CliRunner().invoke(eapd, ["explore", str(world), "-o", str(out), "--max-time", "120", "--json"])
+    assert res.exit_code == 0, res.output
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["eapd"]["coverage"] > 0.9 and summary["grid"]["coverage"] > 0.5
+    for name in ("eapd_map.geojson", "eapd_map.eapd", "eapd_map.svg", "eapd_map.png", "eapd_run.mcap",
+                 "eapd_coverage.csv", "eapd_path.json", "grid_run.mcap"):
+        assert (out / name).stat().st_size > 0, name
+    again = CliRunner().invoke(eapd, ["explore", str(world), "-o", str(out)])
+    assert again.exit_code != 0  # a finished run is not overwritten
+    replay = tmp_path / "replay.geojson"
+    res = CliRunner().invoke(eapd, ["build", str(out / "eapd_run.mcap"), "--poses", "odom",
+                                    "-o", str(replay), "--json"])
+    assert res.exit_code == 0, res.output
+    from exporters.geojson import load_geojson
+    a, b = load_geojson(out / "eapd_map.geojson").free, load_geojson(replay).free
+    assert a.difference(b).area_m2() < 0.02 * a.area_m2()  # the replay rebuilds the same map

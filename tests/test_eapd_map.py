@@ -1,0 +1,213 @@
+"""Polygon map: scan polygons, labels, bad input, merging, simplification, validity."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from eapd.clipper import Region
+from eapd.config import MapConfig
+from eapd.polygons import count_self_intersections, simplify_polyline, point_segment_distance
+from eapd.polymap import PolygonMap
+from eapd.scan_polygon import scan_to_polygon
+from readers.records import LaserScan
+from tests.test_eapd_support import box_walls, cast_scan, l_room_walls
+
+CFG = MapConfig()
+
+
+def _scan(ranges, inc, amin=0.0, rmin=0.05, rmax=30.0) -> LaserScan:
+    return LaserScan(topic="/scan", stamp_ns=0, log_time_ns=0, frame_id="laser", angle_min_rad=amin,
+                     angle_increment_rad=inc, ranges_m=np.asarray(ranges, dtype=np.float32),
+                     range_min_m=rmin, range_max_m=rmax)
+
+
+def _valid(region: Region) -> bool:
+    return count_self_intersections(region.rings_m()) == 0
+
+
+def test_scan_in_a_box_gives_the_box_as_free_space_with_obstacle_edges():
+    walls = box_walls(0, 0, 4, 3)
+    sp = scan_to_polygon(cast_scan(walls, (1.0, 1.0, 0.3), n_beams=720), np.array([1.0, 1.0, 0.3]), CFG)
+    # all walls within map_laser_range: the free polygon is the box, up to chords at corners
+    assert sp.free.area_m2() == pytest.approx(12.0, abs=0.05)
+    assert sp.is_obstacle_edge.mean() > 0.95
+    assert sp.n_frontier_beams == 0
+    assert _valid(sp.free)
+
+
+def test_beams_beyond_map_laser_range_end_in_frontiers_at_that_range():
+    walls = box_walls(-20, -1, 20, 1)  # a 40 m corridor, 2 m wide
+    sp = scan_to_polygon(cast_scan(walls, (0, 0, 0), n_beams=720), np.zeros(3), CFG)
+    ring = sp.ring_m
+    reach = np.hypot(ring[:, 0], ring[:, 1]).max()
+    assert reach == pytest.approx(CFG.map_laser_range, abs=1e-6)
+    assert sp.n_frontier_beams > 0
+    ring_free = sp.free.rings_m()[0]
+    assert ring_free[:, 0].max() == pytest.approx(5.0, abs=0.03)  # the arc's apex on the axis
+    on_wall = ring_free[np.abs(np.abs(ring_free[:, 1]) - 1.0) < 0.01]
+    assert on_wall[:, 0].max() == pytest.approx(np.sqrt(24.0), abs=0.05)  # circle meets wall
+
+
+def test_nan_and_inf_beams_are_handled_and_the_polygon_stays_valid():
+    n = 360
+    r = np.full(n, 2.0)
+    r[10:20] = np.nan
+    r[100:140] = np.inf
+    r[200] = -np.inf
+    r[250:260] = 0.01  # below range_min
+    sp = scan_to_polygon(_scan(r, 2 * np.pi / n), np.zeros(3), CFG)
+    assert sp.n_invalid == 10 + 1 + 10
+    assert _valid(sp.free)
+    far = sp.ring_m[np.hypot(*sp.ring_m.T) > 4.9]
+    assert len(far) == 40  # the inf beams reach map_laser_range
+    assert not sp.is_obstacle_edge[[k for k in range(len(sp.is_obstacle_edge))
+                                    if np.hypot(*sp.ring_m[k]) > 4.9]].any()
+
+
+def test_all_invalid_scan_adds_nothing():
+    m = PolygonMap()
+    m.add_scan(_scan(np.full(90, np.nan), 0.01), np.zeros(3))
+    m.add_scan(_scan(np.full(90, 0.0), 0.01), np.zeros(3))
+    assert m.n_scans == 0 and m.snapshot().free.is_empty()
+
+
+def test_a_scan_folding_back_on_itself_becomes_a_valid_polygon():
+    # 400 beams of 1 deg: the beams wrap past 360 deg and the raw ring crosses itself
+    n = 400
+    ang = np.deg2rad(np.arange(n))
+    r = 2.0 + 0.5 * np.sin(3.3 * ang)  # different ranges on the overlapping turn
+    sp = scan_to_polygon(_scan(r, np.deg2rad(1.0)), np.zeros(3), CFG)
+    assert count_self_intersections([sp.ring_m]) > 0
+    assert _valid(sp.free)
+    assert sp.free.area_m2() > np.pi * 1.5 ** 2
+
+
+def test_degenerate_scan_collapsing_under_simplification_is_dropped_or_valid():
+    # three beams 1 mm apart: the polygon is a sliver far thinner than poly_epsilon
+    sp = scan_to_polygon(_scan([1.0, 1.0, 1.0], 1e-6), np.zeros(3), CFG)
+    assert sp.free.is_empty() or (_valid(sp.free) and sp.free.area_m2() < 1e-4)
+    m = PolygonMap()
+    m.add_polygon(sp)
+    assert _valid(m.snapshot().free)
+
+
+def test_tiled_tree_and_naive_merging_give_the_same_map():
+    walls = l_room_walls()
+    rng = np.random.default_rng(3)
+    poses = [(rng.uniform(0.5, 2.5), rng.uniform(0.5, 5.5), rng.uniform(-3, 3)) for _ in range(20)]
+    poses += [(rng.uniform(3.5, 7.5), rng.uniform(0.5, 2.5), rng.uniform(-3, 3)) for _ in range(20)]
+    cfg = MapConfig(batch_scans=4, map_laser_range=1.5)  # 3 m tiles: scans spread over several
+    tiles, tree = PolygonMap(cfg, merge="tiles"), PolygonMap(cfg, merge="tree")
+    naive = PolygonMap(cfg, merge="naive")
+    for p in poses:
+        s = cast_scan(walls, p, n_beams=180, fov_rad=np.deg2rad(270))
+        for m in (tiles, tree, naive):
+            m.add_scan(s, np.array(p))
+    b = naive.raw_free()
+    for a in (tiles.raw_free(), tree.raw_free()):
+        # the order of unions changes where crossing points round to the 0.1 mm grid: slivers only
+        assert a.difference(b).area_m2() < 1e-3 and b.difference(a).area_m2() < 1e-3
+    assert len(tiles._free._tiles) + len(tiles._free._pending) >= 4  # several tiles were used
+    assert b.area_m2() > 15.0
+
+
+def test_map_simplification_keeps_the_boundary_within_poly_epsilon():
+    walls = l_room_walls()
+    m = PolygonMap()
+    for p in [(1.5, 1.5, 0.0), (5.0, 1.5, 0.3), (1.5, 4.5, 1.0)]:
+        m.add_scan(cast_scan(walls, p, n_beams=720), np.array(p))
+    raw, simp = m.raw_free(), m.snapshot().free
+    eps = CFG.poly_epsilon
+    assert raw.offset(-eps).difference(simp).area_m2() < 1e-6
+    assert simp.offset(-eps).difference(raw).area_m2() < 1e-6
+    assert simp.n_vertices() <= raw.n_vertices()
+
+
+def test_obstacle_lines_follow_the_walls_and_a_closed_room_has_no_frontiers():
+    walls = l_room_walls()
+    m = PolygonMap()
+    for p in [(1.5, 1.5, 0.0), (5.0, 1.5, 0.3), (1.5, 4.5, 1.0)]:
+        m.add_scan(cast_scan(walls, p, n_beams=720), np.array(p))
+    snap = m.snapshot()
+    assert snap.frontier_lines_m == ()
+    pts = np.vstack(snap.obstacle_lines_m)
+    d = np.min([point_segment_distance(pts, w[0], w[1]) for w in walls], axis=0)
+    assert d.max() < CFG.poly_epsilon
+    total = sum(np.hypot(*np.diff(l, axis=0).T).sum() for l in snap.obstacle_lines_m)
+    assert total == pytest.approx(2 * (8 + 6), rel=0.03)
+
+
+def test_frontier_lies_where_the_corridor_leaves_the_laser_range():
+    walls = box_walls(0, 0, 20, 2)
+    m = PolygonMap()
+    m.add_scan(cast_scan(walls, (1, 1, 0), n_beams=720), np.array([1.0, 1.0, 0.0]))
+    snap = m.snapshot()
+    assert len(snap.frontier_lines_m) == 1
+    f = snap.frontier_lines_m[0]
+    off_circle = np.abs(np.hypot(f[:, 0] - 1, f[:, 1] - 1) - 5.0)
+    assert np.all(off_circle[1:-1] < CFG.poly_epsilon)
+    # the ends may run along the last mixed edge (last wall return -> first cut beam)
+    assert np.all(off_circle[[0, -1]] < 0.2)
+    assert np.hypot(*np.diff(f, axis=0).T).sum() == pytest.approx(10 * np.arcsin(1 / 5), abs=0.35)
+
+
+def test_short_frontiers_are_dropped():
+    walls = box_walls(0, 0, 20, 2)
+    m = PolygonMap(MapConfig(min_frontier_length_m=3.0))  # longer than the 2 m-wide opening
+    m.add_scan(cast_scan(walls, (1, 1, 0), n_beams=720), np.array([1.0, 1.0, 0.0]))
+    assert m.snapshot().frontier_lines_m == ()
+
+
+def test_clean_map_drops_obstacles_inside_space_seen_free():
+    box = box_walls(0, 0, 6, 4)
+    person = box_walls(2.9, 1.9, 3.1, 2.1)  # seen once, then gone
+    m_keep, m_clean = PolygonMap(), PolygonMap(MapConfig(clean_map=True))
+    for m in (m_keep, m_clean):
+        m.add_scan(cast_scan(np.concatenate([box, person]), (1, 2, 0), n_beams=720), np.array([1.0, 2, 0]))
+        for p in [(5, 2, 0), (3, 1, 0), (3, 3, 0)]:
+            m.add_scan(cast_scan(box, p, n_beams=720), np.array(p, dtype=float))
+    inside = lambda m: m.snapshot().obstacles.intersection(  # noqa: E731
+        Region.from_rings([np.array([[2.5, 1.5], [3.5, 1.5], [3.5, 2.5], [2.5, 2.5]])])).area_m2()
+    assert inside(m_keep) > 0.0
+    assert inside(m_clean) == 0.0
+
+
+def test_douglas_peucker_keeps_every_dropped_vertex_within_tolerance():
+    rng = np.random.default_rng(0)
+    pts = np.cumsum(rng.normal(size=(300, 2)) * 0.1, axis=0)
+    s = simplify_polyline(pts, 0.05)
+    d = np.min([point_segment_distance(pts, a, b) for a, b in zip(s[:-1], s[1:])], axis=0)
+    assert d.max() <= 0.05 + 1e-12 and len(s) < len(pts)
+
+
+_room = box_walls(0, 0, 10, 6)
+_inner = box_walls(4, 2, 5, 3.5)
+_WORLD = np.concatenate([_room, _inner, l_room_walls() + np.array([12.0, 0.0])])
+_pose = st.tuples(st.floats(0.3, 9.7), st.floats(0.3, 5.7), st.floats(-3.14, 3.14)).filter(
+    lambda p: not (3.8 < p[0] < 5.2 and 1.8 < p[1] < 3.7))
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(poses=st.lists(_pose, min_size=1, max_size=12),
+       n_beams=st.sampled_from([90, 181, 360]), fov_deg=st.sampled_from([180, 270, 360]),
+       dropout=st.floats(0.0, 0.3), seed=st.integers(0, 1000))
+def test_property_map_contains_each_scan_and_never_self_intersects(poses, n_beams, fov_deg, dropout, seed):
+    rng = np.random.default_rng(seed)
+    m = PolygonMap(MapConfig(batch_scans=3))
+    scans = []
+    for p in poses:
+        s = cast_scan(_WORLD, p, n_beams=n_beams, fov_rad=np.deg2rad(fov_deg))
+        r = s.ranges_m.copy()
+        r[rng.random(len(r)) < dropout] = np.nan  # invalid readings
+        r[rng.random(len(r)) < dropout / 2] = np.inf  # no return
+        s = _scan(r, s.angle_increment_rad, s.angle_min_rad)
+        scans.append(m.add_scan(s, np.array(p)))
+    free = m.snapshot().free
+    assert count_self_intersections(free.rings_m()) == 0
+    eps = CFG.poly_epsilon
+    for sp in scans:
+        if sp.ring_m.shape[0] >= 3:
+            exact = Region.from_rings([sp.ring_m])  # the scan's own free space, unsimplified
+            assert exact.offset(-eps).difference(free).area_m2() < 1e-6

@@ -1,0 +1,75 @@
+"""EAPD on the real CARMEN logs (GMapping-corrected poses carried by the log)."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from cli.eapd import eapd
+from eapd.builder import MapBuilder
+from eapd.config import MapConfig
+from eapd.grid import GridGeometry, OccupancyGrid, iou, rasterize_region
+from eapd.polygons import count_self_intersections
+from exporters.geojson import load_geojson, to_binary
+
+TOPICS = ["/carmen/FLASER", "/carmen/FLASER/laser_pose"]
+
+
+def _build(path, max_range_m=None):
+    from readers.carmen import CarmenReader
+    b = MapBuilder(pose_source="log", scan_topic=TOPICS[0])
+    scans, poses = [], []
+    with CarmenReader(path, max_range_m=max_range_m) as r:
+        for rec in r.iter_records(TOPICS):
+            (scans if rec.topic == TOPICS[0] else poses).append(rec)
+            b.update(rec)
+    b.finish()
+    return b, scans, poses
+
+
+def _grid_of(snap, scans, poses):
+    rings = snap.free.rings_m()
+    lo = np.min([r.min(axis=0) for r in rings], axis=0)
+    hi = np.max([r.max(axis=0) for r in rings], axis=0)
+    geo = GridGeometry.covering(lo, hi, 0.05, margin_m=0.5)
+    grid = OccupancyGrid(geo)
+    for s, p in zip(scans, poses):
+        grid.integrate(s, p.as_array(), MapConfig().map_laser_range)
+    return geo, grid
+
+
+def test_cli_builds_the_aces_map(shared_data, tmp_path):
+    out = tmp_path / "aces.geojson"
+    res = CliRunner().invoke(eapd, ["build", str(shared_data / "carmen" / "aces-corrected.log.gz"),
+                                    "-o", str(out), "--json"])
+    assert res.exit_code == 0, res.output
+    summary = json.loads(res.output[res.output.index("{"):])
+    assert summary["scans_integrated"] == 440 and summary["scans_skipped"] == 0
+    snap = load_geojson(out)
+    assert count_self_intersections(snap.free.rings_m()) == 0
+    assert 600 < snap.free.area_m2() < 900  # the ACES corridors seen within map_laser_range
+    assert summary["files"]["binary_bytes"] < summary["files"]["geojson_bytes"]
+
+
+@pytest.mark.slow
+def test_aces_polygon_map_is_20x_smaller_than_the_grid_at_iou_09(shared_data):
+    b, scans, poses = _build(shared_data / "carmen" / "aces-corrected.log.gz", max_range_m=50.0)
+    snap = b.map.snapshot()
+    geo, grid = _grid_of(snap, scans, poses)
+    assert iou(rasterize_region(snap.free, geo), grid.free_mask()) >= 0.9
+    pgm_bytes = geo.shape[0] * geo.shape[1]
+    assert pgm_bytes / len(to_binary(snap)) >= 20
+
+
+@pytest.mark.slow
+def test_fr079_map_is_valid_and_20x_smaller_than_the_grid(shared_data):
+    b, scans, poses = _build(shared_data / "carmen" / "freiburg-079-corrected.log.gz")
+    assert b.n_integrated == 4791
+    snap = b.map.snapshot()
+    assert count_self_intersections(snap.free.rings_m()) == 0
+    rings = snap.free.rings_m()
+    span = np.max([r.max(axis=0) for r in rings], axis=0) - np.min([r.min(axis=0) for r in rings], axis=0)
+    cells = np.prod(np.ceil((span + 1.0) / 0.05) + 1)
+    assert cells / len(to_binary(snap)) >= 20  # the compact binary; GeoJSON is only ~3x
