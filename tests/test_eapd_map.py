@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from eapd.clipper import Region
@@ -193,6 +193,12 @@ _pose = st.tuples(st.floats(0.3, 9.7), st.floats(0.3, 5.7), st.floats(-3.14, 3.1
 @given(poses=st.lists(_pose, min_size=1, max_size=12),
        n_beams=st.sampled_from([90, 181, 360]), fov_deg=st.sampled_from([180, 270, 360]),
        dropout=st.floats(0.0, 0.3), seed=st.integers(0, 1000))
+@example(  # a case that once left two self-intersections in the merged map
+    poses=[(6.350667304795217, 4.939954819045169, -1.6312903294709096),
+           (6.749673113633656, 3.191213341593977, 0.0), (6.749673113633656, 3.191213341593977, 0.0),
+           (3.7482829977382193, 0.99999, 0.0), (2.7397637949491327, 1.7744051148213658, 0.0),
+           (3.7482829977382193, 0.99999, 0.0), (0.4, 1.833098525170867, 0.0)],
+    n_beams=181, fov_deg=360, dropout=0.16453762692809146, seed=274)
 def test_property_map_contains_each_scan_and_never_self_intersects(poses, n_beams, fov_deg, dropout, seed):
     rng = np.random.default_rng(seed)
     m = PolygonMap(MapConfig(batch_scans=3))
