@@ -15,6 +15,9 @@ Noise model (per scan step, seed 7): with the true step (dx, dy, dyaw) and d = |
 i.e. 3 % scale errors in translation and rotation, noise proportional to the motion, and a
 rotational bias of 0.01 rad per metre (a slightly unequal wheel diameter).
 
+"SLAM w/o smoothing" is the same run's poses before the final scan-chain smoothing (the
+``ScanPosed`` poses on the optimised keyframes), i.e. what the final step adds.
+
 Run: .venv/bin/python bench/bench_slam.py [--only csail|aces|fr079]
 """
 from __future__ import annotations
@@ -37,7 +40,7 @@ from mapmgr.evaluation.relations import evaluate_relations, load_relations  # no
 from mapmgr.evaluation.trajectory import Trajectory2D  # noqa: E402
 from mapmgr.slam.config import profile_config  # noqa: E402
 from mapmgr.slam.engine import Slam2D  # noqa: E402
-from mapmgr.slam.events import ScanPosed  # noqa: E402
+from mapmgr.slam.events import ScanPosed, ScanRefined  # noqa: E402
 from readers.carmen import CarmenReader  # noqa: E402
 from readers.geometry import se2_between, se2_compose  # noqa: E402
 from readers.records import LaserScan, Odometry, Pose2D  # noqa: E402
@@ -63,11 +66,15 @@ def run_timed(records, cfg, odometry_type):
             last = now
             mem.append(slam.submaps.memory_bytes() / 1e6)
         posed += [e for e in slam.update(rec) if isinstance(e, ScanPosed)]
-    posed += [e for e in slam.finish() if isinstance(e, ScanPosed)]
+    final = slam.finish()
+    posed += [e for e in final if isinstance(e, ScanPosed)]
     per_scan.append(time.process_time() - last)
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     kf = slam.keyframe_poses()
-    poses = se2_compose(np.array([kf[p.keyframe] for p in posed]), np.array([p.rel for p in posed]))
+    refined = {e.scan_index: e.rel for e in final if isinstance(e, ScanRefined)}
+    poses = se2_compose(np.array([kf[p.keyframe] for p in posed]),
+                        np.array([refined.get(p.scan_index, p.rel) for p in posed]))
+    slam.unsmoothed_poses = se2_compose(np.array([kf[p.keyframe] for p in posed]), np.array([p.rel for p in posed]))
     stamps = np.array([p.stamp_ns for p in posed]) * 1e-9
     return stamps, poses, np.array(per_scan), np.array(mem), wall, cpu, slam
 
@@ -105,6 +112,7 @@ def bench_csail() -> None:
     duration = stamps[-1] - stamps[0]
     ev = evaluate_relations(Trajectory2D(stamps, poses), rels)
     print(f"CSAIL SLAM               {fmt(ev)}")
+    print(f"CSAIL SLAM w/o smoothing {fmt(evaluate_relations(Trajectory2D(stamps, slam.unsmoothed_poses), rels))}")
     print(f"CSAIL speed: {duration:.1f} s of data; wall clock: SLAM {wall:.1f} s + reading {read_s:.1f} s = "
           f"{duration / (wall + read_s):.1f}x real time; CPU time (less sensitive to other load on the "
           f"machine): SLAM {cpu:.1f} s + reading {read_cpu:.1f} s = {duration / (cpu + read_cpu):.1f}x "
@@ -179,6 +187,8 @@ def bench_corrected(name: str, log: str, relations: str, offset_s: float | None,
     st, poses, per_scan, mem, wall, cpu, slam = run_timed(stream, profile_config("indoor"), Odometry)
     traj = Trajectory2D(st, poses)
     print(f"{name} SLAM                {fmt(evaluate_relations(traj, rels, offset_s))}")
+    print(f"{name} SLAM w/o smoothing  "
+          f"{fmt(evaluate_relations(Trajectory2D(st, slam.unsmoothed_poses), rels, offset_s))}")
     a = evaluate_ate(traj, ref)
     print(f"{name} SLAM ATE vs corrected: rmse {a.rmse_m:.3f} m, mean {a.mean_m:.3f} m, max {a.max_m:.3f} m, "
           f"rot rmse {a.rot_rmse_deg:.2f} deg (n={a.n_poses})")

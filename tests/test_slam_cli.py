@@ -76,10 +76,9 @@ def test_csail_end_to_end_accuracy(shared_data, tmp_path):
     assert ev.exit_code == 0, ev.output
     r = json.loads(ev.output)
     assert r["n_used"] == 1172
-    # achieved: 0.0309 m / 0.460 deg (Cartographer-style), 0.0297 m (metricEvaluator); the issue's
-    # target 0.030 m / 0.35 deg is met only by the metricEvaluator translation (Cartographer
-    # published 0.0319 m / 0.369 deg). Raw odometry is 1.70 m. The run is deterministic; the
-    # margins only absorb numeric differences between machines.
-    assert r["cartographer"]["trans_mean_m"] < 0.0325
-    assert r["cartographer"]["rot_mean_deg"] < 0.50
-    assert r["metric_evaluator"]["trans_mean_m"] < 0.0310
+    # issue 4's targets, both variants: at most 0.030 m and 0.35 deg (achieved: Cartographer-style
+    # 0.0280 m, metricEvaluator 0.0270 m, both 0.325 deg; Cartographer published 0.0319 m /
+    # 0.369 deg; raw odometry 1.70 m). The run is deterministic; the targets are the limits.
+    for variant in ("cartographer", "metric_evaluator"):
+        assert r[variant]["trans_mean_m"] <= 0.030, variant
+        assert r[variant]["rot_mean_deg"] <= 0.35, variant

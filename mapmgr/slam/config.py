@@ -21,6 +21,10 @@ class ScanFilterConfig:
     min_range_m: float = 0.1  # closer returns (and zeros) are dropped
     max_range_m: float = 25.0  # farther returns are "no return" for matching and mapping
     voxel_m: float = 0.05  # one point per voxel for matching
+    # motion correction: time from the first to the last beam, the scan stamped mid-sweep (0: off).
+    # 1/75 s: a SICK LMS mirror revolution (CSAIL, measured: 0.338 -> 0.327 deg, 0 / 0.007 / 0.013 /
+    # 0.02 / 0.027 s give 0.338 / 0.330 / 0.327 / 0.332 / 0.333 deg)
+    deskew_sweep_s: float = 1.0 / 75.0
 
 
 @dataclass(frozen=True)
@@ -47,6 +51,8 @@ class MatcherConfig:
     min_score: float = 0.15  # below: the match is not trusted, odometry is kept
     no_odometry_search_xy_m: float = 0.4  # window when there is no odometry to predict with
     no_odometry_search_yaw_deg: float = 12.0
+    velocity_disagreement_deg: float = 1.5  # odometry vs constant-velocity yaw beyond this: search
+    search_yaw_per_disagreement: float = 1.0  # ... over a yaw window widened by that much
 
 
 @dataclass(frozen=True)
@@ -107,6 +113,27 @@ class OdometryConfig:
 
 
 @dataclass(frozen=True)
+class SmoothingConfig:
+    """Scan-chain smoothing of every scan's pose (``mapmgr.slam.smoothing``)."""
+    enabled: bool = True
+    resolution_m: float = 0.025  # likelihood field of the previous scan
+    sigma_m: float = 0.03
+    max_range_m: float = 8.0  # the previous scan's hits used for its field
+    densify_step_m: float = 0.025
+    densify_max_gap_m: float = 0.3
+    iterations: int = 6  # Gauss-Newton from the front end's estimate: already close
+    min_score: float = 0.3  # scan-to-scan matches below are not used
+    max_shift_m: float = 0.1  # ... nor those moving further than this from the front end
+    max_turn_deg: float = 3.0
+    max_gap_s: float = 1.0  # no edge across a longer gap between scans
+    anchor_sigma_xy_m: float = 0.03  # prior at each scan's optimised SLAM pose
+    anchor_sigma_yaw_deg: float = 0.5
+    chain_sigma_xy_m: float = 0.01  # scan-to-scan edge
+    chain_sigma_yaw_deg: float = 0.15
+    huber_param: float = 1.345
+
+
+@dataclass(frozen=True)
 class GridConfig:
     resolution_m: float = 0.05
     l_occ: float = 0.85
@@ -128,6 +155,7 @@ class SlamConfig:
     graph: GraphConfig = field(default_factory=GraphConfig)
     odometry: OdometryConfig = field(default_factory=OdometryConfig)
     grid: GridConfig = field(default_factory=GridConfig)
+    smoothing: SmoothingConfig = field(default_factory=SmoothingConfig)
 
 
 def _outdoor() -> SlamConfig:
@@ -141,6 +169,9 @@ def _outdoor() -> SlamConfig:
                              densify_max_gap_m=0.6),
         loop_closure=LoopClosureConfig(base_window_m=2.0, max_window_m=10.0, sigma_xy_m=0.1),
         grid=GridConfig(resolution_m=0.1, free_max_range_m=50.0),
+        smoothing=SmoothingConfig(resolution_m=0.05, sigma_m=0.05, max_range_m=20.0, densify_step_m=0.05,
+                                  densify_max_gap_m=0.6, max_shift_m=0.2, anchor_sigma_xy_m=0.06,
+                                  chain_sigma_xy_m=0.02),
     )
 
 

@@ -2,11 +2,14 @@
 (``Odometry``, or ``Pose2D`` when the log's own poses are the odometry), ``finish()`` at the end.
 
 Front end: every scan is matched against the older active submap, from the odometry
-prediction (Gauss-Newton only), or with a correlative search first at keyframes and when there
-is no trustworthy odometry. Keyframes (motion thresholds) become graph nodes joined by the
-front end's relative poses; loop closures come from ``LoopCloser``. Non-keyframe scans hang from
-their keyframe by the front-end relative pose, so the optimised pose of every scan is
-``T_keyframe ⊕ rel``.
+prediction (Gauss-Newton only), or with a correlative search first at keyframes, when there
+is no trustworthy odometry, and when the odometry's turn disagrees with the constant-velocity
+prediction (odometry lagging the laser in turns; the yaw window then covers both). Keyframes
+(motion thresholds) become graph nodes joined by the front end's relative poses; loop closures
+come from ``LoopCloser``. Non-keyframe scans hang from their keyframe by the front-end relative
+pose, so the optimised pose of every scan is ``T_keyframe ⊕ rel``; ``finish()`` then smooths
+every scan's pose with the scan-to-scan chain (``ScanChain``) and reports the result as
+``ScanRefined`` events (same keyframe, new ``rel``).
 """
 from __future__ import annotations
 
@@ -17,12 +20,13 @@ import numpy as np
 
 from mapmgr.slam.config import SlamConfig
 from mapmgr.slam.errors import SlamError
-from mapmgr.slam.events import InputWarning, KeyframeAdded, ScanPosed
+from mapmgr.slam.events import InputWarning, KeyframeAdded, ScanPosed, ScanRefined
 from mapmgr.slam.graph import Constraint, PoseGraph, odometry_cov
 from mapmgr.slam.loop_closure import LoopCloser
 from mapmgr.slam.matcher import SearchLevels, correlative_search, refine
 from mapmgr.slam.odometry import OdometryBuffer, OdometryCalibration
-from mapmgr.slam.scan_points import densify_polyline, scan_hits_xy, transform_xy, voxel_downsample
+from mapmgr.slam.scan_points import densify_polyline, deskew_xy, scan_hits_xy, transform_xy, voxel_downsample
+from mapmgr.slam.smoothing import ScanChain
 from mapmgr.slam.submaps import SubmapSet
 from readers.geometry import se2_between, se2_compose
 from readers.records import LaserScan, Odometry, Pose2D
@@ -66,6 +70,8 @@ class Slam2D:
         self._jump_alternative = np.zeros(3)
         self._kf_motion = np.zeros(3)  # predicted motion since the last keyframe (window growth)
         self.calibration = OdometryCalibration(cfg.odometry)
+        self.chain = ScanChain(cfg.smoothing)
+        self._posed: list[ScanPosed] = []  # every posed scan, for the final smoothing
 
     # -- stream -------------------------------------------------------------------------
     def update(self, record) -> list:
@@ -89,7 +95,17 @@ class Slam2D:
         events = self._drain(None)
         if self.cfg.graph.final_batch and self.graph.n_nodes > 1:
             self.graph.optimize_batch()
-        return events
+        return events + self._smoothed()
+
+    def _smoothed(self) -> list:
+        """``ScanRefined`` for every posed scan after the scan-chain batch (none when disabled)."""
+        if not self.cfg.smoothing.enabled or not self.chain.edges:
+            return []
+        kf = self.graph.poses()
+        base = np.array([kf[p.keyframe] for p in self._posed])
+        poses = se2_compose(base, np.array([p.rel for p in self._posed]))
+        rel = se2_between(base, self.chain.smooth(poses))
+        return [ScanRefined(p.scan_index, p.stamp_ns, p.keyframe, r) for p, r in zip(self._posed, rel)]
 
     def _drain(self, now_ns: int | None) -> list:
         events: list = []
@@ -134,6 +150,10 @@ class Slam2D:
     def _process(self, idx: int, scan: LaserScan) -> list:
         events: list = []
         hits = scan_hits_xy(scan, self.cfg.scan_filter)
+        sweep_s = self.cfg.scan_filter.deskew_sweep_s
+        if sweep_s and self._last_local is not None:  # motion during the sweep: constant velocity
+            a1 = scan.angle_min_rad + scan.angle_increment_rad * (scan.n_beams - 1)
+            hits = deskew_xy(hits, self._last_velocity, sweep_s, scan.angle_min_rad, a1)
         pts = voxel_downsample(hits, self.cfg.scan_filter.voxel_m)
         if len(pts) < MIN_POINTS:
             events.append(InputWarning(scan.stamp_ns, "scan_empty",
@@ -148,15 +168,19 @@ class Slam2D:
                 local, score = alt, alt_score
         if self._odom_rel is not None and self._last_local is not None and score >= self.cfg.matcher.min_score:
             self.calibration.observe(self._odom_rel, se2_between(self._last_local, local))
-        if self._last_local is not None and self._last_scan_ns is not None:
+        step = None if self._last_local is None else se2_between(self._last_local, local)
+        if step is not None and self._last_scan_ns is not None:
             dt = max((scan.stamp_ns - self._last_scan_ns) * 1e-9, 1e-3)
-            self._last_velocity = se2_between(self._last_local, local) / dt
+            self._last_velocity = step / dt
+        self.chain.add(scan.stamp_ns, hits, pts, step)
         self._last_local, self._last_scan_ns = local, scan.stamp_ns
         self.odom.prune_before(scan.stamp_ns)
         if self._is_keyframe(scan, local):
             events += self._add_keyframe(idx, scan, local, pts, hits)
         kf = self.keyframes[-1]
-        events.append(ScanPosed(idx, scan.stamp_ns, kf.node_id, se2_between(kf.local_pose, local), score))
+        posed = ScanPosed(idx, scan.stamp_ns, kf.node_id, se2_between(kf.local_pose, local), score)
+        self._posed.append(posed)
+        events.append(posed)
         return events
 
     def _is_keyframe(self, scan: LaserScan, local: np.ndarray) -> bool:
@@ -173,55 +197,55 @@ class Slam2D:
         target = self.submaps.matching_target()
         if target is None:
             return guess, 1.0
-        mc = self.cfg.matcher
-        pre = guess
-        if trust != "odom" or self._would_be_keyframe(guess):
-            step = se2_between(self._last_local, guess)
-            wxy = mc.search_xy_m + mc.search_xy_per_m * float(np.hypot(step[0], step[1]))
-            wyaw = np.deg2rad(mc.search_yaw_deg) + mc.search_yaw_per_rad * abs(float(step[2]))
-            if trust != "odom":
-                wxy = max(wxy, mc.no_odometry_search_xy_m)
-                wyaw = max(wyaw, np.deg2rad(mc.no_odometry_search_yaw_deg))
-            lv = self._front_search_levels(target, wxy)
-            sp = ((mc.search_prior_forward_m, mc.search_prior_lateral_m, mc.search_prior_yaw_rad)
-                  if mc.use_prior and trust == "odom" else None)
-            pre, _ = correlative_search(lv, _subsample(pts, mc.max_search_points), guess, wxy, wyaw,
-                                        np.deg2rad(mc.yaw_step_deg), prior_sigmas=sp)
-        prior = (mc.prior_forward_m, mc.prior_lateral_m, mc.prior_yaw_rad) if mc.use_prior and trust == "odom" else None
-        res = refine(target.field, pts, pre, mc.refine_iterations, prior_sigmas=prior)
-        if pre is guess and self._moved_far(guess, res.pose):
+        disagree = self._velocity_disagreement(scan, guess, trust)
+        searched = (trust != "odom" or self._would_be_keyframe(guess)
+                    or disagree > np.deg2rad(self.cfg.matcher.velocity_disagreement_deg))
+        pre = self._search(pts, guess, trust, target, disagree) if searched else guess
+        res = self._refine(target, pts, pre, trust)
+        if not searched and self._moved_far(guess, res.pose):
             # refinement alone moved far from the prediction: check with a correlative search
-            return self._match_searched(scan, pts, guess, trust, target, events)
-        if res.score < mc.min_score:
+            res = self._refine(target, pts, self._search(pts, guess, trust, target, disagree), trust)
+        if res.score < self.cfg.matcher.min_score:
             events.append(InputWarning(scan.stamp_ns, "low_match_score",
                                        f"scan at {scan.stamp_ns} ns matched with score {res.score:.2f} "
-                                       f"< {mc.min_score}; keeping the prediction"))
+                                       f"< {self.cfg.matcher.min_score}; keeping the prediction"))
             return guess, res.score
         return res.pose, res.score
+
+    def _velocity_disagreement(self, scan, guess, trust) -> float:
+        """|yaw| between the odometry prediction and the constant-velocity one (matched motion of
+        the previous step): odometry that lags or leads the laser in turns (CSAIL) shows here."""
+        if trust != "odom" or self._last_scan_ns is None:
+            return 0.0
+        dt = min((scan.stamp_ns - self._last_scan_ns) * 1e-9, 1.0)
+        cv = se2_compose(self._last_local, self._last_velocity * dt)
+        return abs(float(se2_between(guess, cv)[2]))
+
+    def _search(self, pts, guess, trust, target, disagree: float) -> np.ndarray:
+        mc = self.cfg.matcher
+        step = se2_between(self._last_local, guess)
+        wxy = mc.search_xy_m + mc.search_xy_per_m * float(np.hypot(step[0], step[1]))
+        wyaw = (np.deg2rad(mc.search_yaw_deg) + mc.search_yaw_per_rad * abs(float(step[2]))
+                + mc.search_yaw_per_disagreement * disagree)
+        if trust != "odom":
+            wxy = max(wxy, mc.no_odometry_search_xy_m)
+            wyaw = max(wyaw, np.deg2rad(mc.no_odometry_search_yaw_deg))
+        lv = self._front_search_levels(target, wxy)
+        sp = ((mc.search_prior_forward_m, mc.search_prior_lateral_m, mc.search_prior_yaw_rad)
+              if mc.use_prior and trust == "odom" else None)
+        pre, _ = correlative_search(lv, _subsample(pts, mc.max_search_points), guess, wxy, wyaw,
+                                    np.deg2rad(mc.yaw_step_deg), prior_sigmas=sp)
+        return pre
+
+    def _refine(self, target, pts, start, trust):
+        mc = self.cfg.matcher
+        prior = (mc.prior_forward_m, mc.prior_lateral_m, mc.prior_yaw_rad) if mc.use_prior and trust == "odom" else None
+        return refine(target.field, pts, start, mc.refine_iterations, prior_sigmas=prior)
 
     def _moved_far(self, a, b) -> bool:
         mc = self.cfg.matcher
         d = se2_between(a, b)
         return bool(np.hypot(d[0], d[1]) > mc.refine_max_shift_m or abs(d[2]) > np.deg2rad(mc.refine_max_turn_deg))
-
-    def _match_searched(self, scan, pts, guess, trust, target, events) -> tuple[np.ndarray, float]:
-        mc = self.cfg.matcher
-        step = se2_between(self._last_local, guess)
-        wxy = mc.search_xy_m + mc.search_xy_per_m * float(np.hypot(step[0], step[1]))
-        wyaw = np.deg2rad(mc.search_yaw_deg) + mc.search_yaw_per_rad * abs(float(step[2]))
-        lv = self._front_search_levels(target, wxy)
-        sp = (mc.search_prior_forward_m, mc.search_prior_lateral_m, mc.search_prior_yaw_rad) \
-            if mc.use_prior and trust == "odom" else None
-        pre, _ = correlative_search(lv, _subsample(pts, mc.max_search_points), guess, wxy, wyaw,
-                                    np.deg2rad(mc.yaw_step_deg), prior_sigmas=sp)
-        prior = (mc.prior_forward_m, mc.prior_lateral_m, mc.prior_yaw_rad) if mc.use_prior and trust == "odom" else None
-        res = refine(target.field, pts, pre, mc.refine_iterations, prior_sigmas=prior)
-        if res.score < mc.min_score:
-            events.append(InputWarning(scan.stamp_ns, "low_match_score",
-                                       f"scan at {scan.stamp_ns} ns matched with score {res.score:.2f} "
-                                       f"< {mc.min_score}; keeping the prediction"))
-            return guess, res.score
-        return res.pose, res.score
 
     def _would_be_keyframe(self, guess) -> bool:
         if not self.keyframes:

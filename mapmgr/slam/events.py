@@ -16,6 +16,16 @@ class ScanPosed:
 
 
 @dataclass(frozen=True)
+class ScanRefined:
+    """Emitted by ``finish()``: a scan's final pose after scan-chain smoothing, replacing the
+    ``rel`` of its ``ScanPosed`` (same keyframe)."""
+    scan_index: int
+    stamp_ns: int
+    keyframe: int
+    rel: np.ndarray
+
+
+@dataclass(frozen=True)
 class KeyframeAdded:
     node_id: int
     stamp_ns: int

@@ -40,7 +40,9 @@ class SearchLevels:
             h = 2 ** k
             g = base if h == 1 else cv2.dilate(base, np.ones((h, h), np.uint8), anchor=(0, 0),
                                                 borderType=cv2.BORDER_CONSTANT, borderValue=0)
-            self.grids.append(np.pad(g.astype(dtype, copy=False), self.pad).reshape(-1))
+            g = cv2.copyMakeBorder(np.ascontiguousarray(g, dtype=np.float32), self.pad, self.pad, self.pad,
+                                   self.pad, cv2.BORDER_CONSTANT, value=0)
+            self.grids.append(g.astype(dtype, copy=False).reshape(-1))
         self.field_shape = base.shape
         self.width = base.shape[1] + 2 * self.pad
         self.origin_xy = field.origin_xy
@@ -156,10 +158,13 @@ def refine(field: LikelihoodField, pts_xy: np.ndarray, guess, iterations: int,
         cg, sg = np.cos(g0[2]), np.sin(g0[2])
         Rg = np.array([[cg, sg, 0.0], [-sg, cg, 0.0], [0.0, 0.0, 1.0]])  # world -> guess frame
         P = Rg.T @ np.diag(w_prior) @ Rg
+    start = None
     for _ in range(iterations):
         c, s = np.cos(pose[2]), np.sin(pose[2])
         pw = transform_xy(pose, pts_xy)
         val, dx, dy = field.sample(pw, with_gradient=True)
+        if start is None:
+            start = float(val.mean()) if len(val) else 0.0
         dth = dx * (-s * pts_xy[:, 0] - c * pts_xy[:, 1]) + dy * (c * pts_xy[:, 0] - s * pts_xy[:, 1])
         J = np.column_stack((dx, dy, dth))
         r = 1.0 - val
@@ -182,7 +187,8 @@ def refine(field: LikelihoodField, pts_xy: np.ndarray, guess, iterations: int,
     if not len(pts_xy):
         return MatchResult(pose=pose, score=0.0, information=H)
     score = float(field.sample(transform_xy(pose, pts_xy)).mean())
-    start = float(field.sample(transform_xy(g0, pts_xy)).mean())
+    if start is None:
+        start = float(field.sample(transform_xy(g0, pts_xy)).mean())
     if score < start:  # Gauss-Newton wandered off (poor local geometry): keep the start
         return MatchResult(pose=g0, score=start, information=H)
     return MatchResult(pose=pose, score=score, information=H)

@@ -14,7 +14,7 @@ import numpy as np
 from mapmgr.slam.config import SlamConfig
 from mapmgr.slam.engine import Slam2D
 from mapmgr.slam.errors import SlamError
-from mapmgr.slam.events import InputWarning, LoopClosed, LoopRejected, ScanPosed
+from mapmgr.slam.events import InputWarning, LoopClosed, LoopRejected, ScanPosed, ScanRefined
 from mapmgr.slam.graph import Constraint
 from mapmgr.slam.odometry import OdometryBuffer
 from readers.geometry import se2_compose
@@ -98,7 +98,8 @@ def _run_engine(records, cfg, odometry_type, scan_topic, progress, base_map=None
     kf_poses = slam.keyframe_poses()
     n_old = len(base_map.scans) if base_map is not None else 0
     kf_of = np.array([p.keyframe for p in posed], dtype=np.int64)
-    rel = np.array([p.rel for p in posed])
+    refined = {e.scan_index: e.rel for e in result_events if isinstance(e, ScanRefined)}
+    rel = np.array([refined.get(p.scan_index, p.rel) for p in posed])
     scan_index = np.array([p.scan_index for p in posed], dtype=np.int64) + n_old
     stamps = np.array([p.stamp_ns for p in posed], dtype=np.int64)
     kf_scan = {kf.node_id: kf.scan_index + n_old for kf in slam.keyframes}

@@ -63,3 +63,20 @@ def densify_polyline(pts_xy: np.ndarray, step_m: float, max_gap_m: float) -> np.
     frac = k / (n_extra[seg] + 1.0)
     extra = pts_xy[seg] + frac[:, None] * d[seg]
     return np.concatenate((pts_xy, extra))
+
+
+def deskew_xy(pts_xy: np.ndarray, velocity, sweep_s: float, angle_min_rad: float,
+              angle_max_rad: float) -> np.ndarray:
+    """Points of a scan taken while moving, moved to where they would be seen from the pose at
+    the scan's stamp (the middle of the sweep). Beam times come from the point's bearing:
+    t = (bearing - mid) / span * sweep_s; ``velocity`` (vx, vy, w) in the scan frame per second,
+    first order: rotate by w t and shift by (vx t, vy t)."""
+    if sweep_s == 0.0 or len(pts_xy) == 0:
+        return pts_xy
+    span = angle_max_rad - angle_min_rad
+    mid = 0.5 * (angle_min_rad + angle_max_rad)
+    t = (np.arctan2(pts_xy[:, 1], pts_xy[:, 0]) - mid) / span * sweep_s
+    a = velocity[2] * t
+    c, s = np.cos(a), np.sin(a)
+    x, y = pts_xy[:, 0], pts_xy[:, 1]
+    return np.column_stack((c * x - s * y + velocity[0] * t, s * x + c * y + velocity[1] * t))
