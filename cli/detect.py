@@ -7,7 +7,7 @@ import sys
 
 import click
 
-from mapmgr.config import load_yaml, overlay
+from readers.config import load_yaml, overlay
 from mapmgr.events import event_to_dict
 from mapmgr.perception.configchoice import ConfigChoiceConfig
 from mapmgr.perception.detectlog import DetectResult, detect_log, pick_sources

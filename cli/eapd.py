@@ -10,7 +10,7 @@ import numpy as np
 
 from eapd.config import ExploreConfig, MapConfig
 from eapd.errors import EapdError
-from mapmgr.config import load_yaml, overlay
+from readers.config import load_yaml, overlay
 from readers.errors import ConfigError, TopicError
 from readers.records import LaserScan, Odometry, Pose2D, Transform
 

@@ -17,7 +17,7 @@ from typing import Any, Literal, Mapping
 
 import yaml
 
-from mapmgr.config import overlay
+from readers.config import overlay
 from mapmgr.perception.configchoice import ConfigChoiceConfig as _Choice
 from readers.errors import ConfigError
 

@@ -24,7 +24,7 @@ from typing import Any, Callable, Sequence
 import yaml
 
 from mapmgr import mmconfig
-from mapmgr.config import load_yaml
+from readers.config import load_yaml
 from mapmgr.perception.configchoice import ConfigChoiceConfig
 from mapmgr.perception.detector import DetectorConfig
 from mapmgr.perception.icp import IcpConfig

@@ -11,7 +11,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from mapmgr.config import load_yaml, overlay
+from readers.config import load_yaml, overlay
 from readers import geometry as g
 from readers.errors import ConfigError
 from readers.records import LaserScan

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
 
-from mapmgr.config import load_yaml, overlay
+from readers.config import load_yaml, overlay
 from readers.errors import ConfigError
 
 

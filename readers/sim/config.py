@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from mapmgr.config import overlay
+from readers.config import overlay
 from readers.errors import ConfigError
 from readers.sim.errors import WorldError
 
