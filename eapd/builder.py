@@ -17,7 +17,10 @@ from eapd.config import MapConfig
 from eapd.errors import PoseMissingError
 from eapd.polymap import PolygonMap
 from eapd.poses import PoseTrack, pose_of_record
-from readers.records import LaserScan, Record
+from readers.errors import TfLookupError
+from readers.geometry import se2_compose
+from readers.records import LaserScan, Record, Transform
+from readers.tf import TfBuffer
 
 PoseSource = Literal["log", "odom", "tf"]
 
@@ -47,6 +50,9 @@ class MapBuilder:
         self.tf_frame = tf_frame
         self.T_base_laser = T_base_laser
         self.track = PoseTrack(max_gap_ns=max_pose_gap_ns)
+        # tf:FRAME looks the scan's own frame up through the whole TF tree (chains, slerp)
+        self.tf = TfBuffer(max_history_per_edge=10_000) if pose_source == "tf" else None
+        self._tf_latest_ns = -1
         self._pending: deque[LaserScan] = deque()
         self._max_pending = max_pending
         self.n_integrated = 0
@@ -59,7 +65,9 @@ class MapBuilder:
                 self._pending.append(record)
                 return self._drain(final=len(self._pending) > self._max_pending)
             return []
-        pose = pose_of_record(record, self.pose_source, self.tf_frame, self.T_base_laser)
+        if self.tf is not None:
+            return self._add_transform(record) if isinstance(record, Transform) else []
+        pose = pose_of_record(record, self.pose_source, self.T_base_laser)
         if pose is None:
             return []
         self.track.add(record.stamp_ns, pose)
@@ -68,17 +76,37 @@ class MapBuilder:
     def finish(self) -> list:
         return self._drain(final=True)
 
+    def _add_transform(self, tf: Transform) -> list:
+        self.tf.add(tf)
+        if not tf.is_static:
+            self._tf_latest_ns = max(self._tf_latest_ns, tf.stamp_ns)
+        return self._drain(final=False)
+
+    def _covers(self, stamp_ns: int) -> bool:
+        if self.tf is not None:
+            return self._tf_latest_ns >= stamp_ns
+        return self.track.covers(stamp_ns)
+
+    def _pose_at(self, scan: LaserScan) -> np.ndarray:
+        if self.tf is None:
+            return self.track.at(scan.stamp_ns)
+        try:
+            T = self.tf.lookup_pose2d(self.tf_frame, scan.frame_id, scan.stamp_ns)
+        except TfLookupError as e:
+            raise PoseMissingError(str(e)) from None
+        return se2_compose(T, self.T_base_laser) if self.T_base_laser is not None else T
+
     def _drain(self, final: bool) -> list:
         events = []
-        while self._pending and (final or self.track.covers(self._pending[0].stamp_ns)):
+        while self._pending and (final or self._covers(self._pending[0].stamp_ns)):
             events.append(self._integrate(self._pending.popleft()))
-        if self._pending:
+        if self._pending and self.tf is None:
             self.track.drop_before(self._pending[0].stamp_ns)
         return events
 
     def _integrate(self, scan: LaserScan):
         try:
-            T = self.track.at(scan.stamp_ns)
+            T = self._pose_at(scan)
         except PoseMissingError as e:
             self.n_skipped += 1
             return ScanSkipped(scan.stamp_ns, str(e))

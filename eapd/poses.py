@@ -12,8 +12,7 @@ import numpy as np
 
 from eapd.errors import PoseMissingError
 from readers.geometry import se2_compose, wrap_angle
-from readers.records import Odometry, Pose2D, Record, Transform
-from readers.geometry import yaw_from_quat
+from readers.records import Odometry, Pose2D, Record
 
 
 class PoseTrack:
@@ -75,16 +74,13 @@ class PoseTrack:
             del self._xyyaw[:i]
 
 
-def pose_of_record(record: Record, source: str, frame: str | None = None,
+def pose_of_record(record: Record, source: str,
                    T_base_laser: np.ndarray | None = None) -> np.ndarray | None:
-    """The laser pose a record contributes to the given pose source, or None."""
+    """The laser pose a record contributes to the ``log`` or ``odom`` pose source, or None
+    (``tf:FRAME`` goes through a ``TfBuffer`` in the builder)."""
     if source == "log" and isinstance(record, Pose2D) and record.topic.endswith("laser_pose"):
         return record.as_array()
     if source == "odom" and isinstance(record, Odometry):
         base = record.pose2d()
-        return se2_compose(base, T_base_laser) if T_base_laser is not None else base
-    if source == "tf" and isinstance(record, Transform) and record.parent == frame:
-        xy = record.translation_m[:2]
-        base = np.array([xy[0], xy[1], yaw_from_quat(record.quat_xyzw)])
         return se2_compose(base, T_base_laser) if T_base_laser is not None else base
     return None

@@ -200,23 +200,37 @@ def test_cli_rejects_a_bad_pose_source_and_a_log_without_poses(tmp_path):
     assert res.exit_code != 0 and "Odometry" in str(res.exception) + res.output
 
 
-def test_builder_with_tf_poses_composes_the_laser_mount():
+def _tf(t, parent, child, xy, yaw, is_static=False):
     from readers.records import Transform
+    return Transform(topic="/tf_static" if is_static else "/tf", stamp_ns=t, log_time_ns=t,
+                     parent=parent, child=child, translation_m=np.array([xy[0], xy[1], 0.0]),
+                     quat_xyzw=quat_from_yaw(yaw), is_static=is_static)
+
+
+def test_builder_with_tf_poses_follows_the_chain_to_the_scan_frame():
+    # map -> odom (static offset) -> base_link (moving) -> laser (static mount 0.5 m ahead)
     walls = box_walls(0, 0, 6, 4)
-    mount = np.array([0.5, 0.0, 0.0])  # laser 0.5 m ahead of base_link
-    b = MapBuilder(pose_source="tf", tf_frame="map", T_base_laser=mount)
-    recs = []
+    b = MapBuilder(pose_source="tf", tf_frame="map")
+    recs = [_tf(0, "map", "odom", (1.0, 0.0), 0.0, is_static=True),
+            _tf(0, "base_link", "laser", (0.5, 0.0), 0.0, is_static=True)]
     for k in range(3):
         t = k * NS // 10
-        recs.append(Transform(topic="/tf", stamp_ns=t, log_time_ns=t, parent="map", child="base_link",
-                              translation_m=np.array([1.0 + 0.1 * k, 2.0, 0.0]),
-                              quat_xyzw=quat_from_yaw(np.pi / 2), is_static=False))
-        recs.append(Transform(topic="/tf", stamp_ns=t, log_time_ns=t, parent="odom", child="base_link",
-                              translation_m=np.array([50.0, 50.0, 0.0]), quat_xyzw=quat_from_yaw(0.0),
-                              is_static=False))  # another parent frame: ignored
-    recs.insert(2, cast_scan(walls, (1.0, 2.5, np.pi / 2), stamp_ns=0))
+        recs.append(_tf(t, "odom", "base_link", (0.0 + 0.2 * k, 2.0), np.pi / 2))
+    # at t = 0.05 s base_link is half way: (1.1, 2) in map, facing +y; the laser 0.5 m ahead
+    recs.insert(4, cast_scan(walls, (1.1, 2.5, np.pi / 2), stamp_ns=NS // 20))
     evs = []
     build_from_records(recs, b, evs.append)
     (ev,) = evs
     assert isinstance(ev, ScanIntegrated)
-    assert np.allclose(ev.T_map_laser, [1.0, 2.5, np.pi / 2])  # base (1, 2) + 0.5 m along +y
+    assert np.allclose(ev.T_map_laser, [1.1, 2.5, np.pi / 2])
+
+
+def test_builder_with_tf_poses_reports_a_scan_frame_missing_from_the_tree():
+    walls = box_walls(0, 0, 6, 4)
+    b = MapBuilder(pose_source="tf", tf_frame="map")
+    recs = [_tf(0, "map", "base_link", (1.0, 2.0), 0.0), cast_scan(walls, (1.0, 2.0, 0.0), stamp_ns=1),
+            _tf(10, "map", "base_link", (1.0, 2.0), 0.0)]
+    evs = []
+    build_from_records(recs, b, evs.append)
+    (ev,) = evs
+    assert isinstance(ev, ScanSkipped) and "laser" in ev.reason
