@@ -86,7 +86,6 @@ route:
 
 
 def test_cli_explore_writes_map_run_log_and_coverage_and_the_log_replays(tmp_path):
-    pytest.importorskip("readers.sim.world")
     world = tmp_path / "tiny.yaml"
     world.write_text(SIM_WORLD)
     out = tmp_path / "run"

@@ -25,8 +25,7 @@ def run(cmd, args):
 
 def sample(name: str) -> tuple[Path, dict]:
     log, tr = SAMPLE_LOGS / f"{name}.mcap", SAMPLE_LOGS / f"{name}.truth.json"
-    if not (log.is_file() and tr.is_file()):
-        pytest.skip(f"sample log {log.name} or its truth file not committed yet")
+    assert log.is_file() and tr.is_file(), f"committed sample log {log} or its truth file is missing"
     return log, json.loads(tr.read_text())
 
 

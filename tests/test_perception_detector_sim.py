@@ -16,8 +16,8 @@ import yaml
 from mapmgr.perception.configchoice import ConfigChoiceConfig
 from mapmgr.perception.detectlog import detect_log, match_passages
 
-sim = pytest.importorskip("readers.sim.reader", reason="simulator (readers/sim) not built")
-truth = pytest.importorskip("readers.sim.truth", reason="simulator truth not built")
+import readers.sim.reader as sim
+import readers.sim.truth as truth
 
 SAMPLE_LOGS = Path(__file__).resolve().parents[1] / "sample_logs"
 LIGHT_SENSORS = {"lidar": {"rate_hz": 5.0, "columns": 360}, "laser": {"enabled": False},

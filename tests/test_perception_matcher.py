@@ -251,8 +251,7 @@ def test_simulated_revisits_versus_different_rooms():
         for a, b in neg:
             ok = match_features(feats(a), feats(b), cfg).score > cfg.feature_matching_thr
             stats["fp" if ok else "tn"] += 1
-    if not found:
-        pytest.skip("sample logs not committed yet")
+    assert found, "no committed sample log with a truth file in sample_logs/"
     precision = stats["tp"] / max(stats["tp"] + stats["fp"], 1)
     recall = stats["tp"] / max(stats["tp"] + stats["fn"], 1)
     print("simulated revisits", stats, "precision", precision, "recall", recall)

@@ -28,14 +28,6 @@ def _carmen_log(path: Path) -> Path:
     return path
 
 
-def _module_ready(name: str) -> bool:
-    try:
-        module = importlib.import_module(FORMATS[name][0])
-    except ModuleNotFoundError:
-        return False
-    return hasattr(module, "sniff") and hasattr(module, FORMATS[name][1])
-
-
 TINY_WORLD = """name: tiny
 seed: 5
 start_time_s: 1700000000.0
@@ -65,11 +57,7 @@ def make_log(kind: str, tmp_path: Path) -> Path:
         name = {"ros1": "log.bag", "ros2": "bag", "mcap": "log.mcap"}[kind.split("-")[0]]
         return rl.write_any(kind, tmp_path / name, msgs)
     if kind == "carmen":
-        if not _module_ready("carmen"):
-            pytest.skip("readers/carmen.py is not built yet")
         return _carmen_log(tmp_path / "log.clf")
-    if not _module_ready("sim"):
-        pytest.skip("readers/sim is not built yet")
     world = tmp_path / "tiny_world.yaml"  # a 2 s route: the contract, not the simulator
     world.write_text(TINY_WORLD)
     return world
@@ -91,7 +79,7 @@ def log_path(request, tmp_path) -> tuple[str, Path]:
 def test_sniffed_by_exactly_one_format(log_path):
     kind, path = log_path
     assert detect_format(path) == expected_format(kind)
-    others = [n for n in FORMATS if n != expected_format(kind) and _module_ready(n)]
+    others = [n for n in FORMATS if n != expected_format(kind)]
     for name in others:
         assert not importlib.import_module(FORMATS[name][0]).sniff(path), name
 
@@ -164,8 +152,6 @@ def test_ros_transforms_normalised(kind, tmp_path):
 
 
 def test_real_carmen_log_through_open_log(shared_data):
-    if not _module_ready("carmen"):
-        pytest.skip("readers/carmen.py is not built yet")
     path = shared_data / "carmen/aces-corrected.log.gz"
     assert detect_format(path) == "carmen"
     with open_log(path) as log:

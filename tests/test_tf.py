@@ -2,7 +2,6 @@
 errors, bounded memory, a hypothesis round trip, and the real evo tf_example.bag."""
 from __future__ import annotations
 
-import importlib.util
 import math
 
 import numpy as np
@@ -167,8 +166,6 @@ def test_lookup_there_and_back_is_identity(parents, edges, pair, w):
 
 
 # ------------------------------------------------------------------------------------ real data
-@pytest.mark.skipif(importlib.util.find_spec("readers.open") is None,
-                    reason="readers/open.py (another engineer's) does not exist yet")
 def test_real_tf_example_bag(shared_data):
     from readers.open import open_log
     with open_log([shared_data / "bags/evo/tf_example.bag"]) as log:
