@@ -22,7 +22,7 @@ from rosbags.typesys.msg import normalize_msgtype
 
 from readers.decode import make_channel
 from readers.errors import LogFormatError
-from readers.rosbase import EmptyLogError, RosReaderBase
+from readers.rosbase import EmptyLogError, RosReaderBase, starts_with
 from readers.typesys import Definition, build_typestore
 
 MAGIC = b"\x89MCAP0\r\n"
@@ -31,11 +31,7 @@ SCHEMA_FORMATS = {"ros1msg": "msg", "ros2msg": "msg", "ros2idl": "idl", "omgidl"
 
 
 def sniff(path: str | Path) -> bool:
-    p = Path(path)
-    if not p.is_file():
-        return False
-    with p.open("rb") as f:
-        return f.read(len(MAGIC)) == MAGIC
+    return starts_with(path, MAGIC)
 
 
 def _truncated(path: Path, exc: Exception) -> LogFormatError:

@@ -22,18 +22,14 @@ from rosbags.rosbag1.reader import Header, RecordType, decompressors, read_bytes
 
 from readers.decode import make_channel
 from readers.errors import LogFormatError
-from readers.rosbase import EmptyLogError, RosReaderBase
+from readers.rosbase import EmptyLogError, RosReaderBase, starts_with
 from readers.typesys import Definition, build_typestore
 
 MAGIC = b"#ROSBAG V"
 
 
 def sniff(path: str | Path) -> bool:
-    p = Path(path)
-    if not p.is_file():
-        return False
-    with p.open("rb") as f:
-        return f.read(len(MAGIC)) == MAGIC
+    return starts_with(path, MAGIC)
 
 
 def _explain(path: Path, exc: Exception) -> str:

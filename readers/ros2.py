@@ -18,7 +18,7 @@ from rosbags.rosbag2.storage_sqlite3 import Sqlite3Reader
 
 from readers.decode import make_channel
 from readers.errors import LogFormatError
-from readers.rosbase import EmptyLogError, RosReaderBase
+from readers.rosbase import EmptyLogError, RosReaderBase, starts_with
 from readers.typesys import Definition, build_typestore
 
 SQLITE_MAGIC = b"SQLite format 3\x00"
@@ -26,10 +26,7 @@ FORMATS = {"MSG": "msg", "IDL": "idl"}
 
 
 def is_sqlite(path: Path) -> bool:
-    if not path.is_file():
-        return False
-    with path.open("rb") as f:
-        return f.read(len(SQLITE_MAGIC)) == SQLITE_MAGIC
+    return starts_with(path, SQLITE_MAGIC)
 
 
 def is_bag_dir(path: Path) -> bool:

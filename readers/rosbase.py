@@ -36,6 +36,15 @@ class EmptyLogError(LogFormatError):
 TF_TYPES = ("tf2_msgs/msg/TFMessage", "tf/msg/tfMessage")
 
 
+def starts_with(path: str | Path, magic: bytes) -> bool:
+    """A file (not a folder) whose first bytes are ``magic``: how the ROS formats sniff."""
+    p = Path(path)
+    if not p.is_file():
+        return False
+    with p.open("rb") as f:
+        return f.read(len(magic)) == magic
+
+
 def header_stamp(encoding: str, data, skip: int = 0) -> int | None:
     """The header stamp of a message whose first field (after ``skip`` bytes) is a
     std_msgs/Header, read from the payload without decoding it."""
