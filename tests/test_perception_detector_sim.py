@@ -16,8 +16,8 @@ import yaml
 from mapmgr.perception.configchoice import ConfigChoiceConfig
 from mapmgr.perception.detectlog import detect_log, match_passages
 
-import readers.sim.reader as sim
-import readers.sim.truth as truth
+from readers.sim.reader import SimReader
+from readers.sim.truth import area_intervals, door_crossings
 
 SAMPLE_LOGS = Path(__file__).resolve().parents[1] / "sample_logs"
 LIGHT_SENSORS = {"lidar": {"rate_hz": 5.0, "columns": 360}, "laser": {"enabled": False},
@@ -78,9 +78,9 @@ CASES = {
 
 
 def run_world(path: Path, criteria=("range", "psnr", "ssim")):
-    with sim.SimReader(path) as log:
-        crossings = truth.door_crossings(log.world)
-        areas = truth.area_intervals(log.world, crossings)
+    with SimReader(path) as log:
+        crossings = door_crossings(log.world)
+        areas = area_intervals(log.world, crossings)
         res = detect_log(log, choice_cfgs=[ConfigChoiceConfig(config_criterion=c) for c in criteria])
     return res, crossings, areas
 
