@@ -102,7 +102,7 @@ def slam(log, outdir, config_path, profile, pose_source, scan_topic, odom, map_p
             from readers.tf import TfBuffer
             tf = TfBuffer()
         t0 = time.perf_counter()
-        with click.progressbar(length=total, label="slam", file=sys.stderr if show else open("/dev/null", "w")) as bar:
+        with click.progressbar(length=total, label="slam", file=sys.stderr, hidden=not show) as bar:
             result = run_slam(iter(source), cfg, pose_source=pose_source, odometry_type=odo_type,
                               scan_topic=topic, pose_topic=pose_topic, tf_buffer=tf,
                               progress=lambda rec: bar.update(1))
