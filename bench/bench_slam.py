@@ -42,7 +42,7 @@ from mapmgr.slam.config import profile_config  # noqa: E402
 from mapmgr.slam.engine import Slam2D  # noqa: E402
 from mapmgr.slam.events import ScanPosed, ScanRefined  # noqa: E402
 from readers.carmen import CarmenReader  # noqa: E402
-from readers.geometry import se2_between, se2_compose  # noqa: E402
+from readers.core.geometry import se2_between, se2_compose  # noqa: E402
 from readers.records import LaserScan, Odometry, Pose2D  # noqa: E402
 
 

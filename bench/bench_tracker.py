@@ -2,7 +2,7 @@
 
 Prints, for topological chains of growing length:
   * tracker.track per pose (the per-scan cost during Mapping) against a baseline measured in the
-    same run: composing the two means with readers.geometry alone (no covariance);
+    same run: composing the two means with readers.core.geometry alone (no covariance);
   * tracker.start (Dijkstra + chaining, once per Start_Mapping);
   * graphopt.optimise on a loop of that many maps;
 and the cost of one workspace event transaction (a global pose sample) as the store commits it
@@ -24,7 +24,7 @@ from mapmgr import graphopt, posecov as pc  # noqa: E402
 from mapmgr.store import Workspace  # noqa: E402
 from mapmgr.topology import LinkPoint, MapNode, Topology  # noqa: E402
 from mapmgr.tracker import GlobalTracker  # noqa: E402
-from readers import geometry as g  # noqa: E402
+from readers.core import geometry as g  # noqa: E402
 
 VAR = np.diag([0.01, 0.01, 0.0025])
 

@@ -23,16 +23,16 @@ def config_group() -> None:
               help="YAML overlay to apply before dumping.")
 def dump(config_path: Path | None) -> None:
     """Print the effective configuration as YAML (loadable with --config)."""
-    from mapmgr.replay import dump_config, load_config
+    from mapmgr.config import dump, load_config
 
-    click.echo(dump_config(load_config(config_path)), nl=False)
+    click.echo(dump(load_config(config_path)), nl=False)
 
 
 @config_group.command("check")
 @click.argument("config_path", type=click.Path(dir_okay=False, path_type=Path))
 def check(config_path: Path) -> None:
     """Validate a config file: unknown keys, wrong types and values name the key."""
-    from mapmgr.replay import load_config
+    from mapmgr.config import load_config
 
     load_config(config_path)
     click.echo(f"{config_path}: ok")

@@ -7,12 +7,12 @@ import sys
 
 import click
 
-from readers.config import load_yaml, overlay
+from readers.core.config import load_yaml, overlay
 from mapmgr.events import event_to_dict
 from mapmgr.perception.configchoice import ConfigChoiceConfig
 from mapmgr.perception.detectlog import DetectResult, detect_log, pick_sources
 from mapmgr.perception.detector import DetectorConfig
-from readers.errors import ConfigError
+from readers.core.errors import ConfigError
 from readers.open import open_log
 
 CRITERIA = ("range", "psnr", "ssim", "cnn")

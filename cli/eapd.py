@@ -10,8 +10,8 @@ import numpy as np
 
 from eapd.config import ExploreConfig, MapConfig
 from eapd.errors import EapdError
-from readers.config import load_yaml, overlay
-from readers.errors import ConfigError, TopicError
+from readers.core.config import load_yaml, overlay
+from readers.core.errors import ConfigError, TopicError
 from readers.records import LaserScan, Odometry, Pose2D, Transform
 
 
@@ -241,7 +241,7 @@ def _write_run(out: Path, name: str, res, strat, robot) -> None:
 
 def _run_records(res, robot):
     """The run as a replayable log: each scan and the robot's pose at its stamp."""
-    from readers.geometry import quat_from_yaw
+    from readers.core.geometry import quat_from_yaw
 
     z6 = np.zeros((6, 6))
     for scan, pose in res.scans:

@@ -9,7 +9,7 @@ import click
 import numpy as np
 
 from mapmgr.perception.icp import IcpConfig, register_clouds
-from readers.errors import LogFormatError, TopicError
+from readers.core.errors import LogFormatError, TopicError
 from readers.open import open_log, topics_of
 from readers.pcd import read_cloud
 from readers.records import PointCloud

@@ -10,7 +10,7 @@ import sys
 
 import click
 
-from readers.errors import MapmgrError
+from readers.core.errors import MapmgrError
 
 # name -> (module:attribute, one-line help)
 COMMANDS: dict[str, tuple[str, str]] = {

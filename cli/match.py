@@ -9,7 +9,7 @@ import click
 import cv2
 
 from mapmgr.perception.matcher import MatcherConfig, decide, extract_features, match_features
-from readers.errors import LogFormatError
+from readers.core.errors import LogFormatError
 
 IMAGE_SUFFIXES = {".png", ".jpg", ".jpeg", ".pgm", ".ppm", ".bmp", ".tif", ".tiff"}
 

@@ -7,7 +7,8 @@ from pathlib import Path
 
 import click
 
-from mapmgr.replay import ReplayOptions, ReplayResult, TopicChoice, load_config, replay as run_replay
+from mapmgr.config import load_config
+from mapmgr.replay import ReplayOptions, ReplayResult, TopicChoice, replay as run_replay
 
 
 def render_text(r: ReplayResult) -> str:
@@ -37,7 +38,7 @@ def render_text(r: ReplayResult) -> str:
 def _total_records(logs, cfg, options: ReplayOptions) -> int | None:
     """How many records the replay will read (for the progress bar); None when unknown."""
     from mapmgr.replay import select_topics
-    from readers.errors import MapmgrError
+    from readers.core.errors import MapmgrError
     from readers.open import open_log
     try:
         with open_log(list(logs)) as log:

@@ -10,7 +10,7 @@ import click
 import numpy as np
 import yaml
 
-from readers.config import to_dict
+from readers.core.config import to_dict
 from mapmgr.slam.config import PROFILES, load_slam_config
 from mapmgr.slam.errors import SlamError
 from mapmgr.slam.grid import render_grid

@@ -17,8 +17,8 @@ from eapd.config import MapConfig
 from eapd.errors import PoseMissingError
 from eapd.polymap import PolygonMap
 from eapd.poses import PoseTrack, pose_of_record
-from readers.errors import TfLookupError
-from readers.geometry import se2_compose
+from readers.core.errors import TfLookupError
+from readers.core.geometry import se2_compose
 from readers.records import LaserScan, Record, Transform
 from readers.tf import TfBuffer
 

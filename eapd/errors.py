@@ -1,7 +1,7 @@
 """EAPD's exceptions, all under the project's ``MapmgrError`` root."""
 from __future__ import annotations
 
-from readers.errors import MapmgrError
+from readers.core.errors import MapmgrError
 
 
 class EapdError(MapmgrError):

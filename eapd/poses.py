@@ -11,7 +11,7 @@ import bisect
 import numpy as np
 
 from eapd.errors import PoseMissingError
-from readers.geometry import se2_compose, wrap_angle
+from readers.core.geometry import se2_compose, wrap_angle
 from readers.records import Odometry, Pose2D, Record
 
 

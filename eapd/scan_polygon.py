@@ -19,7 +19,7 @@ import numpy as np
 from eapd.clipper import Region
 from eapd.config import MapConfig
 from eapd.polygons import simplify_ring_indices
-from readers.geometry import se2_transform_points
+from readers.core.geometry import se2_transform_points
 from readers.records import LaserScan
 
 

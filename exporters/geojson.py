@@ -32,7 +32,7 @@ from eapd.clipper import Region, buffer_polylines
 from eapd.config import MapConfig
 from eapd.errors import EapdError
 from eapd.polymap import MapSnapshot
-from readers.config import overlay
+from readers.core.config import overlay
 
 FORMAT_VERSION = 2
 _MAGIC = b"EAPD"

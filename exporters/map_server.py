@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from readers.errors import MapmgrError
+from readers.core.errors import MapmgrError
 
 FREE, OCCUPIED, UNKNOWN = 254, 0, 205
 FREE_MAX, OCC_MIN = 25, 65

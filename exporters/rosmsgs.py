@@ -12,7 +12,7 @@ from collections import defaultdict
 import cv2
 import numpy as np
 
-from readers.errors import MapmgrError
+from readers.core.errors import MapmgrError
 from readers.records import DepthImage, Image, LaserScan, Odometry, PointCloud, Record, Transform
 from readers.sim.jpeg import JpegImage
 

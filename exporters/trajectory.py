@@ -6,8 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
-from readers.errors import MapmgrError
-from readers.geometry import quat_from_yaw, yaw_from_quat
+from readers.core.errors import MapmgrError
+from readers.core.geometry import quat_from_yaw, yaw_from_quat
 
 
 class TrajectoryFileError(MapmgrError):

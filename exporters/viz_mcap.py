@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from exporters.logwriter import McapWriter
-from readers.geometry import quat_from_yaw
+from readers.core.geometry import quat_from_yaw
 from readers.records import Transform
 
 SPHERE_LIST = 7

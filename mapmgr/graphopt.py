@@ -20,9 +20,9 @@ import gtsam
 import numpy as np
 
 from mapmgr import posecov as pc
-from mapmgr.mmconfig import GraphOptConfig
+from mapmgr.config import GraphOptConfig
 from mapmgr.topology import Topology
-from readers.errors import MapmgrError
+from readers.core.errors import MapmgrError
 
 _MIN_VAR = 1e-12
 _ANCHOR_SIGMA = 1e-6

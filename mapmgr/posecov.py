@@ -15,7 +15,7 @@ and the inverse a⁻¹ has cov = H cov_a Hᵀ with
          [ sinθ, -cosθ,  x·cosθ + y·sinθ],
          [ 0,     0,    -1]].
 
-The means come from ``readers.geometry`` (the project's one SE(2) implementation).
+The means come from ``readers.core.geometry`` (the project's one SE(2) implementation).
 """
 from __future__ import annotations
 
@@ -24,7 +24,7 @@ from typing import Iterable
 
 import numpy as np
 
-from readers import geometry as g
+from readers.core import geometry as g
 
 
 @dataclass(frozen=True)

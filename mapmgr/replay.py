@@ -21,19 +21,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
-import yaml
-
-from mapmgr import mmconfig
-from readers.config import load_yaml
-from mapmgr.perception.configchoice import ConfigChoiceConfig
-from mapmgr.perception.detector import DetectorConfig
-from mapmgr.perception.icp import IcpConfig
-from mapmgr.perception.matcher import MatcherConfig
-from readers.errors import ConfigError, MapmgrError
+from mapmgr import config as mmconfig
+from mapmgr.config import load_config
+from readers.core.errors import MapmgrError
 from readers.records import Record
-
-SEED_CHOICE_KEYS = ("config_criterion", "range_thr", "psnr_thr", "ssim_thr", "num_depth_imgs")
-
 
 class ReplayError(MapmgrError):
     """The replay cannot run as asked (resume mismatch, unknown map, ...)."""
@@ -41,65 +32,6 @@ class ReplayError(MapmgrError):
 
 class ReplayInputError(ReplayError):
     """The log lacks what the chosen mode needs; raised before any work."""
-
-
-@dataclass(frozen=True)
-class ReplayConfig:
-    """Settings of the replay loop itself (YAML section ``replay``)."""
-
-    settle_s: float = 1.0  # after a passage, wait this long before measuring for the config
-    global_pose_period_s: float = 1.0  # one stored global-pose sample per this much log time
-    rear_image_lead_s: float = 1.5  # a link point's rear image: this long before the crossing
-    front_image_lag_s: float = 1.0  # a link point's front image: this long after the crossing
-    rear_image_max_age_s: float = 8.0  # an image saved by SAVE_REAR_IMAGE older than this at the
-    # crossing belongs to another door (the robot stood at one door and left by another)
-    local_covariance: str = "slam"  # "slam": SLAM marginal + initial variance; "initial": seed's
-    verify_candidates_by_icp: bool = True
-    icp_near_m: float = 0.4  # ICP as soon as a cloud is this close to the candidate (tracker's guess)
-    icp_moving_away_m: float = 0.3  # ... or once the robot is this much farther than its closest
-    icp_wait_s: float = 8.0  # ... or after this long
-    icp_ground_clearance_m: float = 0.2  # ground returns (up to this above the floor) are left out of
-    # the ICP: the lidar's ground rings move with the robot and pull the fit (needs the lidar's mount)
-    link_point_margin_m: float = 3.0  # added to the tracker's search-radius floor: a door's link point
-    # lies where the next map starts, up to this far past the door line (the config choice takes ~3 s)
-    slam_scan_period_s: float = 0.2  # scans closer than this to the last one fed are not mapped
-
-
-SECTIONS = {"environment_detector": DetectorConfig(), "feature_matching": MatcherConfig(),
-            "icp": IcpConfig(), "config_choice": ConfigChoiceConfig(), "replay": ReplayConfig()}
-
-
-def load_config(path: str | Path | None = None, values: dict | None = None) -> mmconfig.EffectiveConfig:
-    """The effective configuration: defaults, the YAML file, then ``values`` on top."""
-    merged: dict[str, Any] = dict(load_yaml(path) or {}) if path is not None else {}
-    for k, v in (values or {}).items():
-        merged[k] = v
-    where = str(path) if path is not None else "config"
-    cc = merged.get("config_choice") or {}
-    clash = [k for k in SEED_CHOICE_KEYS if k in cc]
-    if clash:
-        raise ConfigError(f"{where}.config_choice: {', '.join(clash)} are the seed's top-level "
-                          f"parameters; set them at the top level, not in config_choice")
-    cfg = mmconfig.compose_config(merged, where, sections=SECTIONS)
-    rc = cfg.sections["replay"]
-    if rc.local_covariance not in ("slam", "initial"):
-        raise ConfigError(f"{where}.replay.local_covariance: expected slam or initial, got {rc.local_covariance!r}")
-    return cfg
-
-
-def dump_config(cfg: mmconfig.EffectiveConfig) -> str:
-    """The effective configuration as YAML that ``load_config`` reads back: the seed's
-    configuration-choice keys appear once, at the top level."""
-    plain = mmconfig.to_plain(cfg)
-    for k in SEED_CHOICE_KEYS:
-        plain["config_choice"].pop(k, None)
-    return yaml.safe_dump(plain, sort_keys=False, default_flow_style=False)
-
-
-def choice_config(cfg: mmconfig.EffectiveConfig) -> ConfigChoiceConfig:
-    """The chooser's config with the seed's parameters taken from the Map Manager's top level."""
-    mm = cfg.map_manager
-    return dataclasses.replace(cfg.sections["config_choice"], **{k: getattr(mm, k) for k in SEED_CHOICE_KEYS})
 
 
 # --- topics ---------------------------------------------------------------------------------

@@ -22,7 +22,7 @@ from mapmgr.replay_slam import MapRecord, MapSession
 from mapmgr.slam.config import config_from_json, profile_config
 from mapmgr.statemachine import Action as A, MenuChoice, PlaceNotRecognised, State, menu_choice_after
 from mapmgr.topology import Candidate, LinkPoint, MapNode, TopologyError
-from readers.geometry import se2_compose, se2_inverse
+from readers.core.geometry import se2_compose, se2_inverse
 from readers.records import Image
 
 

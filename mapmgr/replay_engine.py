@@ -19,19 +19,20 @@ from pathlib import Path
 
 import numpy as np
 
-from mapmgr import mmconfig
+from mapmgr import config as mmconfig
 from mapmgr.events import CandidateTriggered, DoorPassed, Event, event_to_dict
 from mapmgr.perception.configchoice import ConfigChooser
 from mapmgr.perception.detector import EnvironmentDetector
 from mapmgr.perception.laserproj import cloud_to_scan
-from mapmgr.replay import ReplayError, ReplayOptions, ReplayResult, Topics, choice_config, select_topics
+from mapmgr.config import choice_config
+from mapmgr.replay import ReplayError, ReplayOptions, ReplayResult, Topics, select_topics
 from mapmgr.replay_places import FeatureCache
 from mapmgr.replay_slam import Frames, MapRecord, OdomTrack, T_base_from_laser
 from mapmgr.statemachine import EndOfLog, StateMachine, Started, read_commands
 from mapmgr.store import Workspace
 from mapmgr.topology import Topology
 from mapmgr.tracker import GlobalTracker
-from readers.geometry import se2_compose
+from readers.core.geometry import se2_compose
 from readers.records import Command, DepthImage, Image, LaserScan, Odometry, PointCloud, Transform
 
 STAGES = ("read", "detector", "config", "slam", "matcher", "icp", "tracker", "optimise", "store")
@@ -358,7 +359,7 @@ def run(logs: list[str], folder: Path, cfg: mmconfig.EffectiveConfig, options: R
     from readers.open import open_log
     commands = read_commands(options.commands_file) if options.mode == "manual" else []
     source = " ".join(logs)
-    config_yaml = mmconfig.dump(cfg)
+    config_yaml = mmconfig.dump(cfg)  # what load_config reads back (mapmgr.config.loads)
     with open_log(logs) as log:
         topics = select_topics(log.topics(), cfg, options.mode, options.topics)
         ws = _open_workspace(folder, options)

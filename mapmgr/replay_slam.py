@@ -25,8 +25,8 @@ from mapmgr.slam.database import SlamDatabase
 from mapmgr.slam.engine import Slam2D
 from mapmgr.slam.events import KeyframeAdded, ScanPosed
 from mapmgr.slam.pipeline import SlamResult
-from readers.errors import TfLookupError
-from readers.geometry import se2_between, se2_compose, se2_inverse, yaw_from_quat
+from readers.core.errors import TfLookupError
+from readers.core.geometry import se2_between, se2_compose, se2_inverse, yaw_from_quat
 from readers.records import LaserScan, Odometry, Pose2D, Transform
 from readers.tf import TfBuffer
 

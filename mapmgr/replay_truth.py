@@ -20,7 +20,7 @@ import numpy as np
 
 from mapmgr import posecov as pc
 from mapmgr.store import Workspace
-from readers.geometry import se2_between, se2_compose
+from readers.core.geometry import se2_between, se2_compose
 from readers.records import Odometry, Transform
 
 
@@ -56,7 +56,7 @@ def _ground_truth(log_paths, topic: str = "/ground_truth/odom"):
                 stamps.append(r.stamp_ns)
                 poses.append(r.pose2d())
             elif isinstance(r, Transform) and r.is_static:
-                from readers.geometry import yaw_from_quat
+                from readers.core.geometry import yaw_from_quat
                 mounts[r.child] = np.array([r.translation_m[0], r.translation_m[1], yaw_from_quat(r.quat_xyzw)])
     return np.array(stamps, dtype=np.int64), np.array(poses), mounts
 

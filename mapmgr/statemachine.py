@@ -32,7 +32,6 @@ What the actions mean for the executor:
 from __future__ import annotations
 
 import csv
-import difflib
 import enum
 import io
 from dataclasses import dataclass, field
@@ -42,7 +41,8 @@ from typing import Any, Literal, Mapping
 import yaml
 
 from mapmgr.events import Event
-from readers.errors import MapmgrError
+from readers.core.config import suggest
+from readers.core.errors import MapmgrError
 from readers.records import Command
 
 
@@ -327,15 +327,11 @@ def _command(p: Path, line: int, item: Any) -> Command:
         raise CommandsFileError(f"{where}: expected a mapping with log_time_s and action, got {item!r}")
     for key in item:
         if key not in _ITEM_KEYS:
-            close = difflib.get_close_matches(str(key), _ITEM_KEYS, n=1)
-            hint = f"; did you mean '{close[0]}'?" if close else f"; known keys: {', '.join(_ITEM_KEYS)}"
-            raise CommandsFileError(f"{where}: unknown key '{key}'{hint}")
+            raise CommandsFileError(f"{where}: unknown key '{key}'{suggest(key, _ITEM_KEYS)}")
     t_ns = _time_ns(where, item)
     action = item.get("action")
     if action not in COMMAND_ACTIONS:
-        close = difflib.get_close_matches(str(action), COMMAND_ACTIONS, n=1)
-        hint = f"; did you mean '{close[0]}'?" if close else f"; known: {', '.join(COMMAND_ACTIONS)}"
-        raise CommandsFileError(f"{where}: unknown action {action!r}{hint}")
+        raise CommandsFileError(f"{where}: unknown action {action!r}{suggest(action, COMMAND_ACTIONS, 'known')}")
     args = item.get("args") or {}
     if not isinstance(args, dict):
         raise CommandsFileError(f"{where}: args must be a mapping, got {args!r}")

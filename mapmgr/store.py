@@ -28,7 +28,7 @@ import numpy as np
 
 from mapmgr import posecov as pc
 from mapmgr.topology import DeletionImpact, Topology
-from readers.errors import MapmgrError
+from readers.core.errors import MapmgrError
 
 DB_NAME = "mapmanager.db"
 LOCK_NAME = "mapmanager.lock"
@@ -368,6 +368,10 @@ class Workspace:
                                 "ORDER BY seq", (after_seq,)).fetchall()
         return [{"seq": s, "run_id": r, "log_time_ns": t, "kind": k, "payload": json.loads(p)}
                 for s, r, t, k, p in rows]
+
+    def meta(self, key: str) -> str | None:
+        row = self.con.execute("SELECT value FROM meta WHERE key=?", (key,)).fetchone()
+        return None if row is None else row[0]
 
     def runs(self) -> list[dict[str, Any]]:
         rows = self.con.execute("SELECT run_id, source, mode, on_map, config_yaml, started_seq FROM runs "

@@ -19,7 +19,7 @@ import networkx as nx
 import numpy as np
 
 from mapmgr import posecov as pc
-from readers.errors import MapmgrError
+from readers.core.errors import MapmgrError
 
 WORLD = "world"
 PathWeight = Literal["hops", "variance"]

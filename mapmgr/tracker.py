@@ -18,9 +18,9 @@ import numpy as np
 
 from mapmgr import posecov as pc
 from mapmgr.events import Event
-from mapmgr.mmconfig import MapManagerConfig
+from mapmgr.config import MapManagerConfig
 from mapmgr.topology import Topology
-from readers.errors import MapmgrError
+from readers.core.errors import MapmgrError
 from readers.records import Pose2D
 
 

@@ -90,8 +90,8 @@ from typing import Callable, Iterator, Sequence
 import numpy as np
 
 from readers.base import TopicInfo
-from readers.errors import LogFormatError, MapmgrError, TopicError
-from readers.geometry import quat_from_yaw
+from readers.core.errors import LogFormatError, MapmgrError, TopicError
+from readers.core.geometry import quat_from_yaw
 from readers.records import LaserScan, Odometry, Pose2D, Record
 
 GZIP_MAGIC = b"\x1f\x8b"

@@ -14,7 +14,7 @@ from typing import Callable, Iterable, Iterator
 import numpy as np
 
 from readers import images, pointcloud
-from readers.errors import LogFormatError
+from readers.core.errors import LogFormatError
 from readers.records import (DepthImage, Image, Imu, LaserScan, Odometry, ParticleSet, PointCloud,
                              Record, Transform)
 from readers.typesys import field_names, field_type

@@ -11,7 +11,7 @@ import struct
 import cv2
 import numpy as np
 
-from readers.errors import LogFormatError
+from readers.core.errors import LogFormatError
 from readers.records import DepthImage, Image
 
 DEPTH_ENCODINGS = ("16UC1", "32FC1")

@@ -21,7 +21,7 @@ from mcap.stream_reader import breakup_chunk
 from rosbags.typesys.msg import normalize_msgtype
 
 from readers.decode import make_channel
-from readers.errors import LogFormatError
+from readers.core.errors import LogFormatError
 from readers.rosbase import EmptyLogError, RosReaderBase, starts_with
 from readers.typesys import Definition, build_typestore
 

@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Iterator, Sequence
 
 from readers.base import TopicInfo
-from readers.errors import LogFormatError, TopicError
+from readers.core.errors import LogFormatError, TopicError
 from readers.records import Record
 
 # name → (module, reader class); sniffed in this order

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from readers.errors import LogFormatError
+from readers.core.errors import LogFormatError
 from readers.records import PointCloud
 
 _TYPES = {("F", 4): "<f4", ("F", 8): "<f8", ("U", 1): "u1", ("U", 2): "<u2", ("U", 4): "<u4",

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from readers.errors import LogFormatError
+from readers.core.errors import LogFormatError
 from readers.records import PointCloud
 
 # sensor_msgs/PointField datatype constants → numpy scalar kinds

@@ -116,7 +116,7 @@ class Odometry(Record):
 
     @property
     def yaw_rad(self) -> float:
-        from readers.geometry import yaw_from_quat
+        from readers.core.geometry import yaw_from_quat
         return yaw_from_quat(self.quat_xyzw)
 
     def pose2d(self) -> np.ndarray:

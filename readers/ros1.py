@@ -21,7 +21,7 @@ from rosbags.rosbag1 import Reader as Bag1Reader
 from rosbags.rosbag1.reader import Header, RecordType, decompressors, read_bytes, read_uint32
 
 from readers.decode import make_channel
-from readers.errors import LogFormatError
+from readers.core.errors import LogFormatError
 from readers.rosbase import EmptyLogError, RosReaderBase, starts_with
 from readers.typesys import Definition, build_typestore
 

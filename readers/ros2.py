@@ -17,7 +17,7 @@ from rosbags.rosbag2 import Reader as Bag2Reader
 from rosbags.rosbag2.storage_sqlite3 import Sqlite3Reader
 
 from readers.decode import make_channel
-from readers.errors import LogFormatError
+from readers.core.errors import LogFormatError
 from readers.rosbase import EmptyLogError, RosReaderBase, starts_with
 from readers.typesys import Definition, build_typestore
 

@@ -14,7 +14,7 @@ from typing import Iterator, Sequence
 
 from readers.base import TopicInfo
 from readers.decode import IMAGE_TYPES, Channel, image_kind, iter_channel_records
-from readers.errors import LogFormatError, MapmgrError, TopicError
+from readers.core.errors import LogFormatError, MapmgrError, TopicError
 from readers.fastdecode import fast_decoder, rosbags_path
 from readers.records import Record
 from readers.typesys import deserializer

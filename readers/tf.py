@@ -25,8 +25,8 @@ from typing import Iterable
 
 import numpy as np
 
-from readers.errors import MapmgrError, TfLookupError
-from readers.geometry import (quat_conjugate, quat_multiply, quat_slerp, quat_to_matrix,
+from readers.core.errors import MapmgrError, TfLookupError
+from readers.core.geometry import (quat_conjugate, quat_multiply, quat_slerp, quat_to_matrix,
                               yaw_from_quat)
 from readers.records import Record, Transform
 

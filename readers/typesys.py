@@ -13,7 +13,7 @@ from typing import Iterable
 from rosbags.typesys import Stores, get_typestore, get_types_from_idl, get_types_from_msg
 from rosbags.typesys.store import Typestore
 
-from readers.errors import LogFormatError
+from readers.core.errors import LogFormatError
 
 IDL_SEPARATOR = "=" * 80 + "\n"
 

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from readers.carmen import CarmenReader, ReaderNotOpenError, flaser_angles, parse_time_ns, sniff
-from readers.errors import LogFormatError, TopicError
+from readers.core.errors import LogFormatError, TopicError
 from readers.records import LaserScan, Odometry, Pose2D
 
 DEG = math.pi / 180

@@ -5,7 +5,7 @@ import yaml
 from click.testing import CliRunner
 
 from cli.config import config_group
-from mapmgr.replay import load_config
+from mapmgr.config import load_config
 
 
 def test_dump_round_trips_and_applies_overlay(tmp_path):

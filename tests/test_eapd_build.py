@@ -17,7 +17,7 @@ from eapd.poses import PoseTrack
 from exporters.geojson import (MapFileError, from_binary, load_binary, load_geojson, to_binary,
                                write_geojson)
 from readers.records import Odometry, Pose2D
-from readers.geometry import quat_from_yaw
+from readers.core.geometry import quat_from_yaw
 from tests.test_eapd_support import box_walls, cast_scan, l_room_walls
 
 NS = 1_000_000_000

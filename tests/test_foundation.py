@@ -11,9 +11,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from readers.config import load_yaml, overlay
-from readers import geometry as g
-from readers.errors import ConfigError
+from readers.core.config import load_yaml, overlay
+from readers.core import geometry as g
+from readers.core.errors import ConfigError
 from readers.records import LaserScan
 
 REPO = Path(__file__).resolve().parents[1]

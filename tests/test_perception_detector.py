@@ -10,7 +10,7 @@ from mapmgr.events import CandidateTriggered, DoorPassed, DoorSeen, EnvironmentC
 from mapmgr.perception.detector import DetectorConfig, EnvironmentDetector
 from mapmgr.perception.scanfeatures import clean_ranges, find_openings, lowpass_bbox
 from readers.records import LaserScan, Odometry
-from readers.geometry import quat_from_yaw
+from readers.core.geometry import quat_from_yaw
 
 N_BEAMS = 360
 ANGLES = -math.pi + (2 * math.pi / N_BEAMS) * np.arange(N_BEAMS)

@@ -11,7 +11,7 @@ import pytest
 from mapmgr.perception.errors import PerceptionError
 from mapmgr.perception.icp import (IcpConfig, pcl_fitness_score, pose_in_old_map, register,
                                    register_clouds, rotation_angle_deg, to_o3d)
-from readers.errors import LogFormatError
+from readers.core.errors import LogFormatError
 from readers.pcd import lzf_decompress, read_cloud
 
 

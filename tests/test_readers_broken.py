@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from readers import open_log
-from readers.errors import LogFormatError
+from readers.core.errors import LogFormatError
 from readers.rosbase import EmptyLogError
 from tests import roslogs as rl
 from tests.test_readers_ros import base_msgs, one_tf_type

@@ -11,7 +11,7 @@ import pytest
 
 from readers import open_log
 from readers.base import TopicInfo
-from readers.errors import TopicError
+from readers.core.errors import TopicError
 from readers.open import FORMATS, detect_format, make_reader
 from readers.records import Record, Transform
 from tests import roslogs as rl

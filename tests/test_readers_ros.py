@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from readers import choose_topic, open_log
-from readers.errors import TopicError
+from readers.core.errors import TopicError
 from readers.pointcloud import decode_points
 from readers.records import (DepthImage, Image, LaserScan, Odometry, ParticleSet, PointCloud,
                              Transform)

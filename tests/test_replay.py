@@ -8,7 +8,9 @@ from pathlib import Path
 
 import pytest
 
-from mapmgr.replay import ReplayInputError, ReplayOptions, load_config, replay
+from mapmgr import config as mmconfig
+from mapmgr.config import load_config
+from mapmgr.replay import ReplayInputError, ReplayOptions, replay
 from mapmgr.store import OverwriteError, SchemaError, Workspace, WorkspaceLockedError
 
 SMALL_WORLD = """\
@@ -113,7 +115,9 @@ def test_workspace_content_of_the_small_replay(tmp_path_factory):
         assert kinds[0] == "Started" and kinds[-1] == "EndOfLog"
         assert kinds.count("ConfigChosen") == 2 and kinds.count("DoorPassed") == 1
         (run,) = ws.runs()
-        assert "initial_variance_x" in run["config_yaml"]
+        # the stored configuration loads back and gives the configuration the replay ran with
+        assert mmconfig.loads(run["config_yaml"], "runs.config_yaml") == mmconfig.load_config()
+        assert mmconfig.loads(ws.meta("effective_config")) == mmconfig.load_config()
     for m in (0, 1):
         assert (ws_path / f"map_{m}.db").stat().st_size > 0
 
@@ -202,8 +206,8 @@ def test_second_writer_is_refused(tmp_path_factory, tmp_path):
 
 
 def test_config_keys_of_the_seed_reach_the_stages(tmp_path):
-    from mapmgr.replay import choice_config
-    from readers.errors import ConfigError
+    from mapmgr.config import choice_config
+    from readers.core.errors import ConfigError
     f = tmp_path / "c.yaml"
     f.write_text("range_thr: 30.0\nconfig_criterion: range\nfeature_matching: {feature_matching_thr: 35}\n"
                  "environment_detector: {deriv_door_thr: 1.5}\n")

@@ -12,7 +12,8 @@ from pathlib import Path
 
 import pytest
 
-from mapmgr.replay import ReplayError, ReplayOptions, load_config, replay
+from mapmgr.config import load_config
+from mapmgr.replay import ReplayError, ReplayOptions, replay
 from tests.test_replay import replayed_small, small_log
 
 REPO = Path(__file__).resolve().parents[1]

@@ -14,7 +14,7 @@ from exporters.map_server import load_map, save_map
 from mapmgr.replay_truth import _ground_truth, _at
 from mapmgr.savemaps import SaveMapsError, save_maps
 from mapmgr.store import Workspace
-from readers.geometry import se2_compose
+from readers.core.geometry import se2_compose
 from tests.test_replay import ROOM_WALLS, replayed_small, small_log
 
 

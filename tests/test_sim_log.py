@@ -14,7 +14,7 @@ from rosbags.typesys import Stores, get_typestore
 from cli.simulate import run_simulation
 from exporters.logwriter import LogWriter, write_log
 from exporters.rosmsgs import LogWriteError
-from readers.errors import TopicError
+from readers.core.errors import TopicError
 from readers.records import DepthImage, Image, LaserScan, Odometry, PointCloud, Pose2D, Transform
 from readers.sim import SimReader, truth_path
 from readers.sim.examples import two_rooms, write_world

@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from readers.geometry import se2_transform_points, yaw_from_quat
+from readers.core.geometry import se2_transform_points, yaw_from_quat
 from readers.records import DepthImage, PointCloud, Transform
 from readers.sim import LaserConfig, SimReader, World, load_world, scan_at
 from readers.sim.config import CameraConfig

@@ -8,7 +8,7 @@ import pytest
 import yaml
 
 from cli.main import main
-from readers.errors import MapmgrError
+from readers.core.errors import MapmgrError
 from readers.sim import World, WorldError, load_world, sniff
 from readers.sim.examples import box_room, two_rooms, write_world
 from tests.conftest import SAMPLE_LOGS

@@ -7,7 +7,7 @@ import pytest
 from mapmgr.slam.config import SlamConfig
 from mapmgr.slam.errors import SlamError
 from mapmgr.slam.pipeline import run_slam
-from readers.geometry import se2_between, se2_compose
+from readers.core.geometry import se2_between, se2_compose
 from readers.records import LaserScan
 from tests.test_slam_world import l_room, loop_path, make_odom, make_scan, raycast, segments
 

@@ -9,7 +9,7 @@ from mapmgr.slam.events import LoopClosed, LoopRejected
 from mapmgr.slam.graph import Constraint, PoseGraph, odometry_cov
 from mapmgr.slam.loop_closure import LoopCloser
 from mapmgr.slam.submaps import SubmapSet
-from readers.geometry import se2_between, se2_compose
+from readers.core.geometry import se2_between, se2_compose
 
 
 def _square(n_side=10, step=0.5):

@@ -6,7 +6,7 @@ import numpy as np
 from mapmgr.slam.config import ScanFilterConfig, SmoothingConfig
 from mapmgr.slam.scan_points import deskew_xy, scan_hits_xy, voxel_downsample
 from mapmgr.slam.smoothing import ScanChain
-from readers.geometry import se2_between, se2_compose
+from readers.core.geometry import se2_between, se2_compose
 from tests.test_slam_world import l_room, make_scan, raycast, segments
 
 SEGS = segments(l_room())

@@ -259,7 +259,7 @@ def test_config_overlay_with_the_seeds_names_and_dump_round_trip():
 
     import yaml
 
-    from mapmgr.mmconfig import MapManagerConfig, compose_config, dump
+    from mapmgr.config import MapManagerConfig, compose_config, dump
 
     @dataclasses.dataclass(frozen=True)
     class Detector:  # stands for a perception section (its own package defines the real one)
@@ -280,8 +280,8 @@ def test_config_overlay_with_the_seeds_names_and_dump_round_trip():
 
 
 def test_config_errors_name_the_key():
-    from mapmgr.mmconfig import compose_config
-    from readers.errors import ConfigError
+    from mapmgr.config import compose_config
+    from readers.core.errors import ConfigError
 
     with pytest.raises(ConfigError, match="params.yaml: unknown key 'initial_varaince_x'; did you mean 'initial_variance_x'"):
         compose_config({"initial_varaince_x": 1.0}, "params.yaml")

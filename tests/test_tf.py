@@ -9,8 +9,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from readers.errors import TfLookupError
-from readers.geometry import quat_from_yaw
+from readers.core.errors import TfLookupError
+from readers.core.geometry import quat_from_yaw
 from readers.records import Transform
 from readers.tf import TfBuffer, TfTreeError
 
@@ -61,7 +61,7 @@ def test_slerp_quarter_way(buf):
 def test_inverse_direction_maps_points_back(buf):
     t_ml, q_ml = buf.lookup("/map", "laser", 5 * S)
     t_lm, q_lm = buf.lookup("laser", "map", 5 * S)
-    from readers.geometry import quat_to_matrix
+    from readers.core.geometry import quat_to_matrix
     p_laser = np.array([0.3, -0.7, 0.1])
     p_map = quat_to_matrix(q_ml) @ p_laser + t_ml
     np.testing.assert_allclose(quat_to_matrix(q_lm) @ p_map + t_lm, p_laser, atol=1e-12)
@@ -159,7 +159,7 @@ def test_lookup_there_and_back_is_identity(parents, edges, pair, w):
     stamp = int(w * 10 * S)
     t_ac, q_ac = b.lookup(a, c, stamp)
     t_ca, q_ca = b.lookup(c, a, stamp)
-    from readers.geometry import quat_multiply, quat_to_matrix
+    from readers.core.geometry import quat_multiply, quat_to_matrix
     q = quat_multiply(q_ac, q_ca)
     np.testing.assert_allclose(abs(q[3]), 1.0, atol=1e-9)
     np.testing.assert_allclose(quat_to_matrix(q_ac) @ t_ca + t_ac, 0.0, atol=1e-9)
@@ -189,5 +189,5 @@ def test_real_tf_example_bag(shared_data):
     t, q = b.lookup("odom", "base_link", mid)
     np.testing.assert_allclose(t, (1 - w) * tf0.translation_m + w * tf1.translation_m, atol=1e-12)
     t1, q1 = b.lookup("base_link", "/odom", mid)
-    from readers.geometry import quat_to_matrix
+    from readers.core.geometry import quat_to_matrix
     np.testing.assert_allclose(quat_to_matrix(q1) @ t + t1, 0.0, atol=1e-9)

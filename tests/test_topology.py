@@ -6,7 +6,7 @@ import pytest
 
 from mapmgr import posecov as pc
 from mapmgr.topology import WORLD, Candidate, LinkPoint, MapNode, Topology, TopologyError
-from readers import geometry as g
+from readers.core import geometry as g
 
 VAR = np.diag([0.01, 0.01, 0.0025])
 # true origins of four maps in the world (map 0 is the world) and link points' world poses

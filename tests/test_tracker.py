@@ -10,10 +10,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from mapmgr import posecov as pc
-from mapmgr.mmconfig import MapManagerConfig, TrackerConfig
+from mapmgr.config import MapManagerConfig, TrackerConfig
 from mapmgr.topology import Candidate, LinkPoint, MapNode, Topology
 from mapmgr.tracker import GlobalPoseUpdated, GlobalTracker, TrackerError
-from readers import geometry as g
+from readers.core import geometry as g
 from readers.records import Pose2D
 
 # --- strategies ---------------------------------------------------------------------------------

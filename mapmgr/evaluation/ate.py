@@ -8,7 +8,7 @@ import numpy as np
 
 from mapmgr.evaluation.errors import EvaluationError
 from mapmgr.evaluation.trajectory import Trajectory2D
-from readers.geometry import wrap_angle
+from readers.core.geometry import wrap_angle
 
 
 @dataclass(frozen=True)

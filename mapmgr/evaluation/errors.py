@@ -1,6 +1,6 @@
 from __future__ import annotations
 
-from readers.errors import MapmgrError
+from readers.core.errors import MapmgrError
 
 
 class EvaluationError(MapmgrError):

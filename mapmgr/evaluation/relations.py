@@ -20,7 +20,7 @@ import numpy as np
 
 from mapmgr.evaluation.errors import EvaluationError
 from mapmgr.evaluation.trajectory import Trajectory2D
-from readers.geometry import se2_between, se2_compose, se2_inverse, wrap_angle
+from readers.core.geometry import se2_between, se2_compose, se2_inverse, wrap_angle
 
 
 @dataclass(frozen=True)

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mapmgr.evaluation.errors import EvaluationError
-from readers.geometry import wrap_angle
+from readers.core.geometry import wrap_angle
 
 
 @dataclass(frozen=True)

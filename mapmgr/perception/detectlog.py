@@ -17,7 +17,7 @@ from mapmgr.events import (CandidateTriggered, ConfigChosen, DoorPassed, Environ
                            Event)
 from mapmgr.perception.configchoice import ConfigChoiceConfig, ConfigChooser
 from mapmgr.perception.detector import DetectorConfig, EnvironmentDetector
-from readers.errors import TopicError
+from readers.core.errors import TopicError
 from readers.records import DepthImage, Image, LaserScan, Odometry, PointCloud
 
 

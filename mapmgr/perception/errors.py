@@ -1,7 +1,7 @@
 """Errors of the perception stages (all subclasses of ``MapmgrError``)."""
 from __future__ import annotations
 
-from readers.errors import MapmgrError
+from readers.core.errors import MapmgrError
 
 
 class PerceptionError(MapmgrError):

@@ -12,8 +12,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
 
-from readers.config import load_yaml, overlay
-from readers.errors import ConfigError
+from readers.core.config import load_yaml, overlay
+from readers.core.errors import ConfigError
 
 
 @dataclass(frozen=True)

@@ -28,7 +28,7 @@ from mapmgr.slam.odometry import OdometryBuffer, OdometryCalibration
 from mapmgr.slam.scan_points import densify_polyline, deskew_xy, scan_hits_xy, transform_xy, voxel_downsample
 from mapmgr.slam.smoothing import ScanChain
 from mapmgr.slam.submaps import SubmapSet
-from readers.geometry import se2_between, se2_compose
+from readers.core.geometry import se2_between, se2_compose
 from readers.records import LaserScan, Odometry, Pose2D
 
 MIN_POINTS = 10

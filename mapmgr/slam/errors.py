@@ -1,7 +1,7 @@
 """Errors of the SLAM area."""
 from __future__ import annotations
 
-from readers.errors import MapmgrError
+from readers.core.errors import MapmgrError
 
 
 class SlamError(MapmgrError):

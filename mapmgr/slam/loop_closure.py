@@ -11,7 +11,7 @@ from mapmgr.slam.events import LoopClosed, LoopRejected
 from mapmgr.slam.graph import Constraint, PoseGraph
 from mapmgr.slam.matcher import correlative_search, refine
 from mapmgr.slam.submaps import Submap, SubmapSet
-from readers.geometry import se2_between, se2_compose
+from readers.core.geometry import se2_between, se2_compose
 
 
 class LoopCloser:

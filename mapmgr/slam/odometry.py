@@ -7,7 +7,7 @@ import bisect
 import numpy as np
 
 from mapmgr.slam.config import OdometryConfig
-from readers.geometry import se2_between, wrap_angle
+from readers.core.geometry import se2_between, wrap_angle
 
 
 class OdometryBuffer:

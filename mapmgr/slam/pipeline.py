@@ -17,7 +17,7 @@ from mapmgr.slam.errors import SlamError
 from mapmgr.slam.events import InputWarning, LoopClosed, LoopRejected, ScanPosed, ScanRefined
 from mapmgr.slam.graph import Constraint
 from mapmgr.slam.odometry import OdometryBuffer
-from readers.geometry import se2_compose
+from readers.core.geometry import se2_compose
 from readers.records import LaserScan, Odometry, Pose2D, Record, Transform
 
 POSE_SOURCES = ("slam", "odom", "log", "tf:PARENT")
@@ -161,7 +161,7 @@ def _run_given(records, cfg, pose_source, scan_topic, pose_topic, tf_buffer, pro
 
 
 def _lookup_tf(tf_buffer, parent: str, scan: LaserScan):
-    from readers.errors import TfLookupError
+    from readers.core.errors import TfLookupError
     try:
         return np.asarray(tf_buffer.lookup_pose2d(parent, scan.frame_id, scan.stamp_ns), dtype=np.float64)
     except TfLookupError:

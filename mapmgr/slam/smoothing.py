@@ -19,7 +19,7 @@ from mapmgr.slam.config import SmoothingConfig
 from mapmgr.slam.likelihood import LikelihoodField
 from mapmgr.slam.matcher import refine
 from mapmgr.slam.scan_points import densify_polyline
-from readers.geometry import se2_between
+from readers.core.geometry import se2_between
 
 
 @dataclass(frozen=True)

@@ -8,8 +8,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from readers.config import overlay
-from readers.errors import ConfigError
+from readers.core.config import overlay
+from readers.core.errors import ConfigError
 from readers.sim.errors import WorldError
 
 

@@ -1,7 +1,7 @@
 """Errors of the simulator: a bad world file names the element and the problem."""
 from __future__ import annotations
 
-from readers.errors import MapmgrError
+from readers.core.errors import MapmgrError
 
 
 class WorldError(MapmgrError):

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from readers.geometry import se2_between, wrap_angle
+from readers.core.geometry import se2_between, wrap_angle
 from readers.sim.config import OdometryConfig
 
 

@@ -13,7 +13,7 @@ from typing import Iterator, Sequence
 import yaml
 
 from readers.base import TopicInfo
-from readers.errors import TopicError
+from readers.core.errors import TopicError
 from readers.records import Record
 from readers.sim.sensors import Robot, Stream
 from readers.sim.world import World, load_world

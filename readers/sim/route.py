@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from readers.geometry import wrap_angle
+from readers.core.geometry import wrap_angle
 from readers.sim.errors import WorldError
 from readers.sim.geom2d import point_segment_distance, segment_hits
 

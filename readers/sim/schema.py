@@ -6,10 +6,10 @@ shared walls, the route through walls) live in ``readers.sim.validate``.
 """
 from __future__ import annotations
 
-import difflib
 from dataclasses import dataclass, field
 from typing import Any
 
+from readers.core.config import suggest
 from readers.sim.errors import WorldError
 
 AREA_KINDS = ("indoor", "outdoor")
@@ -112,9 +112,7 @@ def check_keys(d: Any, allowed: tuple[str, ...], required: tuple[str, ...], wher
         raise WorldError(f"{where}: expected a mapping, got {type(d).__name__}")
     for key in d:
         if key not in allowed:
-            close = difflib.get_close_matches(str(key), allowed, n=1)
-            hint = f"; did you mean '{close[0]}'?" if close else f"; known keys: {', '.join(allowed)}"
-            raise WorldError(f"{where}: unknown key '{key}'{hint}")
+            raise WorldError(f"{where}: unknown key '{key}'{suggest(key, allowed)}")
     for key in required:
         if key not in d:
             raise WorldError(f"{where}: missing required key '{key}'")

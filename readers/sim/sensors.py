@@ -10,7 +10,7 @@ from typing import Callable
 
 import numpy as np
 
-from readers.geometry import quat_from_yaw, quat_multiply, se2_compose
+from readers.core.geometry import quat_from_yaw, quat_multiply, se2_compose
 from readers.records import DepthImage, Odometry, Record, Transform
 from readers.sim.camera import Intrinsics, colorize, look
 from readers.sim.config import CameraConfig, DepthConfig, SensorsConfig

@@ -14,9 +14,17 @@ from typing import Any, TypeVar
 
 import yaml
 
-from readers.errors import ConfigError
+from readers.core.errors import ConfigError
 
 T = TypeVar("T")
+
+
+def suggest(name: Any, known, label: str = "known keys") -> str:
+    """The tail of an unknown-name message, the project's one "did you mean": the closest of
+    ``known`` (kept in the caller's order), or the whole list when none is close."""
+    known = [str(k) for k in known]
+    close = difflib.get_close_matches(str(name), known, n=1)
+    return f"; did you mean '{close[0]}'?" if close else f"; {label}: {', '.join(known)}"
 
 
 def overlay(base: T, values: dict[str, Any] | None, where: str = "config") -> T:
@@ -30,9 +38,7 @@ def overlay(base: T, values: dict[str, Any] | None, where: str = "config") -> T:
     changes: dict[str, Any] = {}
     for key, value in values.items():
         if key not in fields:
-            close = difflib.get_close_matches(str(key), list(fields), n=1)
-            hint = f"; did you mean '{close[0]}'?" if close else f"; known keys: {', '.join(sorted(fields))}"
-            raise ConfigError(f"{where}: unknown key '{key}'{hint}")
+            raise ConfigError(f"{where}: unknown key '{key}'{suggest(key, sorted(fields))}")
         current = getattr(base, key)
         if dataclasses.is_dataclass(current):
             changes[key] = overlay(current, value, f"{where}.{key}")

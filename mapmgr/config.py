@@ -1,4 +1,8 @@
-"""The Map Manager's typed configuration (the seed's ``params.yaml``).
+"""The Map Manager's typed configuration (the seed's ``params.yaml``): its one home.
+
+``load_config(path, values)`` gives the effective configuration, ``dump(cfg)`` the YAML that
+``load_config`` reads back (the workspace stores exactly that), ``choice_config(cfg)`` the
+configuration chooser's settings with the seed's top-level keys applied.
 
 The seed's state-machine parameters sit at the top level under their seed names
 (``initial_variance_x``, ``use_global_tracker``, ``record_imgs_and_pc``, ``config_criterion``,
@@ -11,15 +15,20 @@ defines, so that one YAML file configures the whole Map Manager and no parameter
 from __future__ import annotations
 
 import dataclasses
-import difflib
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Literal, Mapping
 
 import yaml
 
-from readers.config import overlay
-from mapmgr.perception.configchoice import ConfigChoiceConfig as _Choice
-from readers.errors import ConfigError
+from mapmgr.perception.configchoice import ConfigChoiceConfig
+from mapmgr.perception.detector import DetectorConfig
+from mapmgr.perception.icp import IcpConfig
+from mapmgr.perception.matcher import MatcherConfig
+from readers.core.config import load_yaml, overlay, suggest
+from readers.core.errors import ConfigError
+
+_Choice = ConfigChoiceConfig
 
 MappingMode = Literal["automated", "manual"]
 ConfigCriterion = Literal["range", "psnr", "ssim", "cnn"]
@@ -106,12 +115,74 @@ def compose_config(values: Mapping[str, Any] | None = None, where: str = "config
         elif key in own:
             mm_values[key] = value
         else:
-            known = sorted(own | set(sections))
-            close = difflib.get_close_matches(str(key), known, n=1)
-            hint = f"; did you mean '{close[0]}'?" if close else f"; known keys: {', '.join(known)}"
-            raise ConfigError(f"{where}: unknown key '{key}'{hint}")
+            raise ConfigError(f"{where}: unknown key '{key}'{suggest(key, sorted(own | set(sections)))}")
     mm = validate(overlay(MapManagerConfig(), mm_values, where), where)
     return EffectiveConfig(mm, out_sections)
+
+
+SEED_CHOICE_KEYS = ("config_criterion", "range_thr", "psnr_thr", "ssim_thr", "num_depth_imgs")
+
+
+@dataclass(frozen=True)
+class ReplayConfig:
+    """Settings of the replay loop itself (YAML section ``replay``)."""
+
+    settle_s: float = 1.0  # after a passage, wait this long before measuring for the config
+    global_pose_period_s: float = 1.0  # one stored global-pose sample per this much log time
+    rear_image_lead_s: float = 1.5  # a link point's rear image: this long before the crossing
+    front_image_lag_s: float = 1.0  # a link point's front image: this long after the crossing
+    rear_image_max_age_s: float = 8.0  # an image saved by SAVE_REAR_IMAGE older than this at the
+    # crossing belongs to another door (the robot stood at one door and left by another)
+    local_covariance: Literal["slam", "initial"] = "slam"  # "slam": SLAM marginal + initial variance;
+    # "initial": the seed's constant initial variance
+    verify_candidates_by_icp: bool = True
+    icp_near_m: float = 0.4  # ICP as soon as a cloud is this close to the candidate (tracker's guess)
+    icp_moving_away_m: float = 0.3  # ... or once the robot is this much farther than its closest
+    icp_wait_s: float = 8.0  # ... or after this long
+    icp_ground_clearance_m: float = 0.2  # ground returns (up to this above the floor) are left out of
+    # the ICP: the lidar's ground rings move with the robot and pull the fit (needs the lidar's mount)
+    link_point_margin_m: float = 3.0  # added to the tracker's search-radius floor: a door's link point
+    # lies where the next map starts, up to this far past the door line (the config choice takes ~3 s)
+    slam_scan_period_s: float = 0.2  # scans closer than this to the last one fed are not mapped
+
+
+def sections() -> dict[str, Any]:
+    """The composed sections by YAML key, each at its package's defaults."""
+    return {"environment_detector": DetectorConfig(), "feature_matching": MatcherConfig(),
+            "icp": IcpConfig(), "config_choice": ConfigChoiceConfig(), "replay": ReplayConfig()}
+
+
+def load_config(path: str | Path | None = None, values: Mapping[str, Any] | None = None) -> EffectiveConfig:
+    """The effective configuration: defaults, the YAML file, then ``values`` on top."""
+    merged: dict[str, Any] = dict(load_yaml(path) or {}) if path is not None else {}
+    merged.update(values or {})
+    return _compose(merged, str(path) if path is not None else "config")
+
+
+def loads(text: str, where: str = "config") -> EffectiveConfig:
+    """A configuration from YAML text (e.g. the one a workspace stored by ``dump``)."""
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as e:
+        raise ConfigError(f"{where}: not valid YAML ({str(e).splitlines()[0]})") from None
+    if data is not None and not isinstance(data, dict):
+        raise ConfigError(f"{where}: expected a mapping at the top level")
+    return _compose(dict(data or {}), where)
+
+
+def _compose(merged: dict[str, Any], where: str) -> EffectiveConfig:
+    cc = merged.get("config_choice") or {}
+    clash = [k for k in SEED_CHOICE_KEYS if isinstance(cc, dict) and k in cc]
+    if clash:
+        raise ConfigError(f"{where}.config_choice: {', '.join(clash)} are the seed's top-level "
+                          f"parameters; set them at the top level, not in config_choice")
+    return compose_config(merged, where, sections=sections())
+
+
+def choice_config(cfg: EffectiveConfig) -> ConfigChoiceConfig:
+    """The chooser's config with the seed's parameters taken from the Map Manager's top level."""
+    mm = cfg.map_manager
+    return dataclasses.replace(cfg.sections["config_choice"], **{k: getattr(mm, k) for k in SEED_CHOICE_KEYS})
 
 
 def to_plain(cfg: EffectiveConfig) -> dict[str, Any]:
@@ -123,5 +194,11 @@ def to_plain(cfg: EffectiveConfig) -> dict[str, Any]:
 
 
 def dump(cfg: EffectiveConfig) -> str:
-    """The effective configuration as YAML, loadable back through ``compose_config``."""
-    return yaml.safe_dump(to_plain(cfg), sort_keys=False, default_flow_style=False)
+    """The effective configuration as YAML that ``load_config`` reads back: the seed's
+    configuration-choice keys appear once, at the top level. ``mapmgr config dump`` prints it
+    and every workspace stores it (``runs.config_yaml``, meta ``effective_config``)."""
+    plain = to_plain(cfg)
+    if "config_choice" in plain:
+        for k in SEED_CHOICE_KEYS:
+            plain["config_choice"].pop(k, None)
+    return yaml.safe_dump(plain, sort_keys=False, default_flow_style=False)
