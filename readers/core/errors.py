@@ -24,3 +24,8 @@ class TfLookupError(MapmgrError):
 
 class ConfigError(MapmgrError):
     """A configuration file or value is invalid (unknown key, wrong type, out of range)."""
+
+
+class PoseGapError(MapmgrError):
+    """A pose series has no pose at the asked time: no data, outside its span, or in a gap
+    longer than its policy allows (never answered with an invented pose)."""

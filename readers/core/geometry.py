@@ -90,3 +90,36 @@ def se2_transform_points(pose, pts_xy) -> np.ndarray:
     c, s = np.cos(pose[2]), np.sin(pose[2])
     R = np.array([[c, -s], [s, c]])
     return np.asarray(pts_xy, dtype=np.float64) @ R.T + pose[:2]
+
+
+def se2_to_matrix(pose) -> np.ndarray:
+    """A 4x4 homogeneous transform of an SE(2) pose (z = 0, rotation about z)."""
+    c, s = np.cos(pose[2]), np.sin(pose[2])
+    m = np.eye(4)
+    m[:2, :2] = [[c, -s], [s, c]]
+    m[0, 3], m[1, 3] = pose[0], pose[1]
+    return m
+
+
+def matrix_to_se2(m) -> np.ndarray:
+    """The SE(2) part (x, y, yaw about z) of a 4x4 (or 3x3 homogeneous 2D) transform."""
+    m = np.asarray(m, dtype=np.float64)
+    k = m.shape[0] - 1
+    return np.array([m[0, k], m[1, k], np.arctan2(m[1, 0], m[0, 0])])
+
+
+def _rot3(yaw: float) -> np.ndarray:
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def cov_body_to_parent(cov, yaw: float) -> np.ndarray:
+    """A 3x3 (x, y, yaw) covariance given in a pose's body frame, expressed in its parent frame."""
+    j = _rot3(float(yaw))
+    return j @ np.asarray(cov, dtype=np.float64) @ j.T
+
+
+def cov_parent_to_body(cov, yaw: float) -> np.ndarray:
+    """The inverse of ``cov_body_to_parent``."""
+    j = _rot3(float(yaw))
+    return j.T @ np.asarray(cov, dtype=np.float64) @ j
