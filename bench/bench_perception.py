@@ -26,7 +26,8 @@ sys.path.insert(0, str(ROOT))
 
 from mapmgr.perception.detector import EnvironmentDetector  # noqa: E402
 from mapmgr.perception.icp import IcpConfig, register, rotation_angle_deg  # noqa: E402
-from mapmgr.perception.matcher import MatcherConfig, decide, extract_features, match_features  # noqa: E402
+from mapmgr.perception.feature_matcher import (FeatureMatchingConfig, decide, extract_features,  # noqa: E402
+                                               match_features)
 from readers.pcd import read_cloud  # noqa: E402
 
 DATA = ROOT.parent / "shared" / "data"
@@ -118,10 +119,11 @@ def bench_matcher():
     current = [load("graf", "B")] * 5
     print("matcher decision (1 stored image vs the last 5 current images, graf 800x640):")
     results = {}
-    for label, cfg in [("seed: SIFT + NNDR, no tilts, no check", MatcherConfig(affine_tilts=(), geometric_check="none")),
-                       ("SIFT + homography check, no tilts", MatcherConfig(affine_tilts=())),
-                       ("default: SIFT + tilts + check", MatcherConfig()),
-                       ("default AKAZE", MatcherConfig(detector="akaze"))]:
+    for label, cfg in [("seed: SIFT + NNDR, no tilts, no check",
+                        FeatureMatchingConfig(affine_tilts=(), geometric_check="none")),
+                       ("SIFT + homography check, no tilts", FeatureMatchingConfig(affine_tilts=())),
+                       ("default: SIFT + tilts + check", FeatureMatchingConfig()),
+                       ("default AKAZE", FeatureMatchingConfig(detector="akaze"))]:
         fs = extract_features(stored, cfg)
 
         def decision():
@@ -156,11 +158,11 @@ def magsac_eval():
     """All 144 A x B pairs (LePoint1 x LePoint2 left out: the same magazine cover, no ground
     truth): 12 same-scene, 130 different-scene. The ratio-test matches are computed once per
     feature set; the decision is taken on them (the seed) and on their RANSAC inliers."""
-    from mapmgr.perception.matcher import _geometric_inliers, _ratio_matches
+    from mapmgr.perception.feature_matcher import _geometric_inliers, _ratio_matches
     root, names, load = magsac_images()
     scene = lambda n: "LePoint" if n.startswith("LePoint") else n
     for det, tilts in (("sift", (2.0,)), ("sift", ()), ("akaze", (2.0,)), ("akaze", ())):
-        cfg = MatcherConfig(detector=det, affine_tilts=tilts)
+        cfg = FeatureMatchingConfig(detector=det, affine_tilts=tilts)
         fa = {n: extract_features(load(n, "A"), cfg) for n in names}
         fb = {n: extract_features(load(n, "B"), cfg) for n in names}
         stats = {c: dict(tp=0, fp=0, fn=0, ok=0, total=0, neg_max=0, pos_min=10**9) for c in ("none", "homography")}

@@ -8,7 +8,7 @@ from pathlib import Path
 import click
 import cv2
 
-from mapmgr.perception.matcher import MatcherConfig, decide, extract_features, match_features
+from mapmgr.perception.feature_matcher import FeatureMatchingConfig, decide, extract_features, match_features
 from readers.core.errors import LogFormatError
 
 IMAGE_SUFFIXES = {".png", ".jpg", ".jpeg", ".pgm", ".ppm", ".bmp", ".tif", ".tiff"}
@@ -32,7 +32,7 @@ def read_image(p: Path):
     return img
 
 
-def match_sets(stored: list[Path], current: list[Path], cfg: MatcherConfig) -> dict:
+def match_sets(stored: list[Path], current: list[Path], cfg: FeatureMatchingConfig) -> dict:
     """Every stored image against the last ``num_last_imgs`` current images."""
     cur = current[-cfg.num_last_imgs:]
     cur_feats = [extract_features(read_image(p), cfg) for p in cur]
@@ -86,7 +86,7 @@ def match(a, b, detector, nndr, threshold, num_last_imgs, check, tilts, as_json)
       mapmgr match ../shared/data/images/magsac_homogr/grafA.png ../shared/data/images/magsac_homogr/grafB.png
       mapmgr match stored_rear.png current_frames/ --detector akaze --json
     """
-    cfg = MatcherConfig(detector=detector, geometric_check=check)
+    cfg = FeatureMatchingConfig(detector=detector, geometric_check=check)
     changes = {}
     if nndr is not None:
         changes["NNDR_sift" if detector == "sift" else "NNDR_akaze"] = nndr

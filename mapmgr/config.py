@@ -24,7 +24,7 @@ import yaml
 from mapmgr.perception.configchoice import ConfigChoiceConfig
 from mapmgr.perception.detector import DetectorConfig
 from mapmgr.perception.icp import IcpConfig
-from mapmgr.perception.matcher import MatcherConfig
+from mapmgr.perception.feature_matcher import FeatureMatchingConfig
 from readers.core.config import load_yaml, overlay, suggest
 from readers.core.errors import ConfigError
 
@@ -148,7 +148,7 @@ class ReplayConfig:
 
 def sections() -> dict[str, Any]:
     """The composed sections by YAML key, each at its package's defaults."""
-    return {"environment_detector": DetectorConfig(), "feature_matching": MatcherConfig(),
+    return {"environment_detector": DetectorConfig(), "feature_matching": FeatureMatchingConfig(),
             "icp": IcpConfig(), "config_choice": ConfigChoiceConfig(), "replay": ReplayConfig()}
 
 

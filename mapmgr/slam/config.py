@@ -28,7 +28,7 @@ class ScanFilterConfig:
 
 
 @dataclass(frozen=True)
-class MatcherConfig:
+class ScanMatcherConfig:
     resolution_m: float = 0.05  # submap likelihood grid
     sigma_m: float = 0.05  # likelihood kernel width
     search_xy_m: float = 0.15  # correlative window (front end), half width
@@ -148,7 +148,7 @@ class GridConfig:
 class SlamConfig:
     profile: str = "indoor"
     scan_filter: ScanFilterConfig = field(default_factory=ScanFilterConfig)
-    matcher: MatcherConfig = field(default_factory=MatcherConfig)
+    matcher: ScanMatcherConfig = field(default_factory=ScanMatcherConfig)
     keyframes: KeyframeConfig = field(default_factory=KeyframeConfig)
     submaps: SubmapConfig = field(default_factory=SubmapConfig)
     loop_closure: LoopClosureConfig = field(default_factory=LoopClosureConfig)
@@ -162,8 +162,8 @@ def _outdoor() -> SlamConfig:
     return SlamConfig(
         profile="outdoor",
         scan_filter=ScanFilterConfig(min_range_m=0.3, max_range_m=60.0, voxel_m=0.1),
-        matcher=MatcherConfig(resolution_m=0.1, sigma_m=0.1, search_xy_m=0.3,
-                              search_yaw_deg=5.0, no_odometry_search_xy_m=0.8),
+        matcher=ScanMatcherConfig(resolution_m=0.1, sigma_m=0.1, search_xy_m=0.3,
+                                  search_yaw_deg=5.0, no_odometry_search_xy_m=0.8),
         keyframes=KeyframeConfig(min_translation_m=0.5, min_rotation_deg=10.0),
         submaps=SubmapConfig(keyframes_per_submap=25, insert_max_range_m=40.0, densify_step_m=0.05,
                              densify_max_gap_m=0.6),

@@ -23,7 +23,7 @@ from mapmgr.slam.errors import SlamError
 from mapmgr.slam.events import InputWarning, KeyframeAdded, ScanPosed, ScanRefined
 from mapmgr.slam.graph import Constraint, PoseGraph, odometry_cov
 from mapmgr.slam.loop_closure import LoopCloser
-from mapmgr.slam.matcher import SearchLevels, correlative_search, refine
+from mapmgr.slam.scan_matcher import SearchLevels, correlative_search, refine
 from mapmgr.slam.odometry import OdometryBuffer, OdometryCalibration
 from mapmgr.slam.scan_points import densify_polyline, deskew_xy, scan_hits_xy, transform_xy, voxel_downsample
 from mapmgr.slam.smoothing import ScanChain

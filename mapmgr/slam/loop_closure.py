@@ -9,7 +9,7 @@ import numpy as np
 from mapmgr.slam.config import SlamConfig
 from mapmgr.slam.events import LoopClosed, LoopRejected
 from mapmgr.slam.graph import Constraint, PoseGraph
-from mapmgr.slam.matcher import correlative_search, refine
+from mapmgr.slam.scan_matcher import correlative_search, refine
 from mapmgr.slam.submaps import Submap, SubmapSet
 from readers.core.geometry import se2_between, se2_compose
 

@@ -17,7 +17,7 @@ import numpy as np
 
 from mapmgr.slam.config import SmoothingConfig
 from mapmgr.slam.likelihood import LikelihoodField
-from mapmgr.slam.matcher import refine
+from mapmgr.slam.scan_matcher import refine
 from mapmgr.slam.scan_points import densify_polyline
 from readers.core.geometry import se2_between
 

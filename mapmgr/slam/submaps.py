@@ -9,9 +9,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from mapmgr.slam.config import MatcherConfig, SubmapConfig
+from mapmgr.slam.config import ScanMatcherConfig, SubmapConfig
 from mapmgr.slam.likelihood import LikelihoodField
-from mapmgr.slam.matcher import SearchLevels
+from mapmgr.slam.scan_matcher import SearchLevels
 
 
 @dataclass
@@ -26,7 +26,7 @@ class Submap:
 
 
 class SubmapSet:
-    def __init__(self, sub_cfg: SubmapConfig, match_cfg: MatcherConfig, cache_size: int = 3):
+    def __init__(self, sub_cfg: SubmapConfig, match_cfg: ScanMatcherConfig, cache_size: int = 3):
         self.sub_cfg = sub_cfg
         self.match_cfg = match_cfg
         self.submaps: list[Submap] = []

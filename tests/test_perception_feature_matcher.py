@@ -10,8 +10,8 @@ import pytest
 
 from mapmgr.events import PlaceRecognised
 from mapmgr.perception.errors import PerceptionError
-from mapmgr.perception.matcher import (LinkPointMatcher, MatcherConfig, decide, extract_features,
-                                       match_features)
+from mapmgr.perception.feature_matcher import (FeatureMatchingConfig, LinkPointMatcher, decide, extract_features,
+                                               match_features)
 from readers.records import Image
 
 
@@ -43,7 +43,7 @@ def frac_within(m, H_b_to_a, px=3.0):
 
 @pytest.mark.parametrize("detector", ["sift", "akaze"])
 def test_same_scene_under_a_known_homography(detector):
-    cfg = MatcherConfig(detector=detector)
+    cfg = FeatureMatchingConfig(detector=detector)
     a = texture(1)
     H_a_to_b = np.array([[0.95, 0.08, 6.0], [-0.05, 1.02, -4.0], [1e-4, -5e-5, 1.0]])
     b = warp(a, H_a_to_b)
@@ -55,7 +55,7 @@ def test_same_scene_under_a_known_homography(detector):
 @pytest.mark.parametrize("detector", ["sift", "akaze"])
 def test_rear_image_rotated_by_180_deg(detector):
     # the seed's Fig. 3: the stored image comes from the rear camera, upside down here
-    cfg = MatcherConfig(detector=detector)
+    cfg = FeatureMatchingConfig(detector=detector)
     a = texture(2)
     b = cv2.rotate(a, cv2.ROTATE_180)
     m = match_features(extract_features(a, cfg), extract_features(b, cfg), cfg)
@@ -66,8 +66,8 @@ def test_rear_image_rotated_by_180_deg(detector):
 
 @pytest.mark.parametrize("detector", ["sift", "akaze"])
 def test_different_scenes_rejected_and_check_removes_chance_matches(detector):
-    cfg = MatcherConfig(detector=detector)
-    no_check = MatcherConfig(detector=detector, geometric_check="none")
+    cfg = FeatureMatchingConfig(detector=detector)
+    no_check = FeatureMatchingConfig(detector=detector, geometric_check="none")
     fa, fb = extract_features(texture(3), cfg), extract_features(texture(4), cfg)
     m = match_features(fa, fb, cfg)
     m0 = match_features(fa, fb, no_check)
@@ -76,7 +76,7 @@ def test_different_scenes_rejected_and_check_removes_chance_matches(detector):
 
 
 def test_decision_is_the_median_of_the_last_images():
-    cfg = MatcherConfig(feature_matching_thr=15, num_last_imgs=3)
+    cfg = FeatureMatchingConfig(feature_matching_thr=15, num_last_imgs=3)
     assert decide([0, 0, 20, 30, 40], cfg).accepted  # last three: 20, 30, 40
     d = decide([100, 100, 0, 0, 100], cfg)  # last three: 0, 0, 100: one good frame is not enough
     assert d.scores == (0, 0, 100) and d.median_score == 0 and not d.accepted
@@ -86,7 +86,7 @@ def test_decision_is_the_median_of_the_last_images():
 
 
 def test_stage_recognises_a_stored_place_after_a_full_window():
-    cfg = MatcherConfig(num_last_imgs=3)
+    cfg = FeatureMatchingConfig(num_last_imgs=3)
     stage = LinkPointMatcher(cfg)
     stage.add_place("lp1", texture(5))
     stage.add_place("lp2", texture(6))
@@ -102,8 +102,8 @@ def test_stage_recognises_a_stored_place_after_a_full_window():
 def test_bad_inputs_are_errors():
     with pytest.raises(PerceptionError):
         extract_features(np.zeros((0, 0), np.uint8))
-    fa = extract_features(texture(7), MatcherConfig(detector="sift"))
-    fb = extract_features(texture(7), MatcherConfig(detector="akaze"))
+    fa = extract_features(texture(7), FeatureMatchingConfig(detector="sift"))
+    fb = extract_features(texture(7), FeatureMatchingConfig(detector="akaze"))
     with pytest.raises(PerceptionError):
         match_features(fa, fb)
 
@@ -125,7 +125,7 @@ def load(root: Path, name: str, side: str) -> np.ndarray:
 
 def test_real_small_pair_accepted_and_foreign_rejected(shared_data):
     root = shared_data / "images" / "magsac_homogr"
-    cfg = MatcherConfig()
+    cfg = FeatureMatchingConfig()
     fa = extract_features(load(root, "city", "A"), cfg)
     m = match_features(fa, extract_features(load(root, "city", "B"), cfg), cfg)
     assert m.score > cfg.feature_matching_thr
@@ -140,7 +140,7 @@ def test_magsac_pairs_precision_recall_and_accuracy(shared_data, detector):
     """Every A against its own B (12 positives) and against 3 other scenes' B (36 negatives);
     ``bench/bench_perception.py`` runs all 144 pairs."""
     root = shared_data / "images" / "magsac_homogr"
-    cfg = MatcherConfig(detector=detector)
+    cfg = FeatureMatchingConfig(detector=detector)
     names = magsac_names(root)
     assert len(names) == 12
     fa = {n: extract_features(load(root, n, "A"), cfg) for n in names}
@@ -232,7 +232,7 @@ def test_simulated_revisits_versus_different_rooms():
     logs = Path(__file__).resolve().parents[1] / "sample_logs"
     rng = np.random.default_rng(0)
     stats = {"tp": 0, "fn": 0, "fp": 0, "tn": 0, "rear_tp": 0, "rear_n": 0}
-    cfg = MatcherConfig()
+    cfg = FeatureMatchingConfig()
     found = False
     for name in ("campus", "corridor"):
         if not (logs / f"{name}.mcap").is_file():

@@ -48,7 +48,7 @@ from readers.records import Image
 
 
 @dataclass(frozen=True)
-class MatcherConfig:
+class FeatureMatchingConfig:
     detector: Literal["sift", "akaze"] = "sift"
     # Lowe's ratio; 0.75 is the usual value for SIFT (Lowe 2004 used 0.8, with ~5 % false).
     NNDR_sift: float = 0.75
@@ -143,7 +143,7 @@ def _affine_views(gray: np.ndarray, tilts, n_rotations: int):
             yield view, np.diag([1.0 / t, 1.0]) @ rot
 
 
-def _detect(view: np.ndarray, cfg: MatcherConfig, budget: int):
+def _detect(view: np.ndarray, cfg: FeatureMatchingConfig, budget: int):
     kps, desc = _detector(cfg.detector).detectAndCompute(view, None)
     if desc is None or not kps:
         return np.empty((0, 2), np.float64), None
@@ -153,7 +153,8 @@ def _detect(view: np.ndarray, cfg: MatcherConfig, budget: int):
     return np.array([kp.pt for kp in kps], dtype=np.float64).reshape(-1, 2), desc
 
 
-def extract_features(pixels: np.ndarray, cfg: MatcherConfig = MatcherConfig()) -> Features:
+def extract_features(pixels: np.ndarray,
+                     cfg: FeatureMatchingConfig = FeatureMatchingConfig()) -> Features:
     """Keypoints and descriptors of the image and of its simulated tilts (``affine_tilts``);
     keypoints of every view are mapped back to original image pixels."""
     gray = to_gray(pixels)
@@ -223,7 +224,7 @@ def _one_to_one(a: Features, b: Features, ia, ib, dist):
     return ia[keep], ib[keep]
 
 
-def _geometric_inliers(pa, pb, cfg: MatcherConfig, scale: float):
+def _geometric_inliers(pa, pb, cfg: FeatureMatchingConfig, scale: float):
     thr = cfg.ransac_reproj_thr_px / scale
     if cfg.geometric_check == "homography" and len(pa) >= 4:
         model, mask = cv2.findHomography(pb, pa, cv2.USAC_MAGSAC, thr, maxIters=2000)
@@ -236,7 +237,8 @@ def _geometric_inliers(pa, pb, cfg: MatcherConfig, scale: float):
     return model[:3], mask.ravel().astype(bool)
 
 
-def match_features(a: Features, b: Features, cfg: MatcherConfig = MatcherConfig()) -> PairMatch:
+def match_features(a: Features, b: Features,
+                   cfg: FeatureMatchingConfig = FeatureMatchingConfig()) -> PairMatch:
     """Match ``b`` (current) against ``a`` (stored). The model maps points of b to a."""
     if a.detector != b.detector:
         raise PerceptionError(f"cannot match {a.detector} features against {b.detector} features")
@@ -254,7 +256,7 @@ def match_features(a: Features, b: Features, cfg: MatcherConfig = MatcherConfig(
     return PairMatch(len(ia), n_in, n_in, pa[inl], pb[inl], model)
 
 
-def decide(scores, cfg: MatcherConfig = MatcherConfig()) -> MatchDecision:
+def decide(scores, cfg: FeatureMatchingConfig = FeatureMatchingConfig()) -> MatchDecision:
     """Median of the last ``num_last_imgs`` pair scores against ``feature_matching_thr``."""
     last = tuple(int(s) for s in list(scores)[-cfg.num_last_imgs:])
     if not last:
@@ -272,7 +274,7 @@ class LinkPointMatcher:
     door passage has been handled).
     """
 
-    def __init__(self, cfg: MatcherConfig = MatcherConfig()):
+    def __init__(self, cfg: FeatureMatchingConfig = FeatureMatchingConfig()):
         self.cfg = cfg
         self._stored: dict[str, Features] = {}
         self._scores: dict[str, deque[int]] = {}

@@ -6,7 +6,7 @@ import pytest
 
 from mapmgr.slam.config import ScanFilterConfig
 from mapmgr.slam.likelihood import LikelihoodField
-from mapmgr.slam.matcher import SearchLevels, correlative_search, refine
+from mapmgr.slam.scan_matcher import SearchLevels, correlative_search, refine
 from mapmgr.slam.scan_points import densify_polyline, scan_hits_xy, transform_xy, voxel_downsample
 from tests.test_slam_world import l_room, make_scan, raycast, segments
 
