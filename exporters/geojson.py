@@ -30,18 +30,12 @@ import numpy as np
 
 from eapd.clipper import Region, buffer_polylines
 from eapd.config import MapConfig
-from eapd.errors import EapdError
 from eapd.polymap import MapSnapshot
 from readers.core.config import overlay
+from readers.core.errors import MapFileError
 
 FORMAT_VERSION = 2
 _MAGIC = b"EAPD"
-
-
-class MapFileError(EapdError):
-    """A polygon-map file is not one this module wrote, or is damaged."""
-
-
 GEOJSON_DECIMALS = 2  # 1 cm: a fifth of poly_epsilon
 BINARY_QUANTUM_M = 0.005  # 5 mm
 

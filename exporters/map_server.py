@@ -16,14 +16,10 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from readers.core.errors import MapmgrError
+from readers.core.errors import MapFileError
 
 FREE, OCCUPIED, UNKNOWN = 254, 0, 205
 FREE_MAX, OCC_MIN = 25, 65
-
-
-class MapFileError(MapmgrError):
-    """A map_server map cannot be written or read."""
 
 
 @dataclass(frozen=True)

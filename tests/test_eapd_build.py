@@ -14,8 +14,8 @@ from eapd.errors import PoseMissingError
 from eapd.grid import GridGeometry, OccupancyGrid, iou, rasterize_region
 from eapd.polygons import count_self_intersections
 from eapd.poses import PoseTrack
-from exporters.geojson import (MapFileError, from_binary, load_binary, load_geojson, to_binary,
-                               write_geojson)
+from exporters.geojson import from_binary, load_binary, load_geojson, to_binary, write_geojson
+from readers.core.errors import MapFileError
 from readers.records import Odometry, Pose2D
 from readers.core.geometry import quat_from_yaw
 from tests.test_eapd_support import box_walls, cast_scan, l_room_walls

@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 import yaml
 
-from exporters.map_server import MapFileError, load_map, save_map
+from exporters.map_server import load_map, save_map
+from readers.core.errors import MapFileError
 
 
 def _l_map():

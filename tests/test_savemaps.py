@@ -49,7 +49,7 @@ def test_every_map_is_written_beside_its_database_with_map_saver_conventions(ws)
 
 def test_nav2_profile_and_no_silent_overwrite(ws):
     save_maps(ws, save_map)
-    from exporters.map_server import MapFileError
+    from readers.core.errors import MapFileError
     with pytest.raises(MapFileError, match="exists"):
         save_maps(ws, save_map, map_profile="nav2")
     save_maps(ws, save_map, map_profile="nav2", force=True)

@@ -105,6 +105,7 @@ class GraphConfig:
 
 @dataclass(frozen=True)
 class OdometryConfig:
+    """How the SLAM treats the odometry it reads: jumps, gaps, optional online scale calibration."""
     max_speed_mps: float = 3.0  # faster motion between two odometry samples is a jump
     max_turn_radps: float = 4.0
     max_gap_s: float = 1.0  # no odometry sample this close to a scan = a gap

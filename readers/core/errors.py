@@ -26,6 +26,11 @@ class ConfigError(MapmgrError):
     """A configuration file or value is invalid (unknown key, wrong type, out of range)."""
 
 
+class MapFileError(MapmgrError):
+    """A map file the project writes (map_server ``.pgm`` + ``.yaml``, EAPD GeoJSON or ``.eapd``
+    binary) cannot be written (it exists, bad input), or is not one it wrote, or is damaged."""
+
+
 class PoseGapError(MapmgrError):
     """A pose series has no pose at the asked time: no data, outside its span, or in a gap
     longer than its policy allows (never answered with an invented pose)."""

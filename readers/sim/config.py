@@ -104,8 +104,8 @@ class DepthConfig:
 
 
 @dataclass(frozen=True)
-class OdometryConfig:
-    """Wheel odometry with systematic (scale, yaw bias) and random drift; also odom→base /tf."""
+class WheelOdometryConfig:
+    """The simulated wheel odometry: systematic (scale, yaw bias) and random drift; also odom→base /tf."""
     enabled: bool = True
     topic: str = "/odom"
     tf_topic: str = "/tf"
@@ -139,7 +139,7 @@ class SensorsConfig:
     front_camera: CameraConfig = field(default_factory=CameraConfig)
     rear_camera: CameraConfig = field(default_factory=_rear_camera)
     depth_camera: DepthConfig = field(default_factory=DepthConfig)
-    odometry: OdometryConfig = field(default_factory=OdometryConfig)
+    odometry: WheelOdometryConfig = field(default_factory=WheelOdometryConfig)
     ground_truth: GroundTruthConfig = field(default_factory=GroundTruthConfig)
     tf_static_topic: str = "/tf_static"
     base_frame: str = "base_link"

@@ -12,11 +12,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from readers.core.geometry import se2_between, wrap_angle
-from readers.sim.config import OdometryConfig
+from readers.sim.config import WheelOdometryConfig
 
 
 @dataclass(frozen=True)
-class OdomTrack:
+class DriftedOdometry:
+    """The wheel odometry the simulator publishes over the whole route, drift included."""
+
     t_s: np.ndarray  # float64[N] sample times
     pose: np.ndarray  # float64[N,3] odom-frame pose (x, y, yaw)
     v_mps: np.ndarray  # float64[N] forward speed as the wheels report it
@@ -25,7 +27,7 @@ class OdomTrack:
     turn_rad: np.ndarray  # float64[N] absolute turned angle so far (true)
 
 
-def integrate(route, config: OdometryConfig, seed: int) -> OdomTrack:
+def integrate(route, config: WheelOdometryConfig, seed: int) -> DriftedOdometry:
     n = int(np.floor(route.duration_s * config.rate_hz + 1e-9)) + 1
     t = np.arange(n) / config.rate_hz
     true = route.pose_at(t)
@@ -45,12 +47,12 @@ def integrate(route, config: OdometryConfig, seed: int) -> OdomTrack:
     dt = 1.0 / config.rate_hz
     v = np.concatenate([[0.0], d_o / dt])
     w = np.concatenate([[0.0], dth_o / dt])
-    return OdomTrack(t, np.column_stack([x, y, wrap_angle(yaw)]), v, w,
+    return DriftedOdometry(t, np.column_stack([x, y, wrap_angle(yaw)]), v, w,
                      np.concatenate([[0.0], np.cumsum(np.abs(d))]),
                      np.concatenate([[0.0], np.cumsum(np.abs(dth))]))
 
 
-def pose_covariance(config: OdometryConfig, dist_m: float, turn_rad: float) -> np.ndarray:
+def pose_covariance(config: WheelOdometryConfig, dist_m: float, turn_rad: float) -> np.ndarray:
     """6x6 (x, y, z, roll, pitch, yaw): grows with distance and turning; z/roll/pitch unused."""
     var_xy = (config.sigma_d_m_per_sqrt_m ** 2 + (config.scale_error / 2) ** 2) * dist_m + 1e-6
     var_yaw = (config.sigma_yaw_rad_per_sqrt_m ** 2 * dist_m
@@ -58,5 +60,5 @@ def pose_covariance(config: OdometryConfig, dist_m: float, turn_rad: float) -> n
     return np.diag([var_xy, var_xy, 1e6, 1e6, 1e6, var_yaw])
 
 
-def twist_covariance(config: OdometryConfig) -> np.ndarray:
+def twist_covariance(config: WheelOdometryConfig) -> np.ndarray:
     return np.diag([1e-3, 1e-3, 1e6, 1e6, 1e6, 1e-3])
