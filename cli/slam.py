@@ -124,7 +124,7 @@ def slam(log, outdir, config_path, profile, pose_source, scan_topic, odom, map_p
         if k != "outputs":
             click.echo(f"{k:24s} {v}")
     for w in result.warnings[:5]:
-        click.echo(f"warning: {w.kind}: {w.message}")
+        click.echo(f"warning: {w.reason}: {w.message}")
     if len(result.warnings) > 5:
         click.echo(f"... and {len(result.warnings) - 5} more warnings")
     click.echo(f"wrote {', '.join(OUTPUTS)} to {out}")

@@ -4,6 +4,11 @@ Every event is a frozen dataclass carrying ``log_time_ns``: the log time (intege
 record that caused it, never the wall clock. Stages return lists of these; the replay loop routes
 them to the state machine, the store and the exporters. ``kind`` is the class name, handy for
 JSON output (``event_to_dict``).
+
+Here: the perception stages' events (door detector, configuration chooser, feature matcher) and
+the replay's own triggers of the state machine (``Started``, ``PlaceNotRecognised``,
+``MenuChoice``, ``EndOfLog``). The SLAM's events derive from the same ``Event`` and live with the
+SLAM, in ``mapmgr.slam.events``.
 """
 from __future__ import annotations
 
@@ -15,6 +20,8 @@ import numpy as np
 
 Side = Literal["front", "rear"]
 SlamProfile = Literal["indoor", "outdoor"]
+MenuChoiceName = Literal["record_new_map", "mapping_on_old_map", "delete_map", "delete_linkpoint", "abort"]
+MENU_CHOICES = ("record_new_map", "mapping_on_old_map", "delete_map", "delete_linkpoint", "abort")
 
 
 @dataclass(frozen=True)
@@ -82,13 +89,44 @@ class PlaceRecognised(Event):
     threshold: float
 
 
+# --- the replay's own triggers of the state machine ----------------------------------------------
+@dataclass(frozen=True)
+class Started(Event):
+    """The replay begins (Initialize)."""
+
+
+@dataclass(frozen=True)
+class PlaceNotRecognised(Event):
+    """CHECK_PLACE found no stored place matching the current images."""
+
+    places_compared: int = 0
+    best_median_good_matches: float = 0.0
+
+
+@dataclass(frozen=True)
+class MenuChoice(Event):
+    """A main-menu choice (from the CLI, the commands file or the replay's defaults)."""
+
+    choice: MenuChoiceName = "record_new_map"
+    map_id: int | None = None
+    lp_id: int | None = None
+
+
+@dataclass(frozen=True)
+class EndOfLog(Event):
+    """The record stream is exhausted."""
+
+
 def event_to_dict(ev: Event) -> dict[str, Any]:
-    """A JSON-ready dict: ``kind``, ``log_time_ns``, ``log_time_s`` and the fields."""
+    """A JSON-ready dict: ``kind``, ``log_time_ns``, ``log_time_s`` and the fields (numpy scalars
+    and arrays, e.g. the SLAM's relative poses, as Python numbers and lists)."""
     out: dict[str, Any] = {"kind": ev.kind}
     for f in dataclasses.fields(ev):
         v = getattr(ev, f.name)
         if isinstance(v, np.generic):
             v = v.item()
+        elif isinstance(v, np.ndarray):
+            v = v.tolist()
         elif isinstance(v, tuple):
             v = list(v)
         out[f.name] = v

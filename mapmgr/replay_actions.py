@@ -16,11 +16,12 @@ import dataclasses
 import numpy as np
 
 from mapmgr import graphopt, posecov as pc
+from mapmgr.events import MenuChoice, PlaceNotRecognised
 from mapmgr.replay_places import PlaceCheck, parse_place_key, place_key
 from mapmgr.replay_recognition import RecognitionMixin
 from mapmgr.replay_slam import MapRecord, MapSession
 from mapmgr.slam.config import config_from_json, profile_config
-from mapmgr.statemachine import Action as A, MenuChoice, PlaceNotRecognised, State, menu_choice_after
+from mapmgr.statemachine import Action as A, State, menu_choice_after
 from mapmgr.topology import Candidate, LinkPoint, MapNode, TopologyError
 from readers.core.geometry import se2_compose, se2_inverse
 from readers.records import Image

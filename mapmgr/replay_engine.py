@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from mapmgr import config as mmconfig
-from mapmgr.events import CandidateTriggered, DoorPassed, Event, event_to_dict
+from mapmgr.events import CandidateTriggered, DoorPassed, EndOfLog, Event, Started, event_to_dict
 from mapmgr.perception.configchoice import ConfigChooser
 from mapmgr.perception.detector import EnvironmentDetector
 from mapmgr.perception.laserproj import cloud_to_scan
@@ -28,10 +28,11 @@ from mapmgr.config import choice_config
 from mapmgr.replay import ReplayError, ReplayOptions, ReplayResult, Topics, select_topics
 from mapmgr.replay_places import FeatureCache
 from mapmgr.replay_slam import Frames, MapRecord, OdomTrack, T_base_from_laser
-from mapmgr.statemachine import EndOfLog, StateMachine, Started, read_commands
+from mapmgr.statemachine import StateMachine
 from mapmgr.store import Workspace
 from mapmgr.topology import Topology
 from mapmgr.tracker import GlobalTracker
+from readers.commands import read_commands
 from readers.core.geometry import se2_compose
 from readers.records import Command, DepthImage, Image, LaserScan, Odometry, PointCloud, Transform
 

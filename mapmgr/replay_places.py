@@ -21,7 +21,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from mapmgr.perception.icp import IcpConfig, register
-from mapmgr.perception.feature_matcher import Features, FeatureMatchingConfig, decide, extract_features, match_features
+from mapmgr.perception.feature_matcher import (FeatureMatchingConfig, Features, decide, extract_features,
+                                               match_features)
 from mapmgr.perception.errors import PerceptionError
 from mapmgr.tracker import SearchHit
 from readers.records import Image

@@ -14,10 +14,9 @@ from __future__ import annotations
 import numpy as np
 
 from mapmgr import posecov as pc
-from mapmgr.events import PlaceRecognised
+from mapmgr.events import PlaceNotRecognised, PlaceRecognised
 from mapmgr.replay_places import parse_place_key, verify_by_icp
 from mapmgr.replay_slam import matrix_to_pose, pose_to_matrix, sensor_height_m
-from mapmgr.statemachine import PlaceNotRecognised
 from mapmgr.topology import Candidate, TopologyError
 from readers.core.geometry import se2_between, se2_compose, se2_inverse
 from readers.records import Image

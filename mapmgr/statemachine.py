@@ -4,10 +4,10 @@ The states are the seed's. The behaviour is one declarative table per variant,
 (state, trigger) → (next state, actions): the machine only decides; whoever drives it (the
 replay) performs the actions in order, in log time, and feeds back the events they produce.
 
-Triggers are events: the perception stages' (``CandidateTriggered``, ``DoorPassed``,
-``ConfigChosen``, ``PlaceRecognised``), the ones defined here (``Started``,
+Triggers are events (``mapmgr.events``): the perception stages' (``CandidateTriggered``,
+``DoorPassed``, ``ConfigChosen``, ``PlaceRecognised``), the replay's own (``Started``,
 ``PlaceNotRecognised``, ``MenuChoice``, ``EndOfLog``) and, in the manual variant, the user's
-``Command`` records (the seed's service calls, read from a commands file, see ``commands_file``).
+``Command`` records (the seed's service calls, read from a commands file by ``readers.commands``).
 A trigger the current state has no entry for is ignored and counted, except a user command: the
 seed accepts service calls only while Mapping, so any other moment is an error naming the command.
 
@@ -31,17 +31,12 @@ What the actions mean for the executor:
 """
 from __future__ import annotations
 
-import csv
 import enum
-import io
 from dataclasses import dataclass, field
-from pathlib import Path
-from typing import Any, Literal, Mapping
+from typing import Literal, Mapping
 
-import yaml
-
-from mapmgr.events import Event
-from readers.core.config import suggest
+from mapmgr.events import Event, MenuChoice
+from readers.commands import COMMAND_ACTIONS
 from readers.core.errors import MapmgrError
 from readers.records import Command
 
@@ -76,37 +71,6 @@ class Action(enum.Enum):
     DELETE_MAP = "delete_map"
     DELETE_LINKPOINT = "delete_linkpoint"
     FINISH = "finish"
-
-
-MenuChoiceName = Literal["record_new_map", "mapping_on_old_map", "delete_map", "delete_linkpoint", "abort"]
-MENU_CHOICES = ("record_new_map", "mapping_on_old_map", "delete_map", "delete_linkpoint", "abort")
-
-
-@dataclass(frozen=True)
-class Started(Event):
-    """The replay begins (Initialize)."""
-
-
-@dataclass(frozen=True)
-class PlaceNotRecognised(Event):
-    """CHECK_PLACE found no stored place matching the current images."""
-
-    places_compared: int = 0
-    best_median_good_matches: float = 0.0
-
-
-@dataclass(frozen=True)
-class MenuChoice(Event):
-    """A main-menu choice (from the CLI, the commands file or the replay's defaults)."""
-
-    choice: MenuChoiceName = "record_new_map"
-    map_id: int | None = None
-    lp_id: int | None = None
-
-
-@dataclass(frozen=True)
-class EndOfLog(Event):
-    """The record stream is exhausted."""
 
 
 @dataclass(frozen=True)
@@ -247,120 +211,3 @@ def menu_choice_after(recognised_map_id: int | None, log_time_ns: int,
             raise StateMachineError("set_linkpoint: mapping_on_old_map needs a recognised place or a map_id")
         return MenuChoice(log_time_ns, "mapping_on_old_map", int(map_id))
     return MenuChoice(log_time_ns, then)
-
-
-# --- the manual commands file ------------------------------------------------------------------
-COMMANDS_TOPIC = "/mapmgr/commands"
-COMMAND_ACTIONS = ("set_linkpoint", "save_linkpoint_rear_img", "set_linkpoint_candidate")
-_ITEM_KEYS = ("log_time_s", "log_time_ns", "action", "args")
-
-
-class CommandsFileError(MapmgrError):
-    """The manual commands file is unreadable or has a bad line (the message names it)."""
-
-
-def read_commands(path: str | Path) -> list[Command]:
-    """The seed's service calls at log times, from a YAML or CSV file, sorted by log time.
-
-    YAML: a list (or ``commands:`` holding a list) of mappings with ``log_time_s`` (float
-    seconds) or ``log_time_ns`` (integer), ``action`` and optional ``args`` (a mapping, e.g.
-    ``then: record_new_map``). CSV: a header ``log_time_s,action`` or ``log_time_ns,action``, one
-    command per row, further columns become args; ``#`` starts a comment line. The format is
-    told from the content (a CSV header line), never from the file name. Every command's
-    ``args['source']`` is ``file:line`` for later messages.
-    """
-    p = Path(path)
-    try:
-        text = p.read_text()
-    except (OSError, UnicodeDecodeError) as e:
-        raise CommandsFileError(f"{p}: cannot read commands file ({e})") from None
-    first = next((ln.strip() for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")), "")
-    if first.startswith("log_time_") and "," in first:
-        items = _csv_items(p, text)
-    else:
-        items = _yaml_items(p, text)
-    cmds = [_command(p, line, item) for line, item in items]
-    return sorted(cmds, key=lambda c: c.log_time_ns)
-
-
-def _yaml_items(p: Path, text: str) -> list[tuple[int, Any]]:
-    loader = yaml.SafeLoader(text)
-    try:
-        node = loader.get_single_node()
-        data = loader.construct_document(node) if node is not None else None
-    except yaml.YAMLError as e:
-        mark = getattr(e, "problem_mark", None)
-        at = f":{mark.line + 1}" if mark is not None else ""
-        raise CommandsFileError(f"{p}{at}: not valid YAML ({getattr(e, 'problem', None) or e})") from None
-    finally:
-        loader.dispose()
-    if isinstance(data, dict) and set(data) == {"commands"}:
-        node = next(v for k, v in node.value if k.value == "commands")
-        data = data["commands"]
-    if data is None:
-        return []
-    if not isinstance(data, list):
-        raise CommandsFileError(f"{p}:1: expected a list of commands (or 'commands:' holding one)")
-    return [(n.start_mark.line + 1, item) for n, item in zip(node.value, data)]
-
-
-def _csv_items(p: Path, text: str) -> list[tuple[int, Any]]:
-    rows = [(i + 1, ln) for i, ln in enumerate(text.splitlines()) if ln.strip() and not ln.lstrip().startswith("#")]
-    header = [h.strip() for h in next(csv.reader([rows[0][1]]))]
-    out = []
-    for line, raw in rows[1:]:
-        values = [v.strip() for v in next(csv.reader(io.StringIO(raw)))]
-        if len(values) > len(header):
-            raise CommandsFileError(f"{p}:{line}: {len(values)} values but the header has {len(header)} columns")
-        item: dict[str, Any] = dict(zip(header, values))
-        args = {k: v for k, v in item.items() if k not in ("log_time_s", "log_time_ns", "action") and v != ""}
-        item = {k: v for k, v in item.items() if k in ("log_time_s", "log_time_ns", "action")}
-        if args:
-            item["args"] = args
-        out.append((line, item))
-    return out
-
-
-def _command(p: Path, line: int, item: Any) -> Command:
-    where = f"{p}:{line}"
-    if not isinstance(item, dict):
-        raise CommandsFileError(f"{where}: expected a mapping with log_time_s and action, got {item!r}")
-    for key in item:
-        if key not in _ITEM_KEYS:
-            raise CommandsFileError(f"{where}: unknown key '{key}'{suggest(key, _ITEM_KEYS)}")
-    t_ns = _time_ns(where, item)
-    action = item.get("action")
-    if action not in COMMAND_ACTIONS:
-        raise CommandsFileError(f"{where}: unknown action {action!r}{suggest(action, COMMAND_ACTIONS, 'known')}")
-    args = item.get("args") or {}
-    if not isinstance(args, dict):
-        raise CommandsFileError(f"{where}: args must be a mapping, got {args!r}")
-    then = args.get("then")
-    if then is not None and (action != "set_linkpoint" or then not in ("record_new_map", "mapping_on_old_map", "abort")):
-        raise CommandsFileError(f"{where}: 'then' is an argument of set_linkpoint and must be record_new_map, "
-                                f"mapping_on_old_map or abort, got {then!r} on {action}")
-    return Command(COMMANDS_TOPIC, t_ns, t_ns, action, {**args, "source": where})
-
-
-def _time_ns(where: str, item: dict) -> int:
-    has_s, has_ns = "log_time_s" in item, "log_time_ns" in item
-    if has_s == has_ns:
-        raise CommandsFileError(f"{where}: give exactly one of log_time_s (seconds) or log_time_ns")
-    raw = item["log_time_s"] if has_s else item["log_time_ns"]
-    try:
-        if isinstance(raw, bool):
-            raise ValueError
-        if has_s:
-            value = float(raw)
-            t_ns = int(round(value * 1e9))
-        else:
-            if isinstance(raw, float) or (isinstance(raw, str) and not raw.lstrip("-").isdigit()):
-                raise ValueError
-            t_ns = int(raw)
-            value = t_ns
-    except (TypeError, ValueError, OverflowError):
-        unit = "seconds" if has_s else "integer nanoseconds"
-        raise CommandsFileError(f"{where}: log time {raw!r} is not a number of {unit}") from None
-    if not value >= 0:
-        raise CommandsFileError(f"{where}: log time must be >= 0, got {raw!r}")
-    return t_ns

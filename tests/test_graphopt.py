@@ -172,8 +172,7 @@ class _Driver:
             self.ws = None
 
     def _answer(self, local, door):
-        from mapmgr.events import ConfigChosen, PlaceRecognised
-        from mapmgr.statemachine import PlaceNotRecognised
+        from mapmgr.events import ConfigChosen, PlaceNotRecognised, PlaceRecognised
         fu, self.follow_up = getattr(self, "follow_up", None), None
         if fu is None:
             return
@@ -194,8 +193,7 @@ class _nullctx:
 
 
 def test_state_machine_tracker_optimiser_and_store_drive_a_loop_closure(tmp_path):
-    from mapmgr.events import CandidateTriggered, DoorPassed
-    from mapmgr.statemachine import EndOfLog, MenuChoice, Started
+    from mapmgr.events import CandidateTriggered, DoorPassed, EndOfLog, MenuChoice, Started
     from mapmgr.store import Workspace
     d = _Driver(tmp_path, None)
     s = 10**9

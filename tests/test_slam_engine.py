@@ -1,11 +1,17 @@
 """SLAM end to end on synthetic scans of the L room, and its handling of bad input."""
 from __future__ import annotations
 
+import dataclasses
+import json
+
 import numpy as np
 import pytest
 
+from mapmgr.events import Event, event_to_dict
 from mapmgr.slam.config import SlamConfig
+from mapmgr.slam.engine import Slam2D
 from mapmgr.slam.errors import SlamError
+from mapmgr.slam.events import InputWarning, KeyframeAdded, ScanPosed, ScanRefined
 from mapmgr.slam.pipeline import run_slam
 from readers.core.geometry import se2_between, se2_compose
 from readers.records import LaserScan
@@ -83,8 +89,34 @@ def test_scans_out_of_time_order_are_dropped_with_a_warning(truth):
     late = next(r for r in recs[30:] if isinstance(r, LaserScan))
     recs.insert(60, late)  # a duplicate of a later scan, too early: out of order afterwards
     res = run_slam(iter(recs), SlamConfig())
-    assert any(w.kind == "scan_out_of_order" for w in res.warnings)
+    assert any(w.reason == "scan_out_of_order" for w in res.warnings)
     assert np.all(np.diff(res.stamps_ns) > 0)
+
+
+def test_events_carry_the_scans_log_time_and_stamp(truth):
+    """The SLAM's events follow the Map Manager's convention (log time first, kind, JSON); the pose
+    time stays the header stamp. The log times here lag the stamps by 30 ms, so a mix-up shows."""
+    lag_ns = 30_000_000
+    recs = [dataclasses.replace(r, log_time_ns=r.stamp_ns + lag_ns) for r in _records(truth[:25])]
+    scans = [r for r in recs if isinstance(r, LaserScan)]
+    recs.append(dataclasses.replace(scans[3], log_time_ns=scans[-1].log_time_ns + 1))  # out of order
+    slam = Slam2D(SlamConfig())
+    events = [e for r in recs for e in slam.update(r)] + slam.finish()
+    assert events and all(isinstance(e, Event) for e in events)
+    posed = {e.scan_index: e for e in events if isinstance(e, ScanPosed)}
+    assert sorted(posed) == list(range(len(scans)))
+    for i, e in posed.items():
+        assert (e.log_time_ns, e.stamp_ns) == (scans[i].log_time_ns, scans[i].stamp_ns)
+    refined = [e for e in events if isinstance(e, ScanRefined)]
+    assert refined and all(e.log_time_ns == posed[e.scan_index].log_time_ns for e in refined)
+    kf = [e for e in events if isinstance(e, KeyframeAdded)]
+    assert kf[0].log_time_ns == scans[0].log_time_ns and kf[0].stamp_ns == scans[0].stamp_ns
+    (warning,) = [e for e in events if isinstance(e, InputWarning)]
+    assert (warning.kind, warning.reason, warning.log_time_ns) == ("InputWarning", "scan_out_of_order",
+                                                                   scans[-1].log_time_ns + 1)
+    d = json.loads(json.dumps(event_to_dict(posed[2])))
+    assert d["kind"] == "ScanPosed" and d["log_time_ns"] == scans[2].log_time_ns
+    assert d["stamp_ns"] == scans[2].stamp_ns and len(d["rel"]) == 3
 
 
 def test_odometry_gap_and_jump(truth):
@@ -100,8 +132,8 @@ def test_odometry_gap_and_jump(truth):
                 r = make_odom(r.pose2d() + [3.0, 0.0, 0.0], r.stamp_ns)
         out.append(r)
     res = run_slam(iter(out), SlamConfig())
-    kinds = {w.kind for w in res.warnings}
-    assert "odometry_gap" in kinds and "odometry_jump" in kinds
+    reasons = {w.reason for w in res.warnings}
+    assert "odometry_gap" in reasons and "odometry_jump" in reasons
     e, rot = _err(res, truth[:80])
     assert e < 0.1 and rot < np.deg2rad(1.5)
 

@@ -41,8 +41,8 @@ def test_true_loop_closure_removes_drift():
     before = np.hypot(*(g.pose(n)[:2] - truth[n][:2]))
     assert before > 0.3  # the drift is real
     closer = LoopCloser(cfg, g, SubmapSet(cfg.submaps, cfg.matcher))
-    ev = closer.add_closure(n, 0, se2_between(truth[0], truth[n]), 0.9)
-    assert isinstance(ev, LoopClosed)
+    ev = closer.add_closure(7_000_000_000, n, 0, se2_between(truth[0], truth[n]), 0.9)
+    assert isinstance(ev, LoopClosed) and ev.log_time_ns == 7_000_000_000 and ev.kind == "LoopClosed"
     g.optimize_batch()
     after = np.hypot(*(g.pose(n)[:2] - truth[n][:2]))
     assert after < 0.05 and after < before / 5
@@ -55,11 +55,11 @@ def test_planted_false_closure_is_rejected_and_map_unbent():
     closer = LoopCloser(cfg, g, SubmapSet(cfg.submaps, cfg.matcher))
     n = len(truth) - 1
     # a true closure first, then a confident but wrong one: 2.5 m and 40 deg off
-    assert isinstance(closer.add_closure(n, 0, se2_between(truth[0], truth[n]), 0.9), LoopClosed)
+    assert isinstance(closer.add_closure(7_000_000_000, n, 0, se2_between(truth[0], truth[n]), 0.9), LoopClosed)
     ref = np.array([g.pose(k) for k in range(n + 1)])
     false_rel = se2_compose(se2_between(truth[5], truth[25]), [2.5, -1.0, np.deg2rad(40)])
-    ev = closer.add_closure(25, 5, false_rel, 0.95)
-    assert isinstance(ev, LoopRejected) and ev.chi2 > cfg.loop_closure.max_chi2
+    ev = closer.add_closure(8_000_000_000, 25, 5, false_rel, 0.95)
+    assert isinstance(ev, LoopRejected) and ev.chi2 > cfg.loop_closure.max_chi2 and ev.log_time_ns == 8_000_000_000
     assert not g.constraints[-1].accepted
     g.optimize_batch()
     now = np.array([g.pose(k) for k in range(n + 1)])

@@ -78,7 +78,7 @@ class Slam2D:
         events: list = []
         if isinstance(record, LaserScan):
             if self._last_stamp_ns is not None and record.stamp_ns <= self._last_stamp_ns:
-                events.append(InputWarning(record.stamp_ns, "scan_out_of_order",
+                events.append(InputWarning(record.log_time_ns, "scan_out_of_order",
                                            f"scan at {record.stamp_ns} ns is not after the previous "
                                            f"one ({self._last_stamp_ns} ns); dropped"))
             else:
@@ -105,7 +105,8 @@ class Slam2D:
         base = np.array([kf[p.keyframe] for p in self._posed])
         poses = se2_compose(base, np.array([p.rel for p in self._posed]))
         rel = se2_between(base, self.chain.smooth(poses))
-        return [ScanRefined(p.scan_index, p.stamp_ns, p.keyframe, r) for p, r in zip(self._posed, rel)]
+        return [ScanRefined(p.log_time_ns, p.scan_index, p.stamp_ns, p.keyframe, r)
+                for p, r in zip(self._posed, rel)]
 
     def _drain(self, now_ns: int | None) -> list:
         events: list = []
@@ -134,7 +135,7 @@ class Slam2D:
         if self.odometry_type is not None:
             rel, why = self.odom.motion(self._last_scan_ns, scan.stamp_ns)
             if why is not None and len(self.odom):
-                events.append(InputWarning(scan.stamp_ns, why,
+                events.append(InputWarning(scan.log_time_ns, why,
                                            f"{why.replace('_', ' ')} before scan at {scan.stamp_ns} ns; "
                                            "searching a wider window"))
         if rel is None:
@@ -156,7 +157,7 @@ class Slam2D:
             hits = deskew_xy(hits, self._last_velocity, sweep_s, scan.angle_min_rad, a1)
         pts = voxel_downsample(hits, self.cfg.scan_filter.voxel_m)
         if len(pts) < MIN_POINTS:
-            events.append(InputWarning(scan.stamp_ns, "scan_empty",
+            events.append(InputWarning(scan.log_time_ns, "scan_empty",
                                        f"scan at {scan.stamp_ns} ns has {len(pts)} usable beams "
                                        f"(need {MIN_POINTS}); skipped"))
             return events
@@ -178,7 +179,8 @@ class Slam2D:
         if self._is_keyframe(scan, local):
             events += self._add_keyframe(idx, scan, local, pts, hits)
         kf = self.keyframes[-1]
-        posed = ScanPosed(idx, scan.stamp_ns, kf.node_id, se2_between(kf.local_pose, local), score)
+        posed = ScanPosed(scan.log_time_ns, idx, scan.stamp_ns, kf.node_id, se2_between(kf.local_pose, local),
+                          score)
         self._posed.append(posed)
         events.append(posed)
         return events
@@ -206,7 +208,7 @@ class Slam2D:
             # refinement alone moved far from the prediction: check with a correlative search
             res = self._refine(target, pts, self._search(pts, guess, trust, target, disagree), trust)
         if res.score < self.cfg.matcher.min_score:
-            events.append(InputWarning(scan.stamp_ns, "low_match_score",
+            events.append(InputWarning(scan.log_time_ns, "low_match_score",
                                        f"scan at {scan.stamp_ns} ns matched with score {res.score:.2f} "
                                        f"< {self.cfg.matcher.min_score}; keeping the prediction"))
             return guess, res.score
@@ -264,7 +266,7 @@ class Slam2D:
     def _add_keyframe(self, idx, scan, local, pts, hits) -> list:
         node = self._next_node
         self._next_node += 1
-        events: list = [KeyframeAdded(node, scan.stamp_ns, idx)]
+        events: list = [KeyframeAdded(scan.log_time_ns, node, scan.stamp_ns, idx)]
         if self.keyframes:
             prev = self.keyframes[-1]
             rel = se2_between(prev.local_pose, local)
@@ -282,7 +284,7 @@ class Slam2D:
         near = hits[np.hypot(hits[:, 0], hits[:, 1]) <= sc.insert_max_range_m]
         dense = densify_polyline(near, sc.densify_step_m, sc.densify_max_gap_m)
         self.submaps.insert(node, local, transform_xy(local, dense))
-        events += self.loops.maybe_close(kf)
+        events += self.loops.maybe_close(kf, scan.log_time_ns)
         return events
 
     # -- an old map to extend ---------------------------------------------------------------

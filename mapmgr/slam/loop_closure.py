@@ -45,7 +45,8 @@ class LoopCloser:
         out.sort(key=lambda t: t[0])
         return out[:lc.max_candidates]
 
-    def maybe_close(self, kf) -> list:
+    def maybe_close(self, kf, log_time_ns: int) -> list:
+        """Closures of the new keyframe ``kf``; ``log_time_ns`` is its scan's log time (the events')."""
         lc = self.cfg.loop_closure
         if self._last_local is not None:
             self._since_closure_m += float(np.hypot(*(kf.local_pose[:2] - self._last_local[:2])))
@@ -56,14 +57,14 @@ class LoopCloser:
         wxy, wyaw = self.window()
         events: list = []
         for _, s, guess in self._candidates(kf, wxy):
-            ev = self._try(kf, s, guess, wxy, wyaw)
+            ev = self._try(log_time_ns, kf, s, guess, wxy, wyaw)
             if ev is not None:
                 events.append(ev)
                 if isinstance(ev, LoopClosed):
                     break
         return events
 
-    def _try(self, kf, s: Submap, guess, wxy: float, wyaw: float):
+    def _try(self, log_time_ns: int, kf, s: Submap, guess, wxy: float, wyaw: float):
         lc = self.cfg.loop_closure
         res_m = s.field.resolution_m
         lv = self.submaps.levels(s, lc.bnb_levels, int(np.ceil(self.cfg.loop_closure.max_window_m / res_m)) + 1)
@@ -76,11 +77,11 @@ class LoopCloser:
         fine = refine(s.field, kf.pts_xy, pose, self.cfg.matcher.refine_iterations)
         if fine.score < lc.min_score:
             return None
-        return self.add_closure(kf.node_id, s.anchor_node, se2_between(s.anchor_local, fine.pose),
+        return self.add_closure(log_time_ns, kf.node_id, s.anchor_node, se2_between(s.anchor_local, fine.pose),
                                 fine.score, s.submap_id, wxy)
 
-    def add_closure(self, node_id: int, anchor_node: int, rel, score: float, submap_id: int = -1,
-                    window_m: float = 0.0):
+    def add_closure(self, log_time_ns: int, node_id: int, anchor_node: int, rel, score: float,
+                    submap_id: int = -1, window_m: float = 0.0):
         """Add a closure (anchor -> node); returns LoopClosed, or LoopRejected after the check."""
         lc = self.cfg.loop_closure
         cov = np.diag([lc.sigma_xy_m ** 2, lc.sigma_xy_m ** 2, np.deg2rad(lc.sigma_yaw_deg) ** 2])
@@ -93,6 +94,6 @@ class LoopCloser:
             chi2 = self.graph.whitened_chi2(cidx)
         if chi2 > lc.max_chi2:
             self.graph.reject(cidx)
-            return LoopRejected(node_id, anchor_node, chi2)
+            return LoopRejected(log_time_ns, node_id, anchor_node, chi2)
         self._since_closure_m = 0.0
-        return LoopClosed(node_id, anchor_node, submap_id, score, window_m)
+        return LoopClosed(log_time_ns, node_id, anchor_node, submap_id, score, window_m)
