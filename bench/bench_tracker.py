@@ -78,7 +78,9 @@ def bench_store(n: int = 400) -> None:
     results = {}
     for sync in ("NORMAL", "FULL"):
         with tempfile.TemporaryDirectory() as d, Workspace.create(d) as ws:
-            ws.con.execute(f"PRAGMA synchronous={sync}")
+            # the FULL baseline needs the connection's durability changed; on purpose the store
+            # offers no option for that, so the benchmark reaches into its connection
+            ws._con.execute(f"PRAGMA synchronous={sync}")
             with ws.event(0, "Start") as tx:
                 tx.add_map(0, "indoor", {})
             pose = pc.PoseCov(np.zeros(3), VAR)

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from mapmgr.graphview import global_pose_samples, graph_view
+from mapmgr.graphview import graph_view
 from mapmgr.store import Workspace
 
 
@@ -30,9 +30,9 @@ def export_mcap(workspace: Path, out: Path, as_json: bool) -> None:
     from mapmgr.savemaps import render_map
     with Workspace.open(workspace, writable=False) as ws:
         view = graph_view(ws)
-        samples = global_pose_samples(ws)
+        samples = [s for s in ws.global_poses() if s.global_pose is not None]
         paths = {m["map_id"]: ws.slam_db_path(m["map_id"]) for m in view.maps}
-        t0 = min([m["created_log_time_ns"] for m in ws.maps()] or [0])
+        t0 = min([m.created_log_time_ns for m in ws.maps()] or [0])
     grids = {}
     for m_id, p in paths.items():
         if p.is_file():

@@ -38,8 +38,8 @@ def render_text(view) -> str:
                                         for e in view.edges) or "none"))
     if view.optimisation is not None:
         o = view.optimisation
-        lines.append(f"last optimisation: error {o['error_before']:.4g} -> {o['error_after']:.4g}, largest link-point "
-                     f"gap {o['discrepancy_before_m']:.3f} -> {o['discrepancy_after_m']:.3f} m")
+        lines.append(f"last optimisation: error {o.error_before:.4g} -> {o.error_after:.4g}, largest link-point "
+                     f"gap {o.discrepancy_before_m:.3f} -> {o.discrepancy_after_m:.3f} m")
     return "\n".join(lines)
 
 

@@ -25,8 +25,8 @@ def render_text(r: ReplayResult) -> str:
         lines.append(f"configuration:   map {c['map_id']} {c['profile']} ({c['criterion']} {c['value']:.2f} vs "
                      f"threshold {c['threshold']:.2f})")
     for o in r.optimisations:
-        lines.append(f"optimisation:    error {o['error_before']:.4g} -> {o['error_after']:.4g}, largest link-point "
-                     f"gap {o['discrepancy_before_m']:.3f} -> {o['discrepancy_after_m']:.3f} m")
+        lines.append(f"optimisation:    error {o.error_before:.4g} -> {o.error_after:.4g}, largest link-point "
+                     f"gap {o.discrepancy_before_m:.3f} -> {o.discrepancy_after_m:.3f} m")
     total = sum(r.stage_s.values()) or 1.0
     lines.append("time per stage:  " + ", ".join(f"{k} {v:.2f} s" for k, v in r.stage_s.items() if v > 0)
                  + f" (total {total:.2f} s)")

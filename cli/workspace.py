@@ -30,24 +30,24 @@ def _map_rows(ws: Workspace) -> list[dict]:
     cands = ws.candidates()
     out = []
     for m in ws.maps():
-        p = ws.slam_db_path(m["map_id"])
-        out.append({"map_id": m["map_id"], "profile": m["profile"], "origin": _pose(m["origin"]),
-                    "origin_optimised": m["origin_optimised"],
-                    "link_points": [r["lp_id"] for r in lps if m["map_id"] in (r["map_a"], r["map_b"])],
-                    "candidates": [c["cand_id"] for c in cands if c["map_id"] == m["map_id"]],
+        p = ws.slam_db_path(m.map_id)
+        out.append({"map_id": m.map_id, "profile": m.profile, "origin": _pose(m.origin),
+                    "origin_optimised": m.origin_optimised,
+                    "link_points": [r.lp_id for r in lps if m.map_id in (r.map_a, r.map_b)],
+                    "candidates": [c.cand_id for c in cands if c.map_id == m.map_id],
                     "slam_db": str(p) if p.exists() else None,
-                    "created_log_time_s": m["created_log_time_ns"] * 1e-9})
+                    "created_log_time_s": m.created_log_time_ns * 1e-9})
     return out
 
 
 def _lp_rows(ws: Workspace) -> list[dict]:
     out = []
     for r in ws.link_points():
-        imgs = [f"{i['side']}" for i in ws.images("link_point", r["lp_id"])]
-        out.append({"lp_id": r["lp_id"], "map_a": r["map_a"], "pose_a": _pose(r["pose_a"]), "map_b": r["map_b"],
-                    "pose_b": _pose(r["pose_b"]), "global": _pose(r["global"]), "global_sigma_m": _sigma(r["global"]),
-                    "from_candidate": r["from_candidate"], "images": imgs,
-                    "created_log_time_s": r["created_log_time_ns"] * 1e-9})
+        imgs = [i.side for i in ws.images("link_point", r.lp_id)]
+        out.append({"lp_id": r.lp_id, "map_a": r.map_a, "pose_a": _pose(r.pose_a), "map_b": r.map_b,
+                    "pose_b": _pose(r.pose_b), "global": _pose(r.global_pose), "global_sigma_m": _sigma(r.global_pose),
+                    "from_candidate": r.from_candidate, "images": imgs,
+                    "created_log_time_s": r.created_log_time_ns * 1e-9})
     return out
 
 
@@ -110,7 +110,7 @@ def maps_show(workspace: Path, map_id: int, as_json: bool) -> None:
     """Everything stored about one map (its configuration included)."""
     with Workspace.open(workspace, writable=False) as ws:
         rows = {r["map_id"]: r for r in _map_rows(ws)}
-        configs = {m["map_id"]: m["config"] for m in ws.maps()}
+        configs = {m.map_id: m.config for m in ws.maps()}
     if map_id not in rows:
         raise click.ClickException(f"no map {map_id} in {workspace}; maps: {', '.join(map(str, rows)) or 'none'}")
     row = {**rows[map_id], "config": configs[map_id]}

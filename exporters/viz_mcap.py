@@ -17,12 +17,16 @@ typestore + the mcap library, zstd chunks); this module only builds the messages
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
 
 from exporters.logwriter import McapWriter
 from readers.core.geometry import quat_from_yaw
 from readers.records import Transform
+
+if TYPE_CHECKING:
+    from mapmgr.store import GlobalPoseRow
 
 SPHERE_LIST = 7
 WORLD_FRAME = "world"
@@ -91,9 +95,9 @@ def _pose_cov_msg(o: _Out, t_ns: int, g, cov3) -> object:
     return T["geometry_msgs/msg/PoseWithCovarianceStamped"](header=o.f.header("", t_ns, WORLD_FRAME), pose=pwc)
 
 
-def write_viz_mcap(path: str | Path, view, grids: dict, samples: list[tuple], t0_ns: int) -> dict:
+def write_viz_mcap(path: str | Path, view, grids: dict, samples: Sequence[GlobalPoseRow], t0_ns: int) -> dict:
     """``view``: a GraphView; ``grids``: map_id -> (occupancy, resolution_m, grid origin);
-    ``samples``: (log_time_ns, map_id, global x, y, yaw, cov 3x3 or None) in time order."""
+    ``samples``: the stored global poses that have a global pose, in time order."""
     o = _Out(Path(path))
     try:
         tfs = [Transform("/tf_static", t0_ns, t0_ns, WORLD_FRAME, map_frame(m["map_id"]),
@@ -111,7 +115,8 @@ def write_viz_mcap(path: str | Path, view, grids: dict, samples: list[tuple], t0
                 _marker(o, t0_ns, WORLD_FRAME, "global_candidates", [c["global"] for c in cands], (1.0, 0.6, 0.0, 1.0)))
         cur = None
         path_poses = []
-        for t, m_id, gx, gy, gyaw, cov in samples:
+        for s in samples:
+            t, m_id, g = s.log_time_ns, s.map_id, s.global_pose
             if m_id != cur:
                 cur = m_id
                 local = [r["pose_a"] if r["maps"][0] == m_id else r["pose_b"] for r in view.link_points
@@ -119,13 +124,12 @@ def write_viz_mcap(path: str | Path, view, grids: dict, samples: list[tuple], t0
                 o.write("/map_manager/local_linkpoints_rviz", "visualization_msgs/msg/Marker", t,
                         _marker(o, t, map_frame(m_id), "local_linkpoints", local, (0.0, 0.9, 0.2, 1.0)))
             o.write("/map_manager/cur_map_id", "std_msgs/msg/Int32", t, o.T["std_msgs/msg/Int32"](data=int(m_id)))
-            if cov is not None:
-                o.write("/map_manager/global_pose", "geometry_msgs/msg/PoseWithCovarianceStamped", t,
-                        _pose_cov_msg(o, t, (gx, gy, gyaw), cov))
+            o.write("/map_manager/global_pose", "geometry_msgs/msg/PoseWithCovarianceStamped", t,
+                    _pose_cov_msg(o, t, g.mean, g.cov))
             path_poses.append(o.T["geometry_msgs/msg/PoseStamped"](header=o.f.header("", t, WORLD_FRAME),
-                                                                    pose=o.pose((gx, gy, gyaw))))
+                                                                    pose=o.pose(g.mean)))
         if path_poses:
-            t_end = samples[-1][0]
+            t_end = samples[-1].log_time_ns
             o.write("/map_manager/trajectory", "nav_msgs/msg/Path", t_end,
                     o.T["nav_msgs/msg/Path"](header=o.f.header("", t_end, WORLD_FRAME), poses=path_poses))
     finally:

@@ -23,6 +23,7 @@ from typing import Any, Callable, Sequence
 
 from mapmgr import config as mmconfig
 from mapmgr.config import load_config
+from mapmgr.store import OptimisationRow
 from readers.core.errors import MapmgrError
 from readers.records import Record
 
@@ -146,7 +147,7 @@ class ReplayResult:
     candidates_open: int
     loop_closures: int
     configurations: list[dict]  # per ConfigChosen: map_id, profile, criterion, value, threshold
-    optimisations: list[dict]
+    optimisations: list[OptimisationRow]
     events_written: int
     events_skipped: int  # already committed (resume)
     stage_s: dict[str, float] = field(default_factory=dict)

@@ -325,8 +325,8 @@ class Actions(RecognitionMixin):
         for h in hits:
             key = place_key(h.kind, h.place_id)
             if key not in e.place_images:  # a place of an earlier run: from the workspace
-                e.place_images[key] = {r["side"]: decode_image(r["data"]) for r in e.ws.images(h.kind, h.place_id)
-                                       if r["idx"] == 0}
+                e.place_images[key] = {r.side: decode_image(r.data) for r in e.ws.images(h.kind, h.place_id)
+                                       if r.idx == 0}
             out[key] = e.place_images[key]
         return out
 
@@ -335,10 +335,10 @@ class Actions(RecognitionMixin):
         p = e.ws.slam_db_path(m)
         if p.exists():
             return MapRecord.load(m, p)
-        row = next(r for r in e.ws.maps() if r["map_id"] == m)
-        slam = row["config"].get("slam")
+        row = next(r for r in e.ws.maps() if r.map_id == m)
+        slam = row.config.get("slam")
         import json
-        cfg = config_from_json(json.dumps(slam)) if slam else profile_config(row["profile"])
+        cfg = config_from_json(json.dumps(slam)) if slam else profile_config(row.profile)
         return MapRecord(m, cfg)
 
 

@@ -29,7 +29,7 @@ from mapmgr.replay import ReplayError, ReplayOptions, ReplayResult, Topics, sele
 from mapmgr.replay_places import FeatureCache
 from mapmgr.replay_slam import Frames, MapRecord, OdomTrack, T_base_from_laser
 from mapmgr.statemachine import EndOfLog, StateMachine, Started, read_commands
-from mapmgr.store import Workspace
+from mapmgr.store import EventRow, Workspace
 from mapmgr.topology import Topology
 from mapmgr.tracker import GlobalTracker
 from readers.core.geometry import se2_compose
@@ -49,7 +49,7 @@ class NullTx:
 
 class Engine:
     def __init__(self, ws: Workspace, cfg: mmconfig.EffectiveConfig, topics: Topics, options: ReplayOptions,
-                 source: str, skip: list[dict], run_id: int | None) -> None:
+                 source: str, skip: list[EventRow], run_id: int | None) -> None:
         self.ws, self.cfg, self.mm, self.topics, self.options = ws, cfg, cfg.map_manager, topics, options
         self.rc = cfg.sections["replay"]
         self.source = source
@@ -118,9 +118,9 @@ class Engine:
         self.n_events += 1
         if self.n_events <= len(self.skip):
             stored = self.skip[self.n_events - 1]
-            if stored["kind"] != kind or stored["log_time_ns"] != int(log_time_ns):
-                raise ReplayError(f"cannot resume: event {self.n_events} of the run was {stored['kind']} at "
-                                  f"{stored['log_time_ns'] * 1e-9:.3f} s, this replay gives {kind} at "
+            if stored.kind != kind or stored.log_time_ns != int(log_time_ns):
+                raise ReplayError(f"cannot resume: event {self.n_events} of the run was {stored.kind} at "
+                                  f"{stored.log_time_ns * 1e-9:.3f} s, this replay gives {kind} at "
                                   f"{log_time_ns * 1e-9:.3f} s (another log or configuration?); "
                                   "replay into a new workspace or use --force")
             yield NullTx()
@@ -309,7 +309,7 @@ class Engine:
 
     # --- result ---------------------------------------------------------------------------
     def result(self, logs, skipped: int) -> ReplayResult:
-        maps = [{"map_id": m["map_id"], "profile": m["profile"]} for m in self.ws.maps()]
+        maps = [{"map_id": m.map_id, "profile": m.profile} for m in self.ws.maps()]
         outputs = {"workspace_db": str(self.ws.db_path)}
         for m in maps:
             p = self.ws.slam_db_path(m["map_id"])
@@ -336,22 +336,22 @@ def _open_workspace(folder: Path, options: ReplayOptions) -> Workspace:
     return Workspace.create(folder, force=options.force)
 
 
-def _resume_state(ws: Workspace, source: str, config_yaml: str, options: ReplayOptions) -> tuple[list[dict], int]:
+def _resume_state(ws: Workspace, source: str, config_yaml: str, options: ReplayOptions) -> tuple[list[EventRow], int]:
     runs = ws.runs()
     if not runs:
         raise ReplayError(f"{ws.folder}: no run to resume (the workspace holds no replay yet)")
     last = runs[-1]
-    if last["source"] != source or last["mode"] != options.mode or last["config_yaml"] != config_yaml:
-        raise ReplayError(f"cannot resume run {last['run_id']}: it replayed {last['source']} ({last['mode']}) with "
+    if last.source != source or last.mode != options.mode or last.config_yaml != config_yaml:
+        raise ReplayError(f"cannot resume run {last.run_id}: it replayed {last.source} ({last.mode}) with "
                           "another configuration or log; pass the same logs and --config")
-    if len(runs) > 1 or last["on_map"] is not None:
-        raise ReplayError(f"cannot resume run {last['run_id']}: it extended an existing workspace "
+    if len(runs) > 1 or last.on_map is not None:
+        raise ReplayError(f"cannot resume run {last.run_id}: it extended an existing workspace "
                           "(--on-map); only a workspace's first replay can be resumed")
-    events = ws.events(after_seq=last["started_seq"] - 1)
-    if events and events[-1]["kind"] == "EndOfLog":
-        raise ReplayError(f"run {last['run_id']} in {ws.folder} is complete (it ended with EndOfLog); "
+    events = ws.events(after_seq=last.started_seq - 1)
+    if events and events[-1].kind == "EndOfLog":
+        raise ReplayError(f"run {last.run_id} in {ws.folder} is complete (it ended with EndOfLog); "
                           "nothing to resume")
-    return events, int(last["run_id"])
+    return events, int(last.run_id)
 
 
 def run(logs: list[str], folder: Path, cfg: mmconfig.EffectiveConfig, options: ReplayOptions,
@@ -365,9 +365,9 @@ def run(logs: list[str], folder: Path, cfg: mmconfig.EffectiveConfig, options: R
         ws = _open_workspace(folder, options)
         try:
             skip, run_id = _resume_state(ws, source, config_yaml, options) if options.resume else ([], None)
-            if options.on_map is not None and options.on_map not in {m["map_id"] for m in ws.maps()}:
+            if options.on_map is not None and options.on_map not in {m.map_id for m in ws.maps()}:
                 raise ReplayError(f"--on-map {options.on_map}: no such map in {folder}; maps: "
-                                  f"{', '.join(str(m['map_id']) for m in ws.maps()) or 'none'}")
+                                  f"{', '.join(str(m.map_id) for m in ws.maps()) or 'none'}")
             eng = Engine(ws, cfg, topics, options, source, skip, run_id)
             eng.config_yaml = config_yaml
             from mapmgr.replay import iter_with_commands

@@ -83,47 +83,46 @@ def evaluate(workspace: str | Path, log_paths, truth_path: str | Path, *, laser_
     with Workspace.open(workspace, writable=False) as ws:
         maps, lps = ws.maps(), ws.link_points()
         cands = ws.candidates(include_promoted=True)
-        samples = ws.con.execute("SELECT log_time_ns, gx, gy, g_cov FROM global_poses WHERE gx IS NOT NULL "
-                                 "ORDER BY log_time_ns").fetchall()
-    t0 = maps[0]["created_log_time_ns"]
+        samples = [s for s in ws.global_poses() if s.global_pose is not None]
+    t0 = maps[0].created_log_time_ns
     T_W_map0 = se2_compose(_at(stamps, poses, t0), T_base_laser)
 
     def true_global(t_ns):
         return se2_between(T_W_map0, _at(stamps, poses, t_ns))
 
     for m in maps:
-        iv = _area_at(truth, m["created_log_time_ns"])
-        rep.maps.append({"map_id": m["map_id"], "profile": m["profile"], "area": iv["area"], "kind": iv["kind"]})
+        iv = _area_at(truth, m.created_log_time_ns)
+        rep.maps.append({"map_id": m.map_id, "profile": m.profile, "area": iv["area"], "kind": iv["kind"]})
     rep.areas_driven = sorted({iv["area"] for iv in truth["area_over_time"]})
     rep.maps_ok = (sorted(r["area"] for r in rep.maps) == rep.areas_driven
                    and all(r["profile"] == r["kind"] for r in rep.maps))
     crossings = truth["door_crossings"]
     rep.doors_crossed = sorted({c["door"] for c in crossings})
-    cand_time = {c["cand_id"]: c["created_log_time_ns"] for c in cands}
+    cand_time = {c.cand_id: c.created_log_time_ns for c in cands}
     for lp in lps:
-        t_def = cand_time.get(lp["from_candidate"], lp["created_log_time_ns"])
-        before = [c for c in crossings if c["stamp_ns"] <= lp["created_log_time_ns"]]
+        t_def = cand_time.get(lp.from_candidate, lp.created_log_time_ns)
+        before = [c for c in crossings if c["stamp_ns"] <= lp.created_log_time_ns]
         door = before[-1]["door"] if before else None
         err = None
-        if lp["global"] is not None:
-            err = float(np.hypot(*(lp["global"].mean[:2] - true_global(t_def)[:2])))
-        rep.link_points.append({"lp_id": lp["lp_id"], "maps": [lp["map_a"], lp["map_b"]], "door": door,
-                                "from_candidate": lp["from_candidate"], "global_error_m": err})
+        if lp.global_pose is not None:
+            err = float(np.hypot(*(lp.global_pose.mean[:2] - true_global(t_def)[:2])))
+        rep.link_points.append({"lp_id": lp.lp_id, "maps": [lp.map_a, lp.map_b], "door": door,
+                                "from_candidate": lp.from_candidate, "global_error_m": err})
     doors = [r["door"] for r in rep.link_points]
     rep.link_points_ok = sorted(doors) == rep.doors_crossed and None not in doors
     loops = [r for r in truth["revisits"] if r["kind"] == "loop"]
     if loops:
         t_loop = loops[0]["stamp_ns"]
-        rep.maps_after_loop = sum(m["created_log_time_ns"] > t_loop for m in maps)
+        rep.maps_after_loop = sum(m.created_log_time_ns > t_loop for m in maps)
         rep.loop_recognised = (any(r["from_candidate"] is not None for r in rep.link_points)
                                and rep.maps_after_loop == 0)
     errs = [r["global_error_m"] for r in rep.link_points if r["global_error_m"] is not None]
     rep.lp_error_max_m = max(errs) if errs else float("nan")
     rep.lp_error_ok = bool(errs) and rep.lp_error_max_m <= tol_m
     d2 = []
-    for t, gx, gy, cov in samples:
-        e = np.array([gx, gy]) - true_global(t)[:2]
-        d2.append(pc.position_mahalanobis2(e, np.array(json.loads(cov)).reshape(3, 3)))
+    for s in samples:
+        e = s.global_pose.mean[:2] - true_global(s.log_time_ns)[:2]
+        d2.append(pc.position_mahalanobis2(e, s.global_pose.cov))
     rep.tracker_samples = len(d2)
     rep.tracker_inside_3sigma = float(np.mean(np.array(d2) <= 9.0)) if d2 else float("nan")
     rep.tracker_ok = bool(d2) and rep.tracker_inside_3sigma >= 0.95

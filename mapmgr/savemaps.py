@@ -76,19 +76,19 @@ def save_maps(workspace: str | Path, writer: Writer, *, map_profile: str = "ros1
     with Workspace.open(workspace, writable=False) as ws:
         maps = ws.maps()
         folder = ws.folder
-        paths = {m["map_id"]: ws.slam_db_path(m["map_id"]) for m in maps}
+        paths = {m.map_id: ws.slam_db_path(m.map_id) for m in maps}
     if not maps:
         raise SaveMapsError(f"{workspace}: the workspace holds no map; replay a log into it first")
     out = SaveMapsResult(Path(folder), map_profile)
     for m in maps:
-        p = paths[m["map_id"]]
+        p = paths[m.map_id]
         if not p.is_file():
-            out.skipped.append({"map_id": m["map_id"], "reason": f"no SLAM database {p.name} (replay interrupted?)"})
+            out.skipped.append({"map_id": m.map_id, "reason": f"no SLAM database {p.name} (replay interrupted?)"})
             continue
         occ, res, origin, n = render_map(p)
         pgm, yml = writer(occ, res, origin, p.with_suffix(""), profile=map_profile, overwrite=force)
         h, w = occ.shape
-        out.maps.append(SavedMap(m["map_id"], m["profile"], Path(pgm), Path(yml), w, h, res, origin, n,
+        out.maps.append(SavedMap(m.map_id, m.profile, Path(pgm), Path(yml), w, h, res, origin, n,
                                  int(np.sum(occ >= 65)), int(np.sum((occ >= 0) & (occ <= 25)))))
         if progress is not None:
             progress(1)

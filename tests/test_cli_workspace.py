@@ -50,7 +50,7 @@ def test_deleting_the_only_link_point_needs_yes(ws):
     out = run(linkpoints, ["delete", ws, 0, "--yes"])
     assert out.exit_code == 0 and "map(s) 1 are now cut off" in out.output
     with Workspace.open(ws, writable=False) as w:
-        assert w.link_points() == [] and w.events()[-1]["kind"] == "LinkPointDeleted"
+        assert w.link_points() == [] and w.events()[-1].kind == "LinkPointDeleted"
     assert before != (ws / "mapmanager.db").read_bytes()
 
 
@@ -59,7 +59,7 @@ def test_deleting_a_leaf_map_is_safe_and_removes_its_database(ws):
     assert out.exit_code == 0, out.output
     assert not (ws / "map_1.db").exists() and (ws / "map_0.db").exists()
     with Workspace.open(ws, writable=False) as w:
-        assert [m["map_id"] for m in w.maps()] == [0] and w.link_points() == []
+        assert [m.map_id for m in w.maps()] == [0] and w.link_points() == []
 
 
 def test_graph_json_plot_and_optimize(ws, tmp_path):
@@ -75,7 +75,7 @@ def test_graph_json_plot_and_optimize(ws, tmp_path):
     out = run(graph, [ws, "--optimize"])
     assert out.exit_code == 0 and "last optimisation" in out.output
     with Workspace.open(ws, writable=False) as w:
-        assert w.events()[-1]["kind"] == "GraphOptimised" and len(w.optimisations()) == 1
+        assert w.events()[-1].kind == "GraphOptimised" and len(w.optimisations()) == 1
 
 
 def test_export_mcap_holds_the_rviz_view(ws, tmp_path):

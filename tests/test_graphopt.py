@@ -211,10 +211,10 @@ def test_state_machine_tracker_optimiser_and_store_drive_a_loop_closure(tmp_path
     assert [("candidate", 10) in c for c in d.compared] == [False, False, False, True]
     with Workspace.open(tmp_path, writable=False) as ws:
         assert len(ws.maps()) == 4 and ws.candidates() == []
-        assert [r["lp_id"] for r in ws.link_points()] == [1, 2, 3, 4]
+        assert [r.lp_id for r in ws.link_points()] == [1, 2, 3, 4]
         (opt,) = ws.optimisations()
-        assert opt["error_after"] < opt["error_before"]
+        assert opt.error_after < opt.error_before
         for r in ws.link_points():
-            assert np.hypot(*(r["global"].mean[:2] - np.asarray(TRUTH[r["lp_id"]])[:2])) < 0.3
-        kinds = [e["kind"] for e in ws.events()]
+            assert np.hypot(*(r.global_pose.mean[:2] - np.asarray(TRUTH[r.lp_id])[:2])) < 0.3
+        kinds = [e.kind for e in ws.events()]
         assert kinds[0] == "MenuChoice" and kinds[-1] == "EndOfLog" and kinds.count("DoorPassed") == 4

@@ -105,18 +105,18 @@ def test_workspace_content_of_the_small_replay(tmp_path_factory):
     ws_path = replayed_small(tmp_path_factory)
     with Workspace.open(ws_path, writable=False) as ws:
         (lp,) = ws.link_points()
-        assert (lp["map_a"], lp["map_b"]) == (0, 1)
+        assert (lp.map_a, lp.map_b) == (0, 1)
         cands = ws.candidates()
-        assert len(cands) == 1 and cands[0]["map_id"] == 0  # standing in front of the door
-        assert {i["side"] for i in ws.images("candidate", cands[0]["cand_id"])} == {"front", "rear"}
-        assert ws.point_cloud("candidate", cands[0]["cand_id"]).shape[1] == 3
-        assert {i["side"] for i in ws.images("link_point", lp["lp_id"])} == {"front", "rear"}
-        kinds = [e["kind"] for e in ws.events()]
+        assert len(cands) == 1 and cands[0].map_id == 0  # standing in front of the door
+        assert {i.side for i in ws.images("candidate", cands[0].cand_id)} == {"front", "rear"}
+        assert ws.point_cloud("candidate", cands[0].cand_id).shape[1] == 3
+        assert {i.side for i in ws.images("link_point", lp.lp_id)} == {"front", "rear"}
+        kinds = [e.kind for e in ws.events()]
         assert kinds[0] == "Started" and kinds[-1] == "EndOfLog"
         assert kinds.count("ConfigChosen") == 2 and kinds.count("DoorPassed") == 1
         (run,) = ws.runs()
         # the stored configuration loads back and gives the configuration the replay ran with
-        assert mmconfig.loads(run["config_yaml"], "runs.config_yaml") == mmconfig.load_config()
+        assert mmconfig.loads(run.config_yaml, "runs.config_yaml") == mmconfig.load_config()
         assert mmconfig.loads(ws.meta("effective_config")) == mmconfig.load_config()
     for m in (0, 1):
         assert (ws_path / f"map_{m}.db").stat().st_size > 0

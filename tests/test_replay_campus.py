@@ -31,7 +31,7 @@ def test_sample_log_replay_meets_the_truth_targets(tmp_path, name):
     loops = [v for v in truth["revisits"] if v["kind"] == "loop"]
     if loops:  # the loop back into the first area closes a candidate: no new map there
         assert rep.loop_recognised and rep.maps_after_loop == 0 and r.loop_closures == len(loops)
-        assert r.optimisations and r.optimisations[0]["error_after"] < r.optimisations[0]["error_before"]
+        assert r.optimisations and r.optimisations[0].error_after < r.optimisations[0].error_before
     # every re-entry through a known door continues the known map: no map beyond one per area
     assert len(r.maps) == len(rep.areas_driven)
     # link points' global positions within 0.3 m of the truth (after optimisation)

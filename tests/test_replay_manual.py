@@ -19,13 +19,13 @@ def test_commands_set_a_candidate_and_a_link_point(tmp_path_factory, tmp_path):
     assert [m["profile"] for m in r.maps] == ["indoor", "outdoor"]
     assert r.link_points == 1 and r.candidates_open == 1
     with Workspace.open(tmp_path / "ws", writable=False) as ws:
-        kinds = [e["kind"] for e in ws.events() if e["kind"] != "GlobalPoseUpdated"]
+        kinds = [e.kind for e in ws.events() if e.kind != "GlobalPoseUpdated"]
         assert kinds.count("Command") == 3 and "DoorPassed" not in kinds
         assert "PlaceNotRecognised" in kinds
-        assert [e["payload"]["choice"] for e in ws.events() if e["kind"] == "MenuChoice"] == \
+        assert [e.payload["choice"] for e in ws.events() if e.kind == "MenuChoice"] == \
             ["record_new_map", "record_new_map"]
         (lp,) = ws.link_points()
-        assert ws.images("link_point", lp["lp_id"], "rear")[0]["stamp_ns"] < 1700000007_000000000
+        assert ws.images("link_point", lp.lp_id, "rear")[0].stamp_ns < 1700000007_000000000
 
 
 def test_a_command_outside_mapping_names_its_line(tmp_path_factory, tmp_path):
@@ -47,9 +47,9 @@ def test_mapping_on_an_old_map_continues_it(tmp_path_factory, tmp_path):
     assert r.run_id == 2 and all(c["map_id"] >= 2 for c in r.configurations)  # map 0 is not started anew
     with Workspace.open(ws, writable=False) as w:
         run2 = w.runs()[1]
-        assert run2["on_map"] == 0
-        first = [e for e in w.events(after_seq=run2["started_seq"] - 1) if e["kind"] == "MenuChoice"][0]
-        assert first["payload"]["choice"] == "mapping_on_old_map" and first["payload"]["map_id"] == 0
+        assert run2.on_map == 0
+        first = [e for e in w.events(after_seq=run2.started_seq - 1) if e.kind == "MenuChoice"][0]
+        assert first.payload["choice"] == "mapping_on_old_map" and first.payload["map_id"] == 0
     nodes_after = sqlite3.connect(ws / "map_0.db").execute("SELECT COUNT(*) FROM nodes").fetchone()[0]
     assert nodes_after > nodes_before
     from mapmgr.replay import ReplayError

@@ -66,7 +66,7 @@ def test_the_rooms_walls_are_where_the_world_has_them(tmp_path_factory, ws):
     rows, cols = np.nonzero(m.occupancy == 100)
     xy = np.column_stack(((cols + 0.5) * m.resolution_m + m.origin[0], (rows + 0.5) * m.resolution_m + m.origin[1]))
     with Workspace.open(ws, writable=False) as w:
-        t0 = w.maps()[0]["created_log_time_ns"]
+        t0 = w.maps()[0].created_log_time_ns
     stamps, poses, mounts = _ground_truth([small_log(tmp_path_factory)])
     T = se2_compose(_at(stamps, poses, t0), mounts["laser"])  # the laser at map 0's first scan
     c, s = np.cos(T[2]), np.sin(T[2])

@@ -17,7 +17,7 @@ import pytest
 
 from mapmgr import graphopt, posecov as pc
 from mapmgr.events import Event
-from mapmgr.store import (DB_NAME, ConfirmationRequired, OverwriteError, SchemaError, StoreError,
+from mapmgr.store import (DB_NAME, SCHEMA_VERSION, ConfirmationRequired, OverwriteError, SchemaError, StoreError,
                           Workspace, WorkspaceLockedError, decode_image, slam_db_path)
 from mapmgr.topology import Candidate, LinkPoint
 
@@ -59,20 +59,20 @@ def test_round_trip_of_maps_link_points_candidates_and_blobs(tmp_path):
             tx.add_image("candidate", 50, "rear", img[::-1].copy(), 100, fmt="jpeg")
             tx.add_point_cloud("candidate", 50, cloud, 100)
     with Workspace.open(tmp_path, writable=False) as ws:
-        assert [m["map_id"] for m in ws.maps()] == [0, 1, 2]
-        assert [m["profile"] for m in ws.maps()] == ["indoor", "outdoor", "indoor"]
+        assert [m.map_id for m in ws.maps()] == [0, 1, 2]
+        assert [m.profile for m in ws.maps()] == ["indoor", "outdoor", "indoor"]
         lps = ws.link_points()
-        assert [(r["map_a"], r["map_b"]) for r in lps] == [(0, 1), (1, 2)]
-        assert np.allclose(lps[0]["pose_a"].mean, [10, 0, 0]) and np.allclose(lps[0]["pose_a"].cov, VAR)
+        assert [(r.map_a, r.map_b) for r in lps] == [(0, 1), (1, 2)]
+        assert np.allclose(lps[0].pose_a.mean, [10, 0, 0]) and np.allclose(lps[0].pose_a.cov, VAR)
         front = ws.images("candidate", 50, "front")
-        assert front[0]["data"][:4] == b"\x89PNG"
-        assert np.array_equal(decode_image(front[0]["data"]), img)
-        assert ws.images("candidate", 50, "rear")[0]["format"] == "jpeg"
+        assert front[0].data[:4] == b"\x89PNG"
+        assert np.array_equal(decode_image(front[0].data), img)
+        assert ws.images("candidate", 50, "rear")[0].format == "jpeg"
         assert np.array_equal(ws.point_cloud("candidate", 50), cloud)
         # edges between link points of the same map: only map 1 holds two link points
         edges = ws.edges()
-        assert [(e["map_id"], e["lp_from"], e["lp_to"]) for e in edges] == [(1, 1, 2)]
-        assert np.allclose([edges[0]["dx"], edges[0]["dy"]], [10.0, 0.0])
+        assert [(e.map_id, e.lp_from, e.lp_to) for e in edges] == [(1, 1, 2)]
+        assert np.allclose([edges[0].dx, edges[0].dy], [10.0, 0.0])
         topo = ws.topology()
         assert np.allclose(topo.T_world_map(2).mean, [20.0, 0.0, 0.0])
         assert ws.last_committed_event().kind == "ImagesStored"
@@ -86,16 +86,18 @@ class _DoorCrossed(Event):
 
 def test_workspace_is_wal_with_versioned_schema_and_records_events(tmp_path):
     chain_workspace(tmp_path)
+    con = sqlite3.connect(f"file:{tmp_path / DB_NAME}?mode=ro", uri=True)
+    assert con.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
+    assert con.execute("PRAGMA user_version").fetchone()[0] == SCHEMA_VERSION == 1
+    con.close()
     with Workspace.open(tmp_path) as ws:
-        assert ws.con.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
-        assert ws.con.execute("PRAGMA user_version").fetchone()[0] == 1
         with ws.record(_DoorCrossed(123, ("front", "rear"), 100), run_id=1) as tx:
             tx.add_map(9, "indoor", {})
         last = ws.last_committed_event()
         assert (last.kind, last.log_time_ns, last.run_id) == ("_DoorCrossed", 123, 1)
-        assert ws.events(after_seq=last.seq - 1)[0]["payload"] == {"criteria": ["front", "rear"],
+        assert ws.events(after_seq=last.seq - 1)[0].payload == {"criteria": ["front", "rear"],
                                                                   "front_time_ns": 100}
-        assert ws.runs()[0]["config_yaml"] == "mode: manual\n"
+        assert ws.runs()[0].config_yaml == "mode: manual\n"
 
 
 def test_nothing_is_overwritten_without_force(tmp_path):
@@ -115,9 +117,9 @@ def test_nothing_is_overwritten_without_force(tmp_path):
                 tx.add_image("candidate", 50, "front", np.ones((4, 4), np.uint8), 7)
         with ws.event(8, "Img") as tx:
             tx.add_image("candidate", 50, "front", np.ones((4, 4), np.uint8), 8, force=True)
-        assert [e["kind"] for e in ws.events()][-1] == "Img"
-        assert len([e for e in ws.events() if e["kind"] == "Again"]) == 0  # rolled back with its event
-        assert np.array_equal(decode_image(ws.images("candidate", 50, "front")[0]["data"]), np.ones((4, 4)))
+        assert [e.kind for e in ws.events()][-1] == "Img"
+        assert len([e for e in ws.events() if e.kind == "Again"]) == 0  # rolled back with its event
+        assert np.array_equal(decode_image(ws.images("candidate", 50, "front")[0].data), np.ones((4, 4)))
     with Workspace.create(tmp_path, force=True) as ws:
         assert ws.maps() == [] and ws.last_committed_event() is None
 
@@ -201,8 +203,8 @@ def test_optimisation_is_recorded_with_errors_and_corrected_globals(tmp_path):
         with ws.event(1, "LoopClosed") as tx:
             tx.record_optimisation(res)
         opt = ws.optimisations()
-        assert opt[0]["error_after"] < opt[0]["error_before"]
-        assert all(m["origin_optimised"] for m in ws.maps())
+        assert opt[0].error_after < opt[0].error_before
+        assert all(m.origin_optimised for m in ws.maps())
         g = ws.global_pose("link_point", 3)
         assert np.allclose(g.mean, res.link_points[3].mean) and pc.is_spd(g.cov)
         assert ws.topology().optimised_origins.keys() == {0, 1, 2}
@@ -217,7 +219,7 @@ def test_delete_link_point_that_cuts_the_graph_needs_confirmation(tmp_path):
         assert len(ws.link_points()) == 2  # nothing changed
         impact = ws.delete_link_point(1, confirm=True)
         assert impact.unreachable_maps == (1, 2)
-        assert [r["lp_id"] for r in ws.link_points()] == [2] and ws.edges() == []
+        assert [r.lp_id for r in ws.link_points()] == [2] and ws.edges() == []
         assert ws.last_committed_event().kind == "LinkPointDeleted"
 
 
@@ -227,7 +229,7 @@ def test_delete_leaf_map_is_safe_and_removes_its_slam_database(tmp_path):
     with Workspace.open(tmp_path) as ws:
         impact = ws.delete_map(1)  # a leaf: no edges dangle, nothing is cut off
         assert impact.is_safe and impact.removed_link_points == (1,)
-        assert [m["map_id"] for m in ws.maps()] == [0] and ws.link_points() == []
+        assert [m.map_id for m in ws.maps()] == [0] and ws.link_points() == []
         assert ws.next_id("map") == 2 and ws.next_id("link_point") == 2  # deleted ids are not reused
     assert not slam_db_path(tmp_path, 1).exists()
 
@@ -252,7 +254,7 @@ def test_promoting_a_candidate_moves_its_images(tmp_path):
             tx.promote_candidate(50, LinkPoint(7, 0, P(1.0, 2.0, 0.5), 1, P(3, 3, 0), 2, 50))
         assert ws.images("candidate", 50) == [] and len(ws.images("link_point", 7)) == 1
         assert ws.point_cloud("link_point", 7).shape == (10, 3)
-        assert ws.candidates() == [] and ws.candidates(include_promoted=True)[0]["promoted_to"] == 7
+        assert ws.candidates() == [] and ws.candidates(include_promoted=True)[0].promoted_to == 7
         assert ws.next_id("candidate") == 51 and ws.next_id("link_point") == 8 and ws.next_id("map") == 2
         with pytest.raises(OverwriteError, match="already promoted"):
             with ws.event(3, "Again") as tx:
@@ -315,7 +317,7 @@ def _writer_main(folder: str, n_steps: int) -> None:
     ws = Workspace.open(path) if (path / DB_NAME).exists() else Workspace.create(path)
     print("ready", flush=True)
     last = ws.last_committed_event()
-    start = 0 if last is None else ws.events(after_seq=last.seq - 1)[0]["payload"]["i"] + 1
+    start = 0 if last is None else ws.events(after_seq=last.seq - 1)[0].payload["i"] + 1
     for i in range(start, n_steps):
         _plan(ws, i)
     ws.close()
@@ -330,18 +332,17 @@ def _check_consistent(folder: Path) -> int:
         last = ws.last_committed_event()
         if last is None:
             return -1
-        k = ws.events(after_seq=last.seq - 1)[0]["payload"]["i"]
-        steps = [e["payload"]["i"] for e in ws.events()]
+        k = ws.events(after_seq=last.seq - 1)[0].payload["i"]
+        steps = [e.payload["i"] for e in ws.events()]
         assert steps == list(range(k + 1))  # no step twice, none missing
         n_maps = 1 + k // 10
-        assert [m["map_id"] for m in ws.maps()] == list(range(n_maps))
-        assert [r["lp_id"] for r in ws.link_points()] == list(range(1, n_maps))
+        assert [m.map_id for m in ws.maps()] == list(range(n_maps))
+        assert [r.lp_id for r in ws.link_points()] == list(range(1, n_maps))
         cands = [i for i in range(1, k + 1) if i % 10]
-        assert [c["cand_id"] for c in ws.candidates()] == cands
+        assert [c.cand_id for c in ws.candidates()] == cands
         for c in cands[-3:]:
             assert len(ws.images("candidate", c)) == 1 and ws.point_cloud("candidate", c).shape == (3000, 3)
-        n_poses = ws.con.execute("SELECT COUNT(*) FROM global_poses").fetchone()[0]
-        assert n_poses == k + 1
+        assert [s.local_pose[0] for s in ws.global_poses()] == [float(i) for i in range(k + 1)]
         return k
 
 

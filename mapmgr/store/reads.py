@@ -1,0 +1,142 @@
+"""Every query the workspace answers, as functions over a connection returning typed rows.
+
+``Workspace`` offers them as methods; ``Tx`` uses a few inside an event's transaction (the
+topology, to derive the edges; ``meta``). No SQL on the workspace is written outside this package.
+"""
+from __future__ import annotations
+
+import json
+import sqlite3
+
+import numpy as np
+
+from mapmgr import posecov as pc
+from mapmgr.store.codecs import CLOUD_CODEC, decode_cloud, pose_from_cols
+from mapmgr.store.errors import SchemaError, StoreError
+from mapmgr.store.rows import (CandidateRow, EdgeRow, EventRow, GlobalPoseRow, ImageRow, LinkPointRow, MapRow,
+                               OptimisationRow, RunRow)
+from mapmgr.store.schema import ID_TABLES, owner_table
+from mapmgr.topology import Candidate, LinkPoint, MapNode, Topology
+
+
+def meta(con: sqlite3.Connection, key: str) -> str | None:
+    row = con.execute("SELECT value FROM meta WHERE key=?", (key,)).fetchone()
+    return None if row is None else row[0]
+
+
+# --- events and runs -----------------------------------------------------------------------------
+_EVENT_COLS = "seq, run_id, log_time_ns, kind, payload"
+
+
+def _event(r) -> EventRow:
+    return EventRow(r[0], r[1], r[2], r[3], json.loads(r[4]))
+
+
+def last_event(con: sqlite3.Connection) -> EventRow | None:
+    row = con.execute(f"SELECT {_EVENT_COLS} FROM events ORDER BY seq DESC LIMIT 1").fetchone()
+    return None if row is None else _event(row)
+
+
+def events(con: sqlite3.Connection, after_seq: int) -> list[EventRow]:
+    rows = con.execute(f"SELECT {_EVENT_COLS} FROM events WHERE seq > ? ORDER BY seq", (after_seq,))
+    return [_event(r) for r in rows]
+
+
+def runs(con: sqlite3.Connection) -> list[RunRow]:
+    rows = con.execute("SELECT run_id, source, mode, on_map, config_yaml, started_seq FROM runs ORDER BY run_id")
+    return [RunRow(*r) for r in rows]
+
+
+def next_id(con: sqlite3.Connection, kind: str) -> int:
+    """The next free id of a map, link point or candidate: above every id used or deleted."""
+    if kind not in ID_TABLES:
+        raise StoreError(f"id kind must be map, link_point or candidate, got {kind!r}")
+    table, key = ID_TABLES[kind]
+    used = con.execute(f"SELECT MAX({key}) FROM {table}").fetchone()[0]
+    gone = meta(con, f"deleted_max_{kind}")
+    return max(-1 if used is None else int(used), -1 if gone is None else int(gone)) + 1
+
+
+# --- the graph -----------------------------------------------------------------------------------
+def maps(con: sqlite3.Connection) -> list[MapRow]:
+    rows = con.execute("SELECT map_id, profile, config_json, origin_x, origin_y, origin_yaw, origin_cov, "
+                       "origin_optimised, created_log_time_ns FROM maps ORDER BY map_id")
+    return [MapRow(r[0], r[1], json.loads(r[2]), pose_from_cols(*r[3:7]), bool(r[7]), r[8]) for r in rows]
+
+
+def link_points(con: sqlite3.Connection) -> list[LinkPointRow]:
+    rows = con.execute("SELECT lp_id, map_a, ax, ay, ayaw, a_cov, map_b, bx, by, byaw, b_cov, gx, gy, gyaw, "
+                       "g_cov, from_candidate, created_log_time_ns FROM link_points ORDER BY lp_id")
+    return [LinkPointRow(r[0], r[1], pose_from_cols(*r[2:6]), r[6], pose_from_cols(*r[7:11]),
+                         pose_from_cols(*r[11:15]), r[15], r[16]) for r in rows]
+
+
+def candidates(con: sqlite3.Connection, include_promoted: bool) -> list[CandidateRow]:
+    where = "" if include_promoted else " WHERE promoted_to IS NULL"
+    rows = con.execute("SELECT cand_id, map_id, x, y, yaw, cov, gx, gy, gyaw, g_cov, promoted_to, "
+                       f"created_log_time_ns FROM candidates{where} ORDER BY cand_id")
+    return [CandidateRow(r[0], r[1], pose_from_cols(*r[2:6]), pose_from_cols(*r[6:10]), r[10], r[11])
+            for r in rows]
+
+
+def edges(con: sqlite3.Connection) -> list[EdgeRow]:
+    rows = con.execute("SELECT map_id, lp_from, lp_to, dx, dy, dyaw FROM edges ORDER BY map_id, lp_from, lp_to")
+    return [EdgeRow(*r) for r in rows]
+
+
+def topology(con: sqlite3.Connection) -> Topology:
+    """The topological graph as stored: maps, link points, open candidates, optimised origins."""
+    world = meta(con, "world_map_id")
+    topo = Topology(world_map_id=None if world is None else int(world))
+    for m in maps(con):
+        topo.maps[m.map_id] = MapNode(m.map_id, m.profile, m.created_log_time_ns)
+        if m.origin_optimised and m.origin is not None:
+            topo.optimised_origins[m.map_id] = m.origin
+    for r in link_points(con):
+        topo.add_link_point(LinkPoint(r.lp_id, r.map_a, r.pose_a, r.map_b, r.pose_b,
+                                      r.created_log_time_ns, r.from_candidate))
+    for c in candidates(con, False):
+        topo.add_candidate(Candidate(c.cand_id, c.map_id, c.pose, c.created_log_time_ns))
+    return topo
+
+
+def optimisations(con: sqlite3.Connection) -> list[OptimisationRow]:
+    rows = con.execute("SELECT seq, error_before, error_after, discrepancy_before_m, discrepancy_after_m, "
+                       "iterations FROM optimisations ORDER BY seq")
+    return [OptimisationRow(*r) for r in rows]
+
+
+def global_poses(con: sqlite3.Connection) -> list[GlobalPoseRow]:
+    """The robot's trajectory in log-time order (commit order on equal times)."""
+    rows = con.execute("SELECT seq, log_time_ns, map_id, x, y, yaw, gx, gy, gyaw, g_cov FROM global_poses "
+                       "ORDER BY log_time_ns, seq")
+    return [GlobalPoseRow(r[0], r[1], r[2], np.array(r[3:6], dtype=np.float64), pose_from_cols(*r[6:10]))
+            for r in rows]
+
+
+# --- what a link point or candidate holds --------------------------------------------------------
+def images(con: sqlite3.Connection, owner_kind: str, owner_id: int, side: str | None) -> list[ImageRow]:
+    owner_table(owner_kind)
+    sql = "SELECT side, idx, format, stamp_ns, data FROM images WHERE owner_kind=? AND owner_id=?"
+    args: tuple = (owner_kind, owner_id)
+    if side is not None:
+        sql, args = sql + " AND side=?", args + (side,)
+    return [ImageRow(s, i, f, t, bytes(d)) for s, i, f, t, d in con.execute(sql + " ORDER BY side, idx", args)]
+
+
+def point_cloud(con: sqlite3.Connection, owner_kind: str, owner_id: int) -> np.ndarray | None:
+    owner_table(owner_kind)
+    row = con.execute("SELECT n_points, codec, data FROM point_clouds WHERE owner_kind=? AND owner_id=?",
+                      (owner_kind, owner_id)).fetchone()
+    if row is None:
+        return None
+    if row[1] != CLOUD_CODEC:
+        raise SchemaError(f"point cloud of {owner_kind} {owner_id} uses unknown codec {row[1]!r}; "
+                          f"this mapmgr reads {CLOUD_CODEC}")
+    return decode_cloud(row[2], row[0])
+
+
+def global_pose(con: sqlite3.Connection, owner_kind: str, owner_id: int) -> pc.PoseCov | None:
+    table, key = owner_table(owner_kind)
+    row = con.execute(f"SELECT gx, gy, gyaw, g_cov FROM {table} WHERE {key}=?", (owner_id,)).fetchone()
+    return None if row is None else pose_from_cols(*row)

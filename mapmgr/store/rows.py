@@ -1,0 +1,107 @@
+"""What the workspace's reads return: one frozen row type per table, decoded at the boundary.
+
+Poses are ``posecov.PoseCov`` values (``None`` where the columns are NULL), payloads and
+configurations parsed JSON, blobs ``bytes``. A link point's or candidate's global pose is
+``global_pose`` (``global`` is a Python keyword).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from mapmgr import posecov as pc
+
+
+@dataclass(frozen=True, slots=True)
+class MapRow:
+    map_id: int
+    profile: str  # the SLAM configuration the map was recorded with (indoor/outdoor)
+    config: dict[str, Any]  # the map's effective configuration as stored
+    origin: pc.PoseCov | None  # the map's origin in the world frame, when stored
+    origin_optimised: bool  # the origin comes from a graph optimisation
+    created_log_time_ns: int
+
+
+@dataclass(frozen=True, slots=True)
+class LinkPointRow:
+    lp_id: int
+    map_a: int
+    pose_a: pc.PoseCov  # in map_a's frame
+    map_b: int
+    pose_b: pc.PoseCov  # the same place in map_b's frame
+    global_pose: pc.PoseCov | None  # in the world frame, when known
+    from_candidate: int | None  # the candidate a loop closure promoted, if any
+    created_log_time_ns: int
+
+
+@dataclass(frozen=True, slots=True)
+class CandidateRow:
+    cand_id: int
+    map_id: int
+    pose: pc.PoseCov  # in map_id's frame
+    global_pose: pc.PoseCov | None
+    promoted_to: int | None  # the link point it became
+    created_log_time_ns: int
+
+
+@dataclass(frozen=True, slots=True)
+class ImageRow:
+    side: str  # front or rear
+    idx: int  # position in the owner's series of that side
+    format: str  # png or jpeg
+    stamp_ns: int
+    data: bytes  # the encoded image (``codecs.decode_image``)
+
+
+@dataclass(frozen=True, slots=True)
+class EventRow:
+    seq: int  # commit order; ``Workspace.events(after_seq=)`` resumes from it
+    run_id: int | None
+    log_time_ns: int
+    kind: str
+    payload: dict[str, Any]
+
+
+@dataclass(frozen=True, slots=True)
+class RunRow:
+    run_id: int
+    source: str  # the logs replayed
+    mode: str  # automated or manual
+    on_map: int | None  # the map an extending run started on
+    config_yaml: str  # the run's effective configuration (``mmconfig.dump``)
+    started_seq: int  # the event that started the run
+
+
+@dataclass(frozen=True, slots=True)
+class EdgeRow:
+    """Two link points of one map and the pose of ``lp_to`` seen from ``lp_from``."""
+
+    map_id: int
+    lp_from: int
+    lp_to: int
+    dx: float
+    dy: float
+    dyaw: float
+
+
+@dataclass(frozen=True, slots=True)
+class OptimisationRow:
+    seq: int  # the event that ran it
+    error_before: float
+    error_after: float
+    discrepancy_before_m: float  # largest gap between a link point's two global positions
+    discrepancy_after_m: float
+    iterations: int
+
+
+@dataclass(frozen=True, slots=True)
+class GlobalPoseRow:
+    """One sample of the robot's trajectory: its pose in the current map and in the world."""
+
+    seq: int
+    log_time_ns: int
+    map_id: int
+    local_pose: np.ndarray  # float64[3] (x, y, yaw) in map_id's frame
+    global_pose: pc.PoseCov | None  # in the world frame, when the tracker had one
