@@ -210,6 +210,40 @@ def test_optimisation_is_recorded_with_errors_and_corrected_globals(tmp_path):
         assert ws.topology().optimised_origins.keys() == {0, 1, 2}
 
 
+def test_global_poses_are_typed_rows_in_log_time_order(tmp_path):
+    with Workspace.create(tmp_path) as ws:
+        with ws.event(0, "Start") as tx:
+            tx.add_map(0, "indoor", {})
+        for t, x, g in ((5, 1.0, P(11.0, 0.0, 0.0)), (3, 2.0, None), (3, 3.0, P(13.0, 1.0, 0.5))):
+            with ws.event(t, "GlobalPoseUpdated") as tx:
+                tx.add_global_pose(0, (x, 0.5, 0.25), g)
+        rows = ws.global_poses()
+    # log time first, commit order on equal times
+    assert [(r.log_time_ns, r.local_pose[0]) for r in rows] == [(3, 2.0), (3, 3.0), (5, 1.0)]
+    assert rows[0].seq < rows[1].seq and rows[0].global_pose is None
+    assert np.allclose(rows[1].local_pose, [3.0, 0.5, 0.25]) and rows[1].map_id == 0
+    assert np.allclose(rows[1].global_pose.mean, [13.0, 1.0, 0.5]) and np.allclose(rows[1].global_pose.cov, VAR)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        rows[1].map_id = 3  # rows are values
+
+
+def test_edges_are_rewritten_for_each_map_a_link_point_lies_in(tmp_path):
+    """Map 0 holds three link points (to maps 1, 2, 3): three edges in map 0, none elsewhere."""
+    with Workspace.create(tmp_path) as ws:
+        with ws.event(0, "Start") as tx:
+            for m in range(4):
+                tx.add_map(m, "indoor", {})
+        for k, pose in ((1, P(0.0, 0.0, 0.0)), (2, P(4.0, 0.0, 0.0)), (3, P(4.0, 3.0, np.pi / 2))):
+            with ws.event(k, "DoorPassed") as tx:
+                tx.add_link_point(LinkPoint(k, 0, pose, k, P(0.0, 0.0, 0.0)))
+        got = {(e.map_id, e.lp_from, e.lp_to): (e.dx, e.dy, e.dyaw) for e in ws.edges()}
+    # lp_to seen from lp_from, worked out by hand from the poses above
+    want = {(0, 1, 2): (4.0, 0.0, 0.0), (0, 1, 3): (4.0, 3.0, np.pi / 2), (0, 2, 3): (0.0, 3.0, np.pi / 2)}
+    assert got.keys() == want.keys()
+    for k in want:
+        assert np.allclose(got[k], want[k]), k
+
+
 # --- deletions ------------------------------------------------------------------------------
 def test_delete_link_point_that_cuts_the_graph_needs_confirmation(tmp_path):
     chain_workspace(tmp_path, n_maps=3)
