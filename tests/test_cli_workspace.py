@@ -76,6 +76,9 @@ def test_graph_json_plot_and_optimize(ws, tmp_path):
     assert out.exit_code == 0 and "last optimisation" in out.output
     with Workspace.open(ws, writable=False) as w:
         assert w.events()[-1].kind == "GraphOptimised" and len(w.optimisations()) == 1
+        (stored,) = w.optimisations()
+    opt = json.loads(run(graph, [ws, "--json"]).output)["optimisation"]
+    assert opt["seq"] == stored.seq and opt["error_after"] == stored.error_after <= opt["error_before"]
 
 
 def test_export_mcap_holds_the_rviz_view(ws, tmp_path):
