@@ -2,8 +2,10 @@
 time-ordered stream of records; ``choose_topic`` picks a topic by record type.
 
 Formats come from an explicit registry of (name, module, reader class); each module's
-``sniff(path)`` looks at magic bytes / layout, never at the file name. The CARMEN and simulator
-modules are imported lazily, so the ROS readers work without them.
+``sniff(path)`` looks at magic bytes / layout, never at the file name. A format's module is
+imported when it is first needed (opening a bag does not load the simulator); every registered
+module is part of the package, so one that fails to import raises instead of leaving the
+registry.
 """
 from __future__ import annotations
 
@@ -30,23 +32,8 @@ LOG_MAGICS = (b"#ROSBAG V", b"\x89MCAP0\r\n", b"SQLite format 3\x00")
 
 
 def _module(name: str):
-    module = FORMATS[name][0]
-    try:
-        return importlib.import_module(module)
-    except ModuleNotFoundError as exc:
-        if exc.name == module:  # that format's module is not built (yet): skip it
-            return None
-        raise
-
-
-def _sniffer(name: str):
-    """The format's ``sniff`` function, None while its module is absent or not finished."""
-    module = _module(name)
-    return getattr(module, "sniff", None) if module is not None else None
-
-
-def available_formats() -> list[str]:
-    return [name for name in FORMATS if _sniffer(name) is not None]
+    """The module of registry format ``name``; its import errors propagate."""
+    return importlib.import_module(FORMATS[name][0])
 
 
 def _looks_like_log(path: Path) -> bool:
@@ -75,7 +62,7 @@ def _describe_unknown(path: Path) -> str:
         head = f.read(24)
     return (f"{path}: not a log mapmgr can read (starts with {head!r}); expected a ROS1 bag, a "
             f"ROS2 bag (directory with metadata.yaml, or .db3), an MCAP file, a CARMEN log or a "
-            f"simulator world ({', '.join(available_formats())} are installed)")
+            f"simulator world")
 
 
 def detect_format(path: str | Path) -> str:
@@ -83,8 +70,7 @@ def detect_format(path: str | Path) -> str:
     p = Path(path)
     if p.exists():
         for name in FORMATS:
-            sniff = _sniffer(name)
-            if sniff is not None and sniff(p):
+            if _module(name).sniff(p):
                 return name
     raise LogFormatError(_describe_unknown(p))
 
