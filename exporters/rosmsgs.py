@@ -2,7 +2,7 @@
 
 One ``MessageFactory`` per typestore (ROS1 Noetic or ROS2 Humble): headers differ (ROS1 has
 ``seq``), everything else is shared. Images go out as ``CompressedImage`` JPEG (a
-``JpegImage`` from the simulator keeps its own bytes), depth as ``Image`` 16UC1 millimetres,
+``JpegImage`` record, as the simulator yields, keeps its own bytes), depth as ``Image`` 16UC1 millimetres,
 point clouds as ``PointCloud2`` with x, y, z, intensity (float32) and ring (uint16).
 """
 from __future__ import annotations
@@ -13,8 +13,8 @@ import cv2
 import numpy as np
 
 from readers.core.errors import MapmgrError
-from readers.records import DepthImage, Image, LaserScan, Odometry, PointCloud, Record, Transform
-from readers.sim.jpeg import JpegImage
+from readers.records import (DepthImage, Image, JpegImage, LaserScan, Odometry, PointCloud, Record,
+                             Transform)
 
 PF_UINT16, PF_FLOAT32 = 4, 7
 

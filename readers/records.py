@@ -91,6 +91,16 @@ class Image(Record):
 
 
 @dataclass(frozen=True)
+class JpegImage(Image):
+    """A camera image that came as JPEG (``sensor_msgs/CompressedImage``): ``pixels`` are its
+    decoding, ``jpeg`` the compressed bytes themselves. A log writer stores those bytes again
+    instead of encoding a second time, so a simulated log holds exactly what its source made
+    (the simulator's cameras yield these)."""
+
+    jpeg: bytes = b""
+
+
+@dataclass(frozen=True)
 class DepthImage(Record):
     frame_id: str
     depth_m: np.ndarray  # float32[H,W], NaN where there is no reading

@@ -15,10 +15,9 @@ from cli.simulate import run_simulation
 from exporters.logwriter import LogWriter, write_log
 from exporters.rosmsgs import LogWriteError
 from readers.core.errors import TopicError
-from readers.records import DepthImage, Image, LaserScan, Odometry, PointCloud, Pose2D, Transform
+from readers.records import DepthImage, Image, JpegImage, LaserScan, Odometry, PointCloud, Pose2D, Transform
 from readers.sim import SimReader, truth_path
 from readers.sim.examples import two_rooms, write_world
-from readers.sim.jpeg import JpegImage
 
 
 @pytest.fixture(scope="module")

@@ -1,22 +1,15 @@
-"""JPEG images from the simulator: an ``Image`` record that also carries its JPEG bytes.
+"""The simulated cameras' JPEG: encode a rendered frame and yield it as a ``JpegImage`` record.
 
 A camera in a recording delivers JPEG (``sensor_msgs/CompressedImage``); reading the log
-decodes it. The simulator yields exactly those decoded pixels, and keeps the bytes so that the
-log writer stores the very same JPEG instead of encoding a second time.
+decodes it. The simulator yields exactly those decoded pixels, and keeps the bytes in the
+record (``readers.records.JpegImage``) so that the log writer stores the very same JPEG.
 """
 from __future__ import annotations
-
-from dataclasses import dataclass
 
 import cv2
 import numpy as np
 
-from readers.records import Image
-
-
-@dataclass(frozen=True)
-class JpegImage(Image):
-    jpeg: bytes = b""
+from readers.records import JpegImage
 
 
 def encode_jpeg(bgr: np.ndarray, quality: int) -> bytes:
