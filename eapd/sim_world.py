@@ -1,10 +1,11 @@
 """The simulator as the robot for exploration: sensor, clearance and ground-truth free space.
 
-Wraps a ``readers.sim`` world: ``sensor(pose, t_s)`` is the simulated 2D laser
-(``readers.sim.laser.scan_at``; the laser pose is taken as the robot pose), ``clearance(xy)``
-the distance to the nearest wall, box or pillar (the simulated robot's bumper), ``truth`` the
-union of the world's areas minus its obstacles (what 100 % coverage means). People are left
-out of the clearance check (they walk away).
+Wraps a ``readers.sim`` world through the simulator's public API (``load_world``, ``World``,
+``scan_at``, ``LaserConfig``): ``sensor(pose, t_s)`` is the simulated 2D laser (the laser pose
+is taken as the robot pose; the world file's ``sensors.laser`` settings, always enabled),
+``clearance(xy)`` the distance to the nearest wall, box or pillar (the simulated robot's
+bumper), ``truth`` the union of the world's areas minus its obstacles (what 100 % coverage
+means). People are left out of the clearance check (they walk away).
 """
 from __future__ import annotations
 
@@ -14,6 +15,7 @@ import numpy as np
 
 from eapd.clipper import Region
 from eapd.grid import GridGeometry
+from readers.sim import LaserConfig, World, load_world, scan_at
 
 
 _ROBOT_HEIGHT_M = 0.5
@@ -21,22 +23,13 @@ _ROBOT_HEIGHT_M = 0.5
 
 @dataclass(frozen=True)
 class SimRobot:
-    world: object
-    laser_config: object
+    world: World
+    laser_config: LaserConfig
 
     @staticmethod
     def load(path, laser_overrides: dict | None = None) -> "SimRobot":
-        from readers.sim.config import LaserConfig
-        from readers.sim.world import load_world
-
         world = load_world(path)
-        cfg = LaserConfig(enabled=True)
-        laser = world.spec.sensors.get("laser") if isinstance(world.spec.sensors, dict) else None
-        if isinstance(laser, dict):
-            known = {k: v for k, v in laser.items() if hasattr(cfg, k) and k != "enabled"}
-            cfg = replace(cfg, **known)
-        if laser_overrides:
-            cfg = replace(cfg, **laser_overrides)
+        cfg = replace(replace(world.sensors.laser, enabled=True), **(laser_overrides or {}))
         return SimRobot(world, cfg)
 
     @property
@@ -45,8 +38,6 @@ class SimRobot:
         return np.array([r.start[0], r.start[1], np.deg2rad(r.start_yaw_deg)])
 
     def sensor(self, pose_xyyaw, t_s: float):
-        from readers.sim.laser import scan_at
-
         return scan_at(self.world, pose_xyyaw, t_s, self.laser_config)
 
     def clearance(self, xy) -> float:

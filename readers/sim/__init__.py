@@ -4,7 +4,7 @@ The world file format is documented in ``readers/sim/parse.py`` (areas, doors, o
 people, route, sensors) and shown by ``sample_logs/campus.yaml`` and ``corridor.yaml``;
 ``readers.sim.examples`` builds small parametrised worlds for tests.
 
-Stable API (other packages build on these; keep them):
+Stable API (what other packages build on, imported from ``readers.sim`` itself; keep it):
 
 ``sniff(path) -> bool``
     True for a world file (a YAML mapping with ``areas`` and ``route``); ``readers.open``
@@ -12,8 +12,9 @@ Stable API (other packages build on these; keep them):
 ``SimReader(path, seed=None)``
     ``readers.base.LogReader``: a context manager with ``topics()`` and
     ``iter_records(topics=None)`` yielding the project's records in log-time order, exactly the
-    records that reading a log written from it (``mapmgr simulate``) yields. Images are
-    ``readers.sim.jpeg.JpegImage`` (an ``Image`` that also keeps its JPEG bytes).
+    records that reading a log written from it (``mapmgr simulate``) yields, and
+    ``record_count()``. Camera images are ``readers.records.JpegImage`` records (an ``Image``
+    that also keeps its JPEG bytes, so a log writer stores them unchanged).
 ``load_world(path) -> World``
     Parse and validate a world file (``WorldError``, a ``MapmgrError``, names the bad element).
 ``World``
@@ -22,6 +23,14 @@ Stable API (other packages build on these; keep them):
     ``doors`` / ``door_pose(id)``, ``bounds_xy``, ``route.pose_at(t_s)`` (true pose),
     ``duration_s``, ``start_ns``, ``circles_at(t_s)`` (obstacles and people), ``sensors``
     (the typed ``SensorsConfig`` of the world file, e.g. ``world.sensors.laser``).
+    EAPD's closed loop (``eapd.sim_world.SimRobot``) also reads the parsed file as ``spec``
+    (``spec.areas`` with ``id`` and ``vertices``, ``spec.obstacles``, ``spec.route.start`` and
+    ``start_yaw_deg``), the wall ``segments`` (``p0``, ``p1``, ``z_min_m``), the
+    ``static_circles`` (``center``, ``radius_m``) and each door's ``between``, ``width_m`` and
+    ``is_passable``.
+``LaserConfig``
+    The 2D laser's settings (topic, field of view, noise, mount); ``world.sensors.laser`` is
+    the world file's.
 ``scan_at(world, pose_xyyaw, t_s, config=LaserConfig(), rng=None) -> LaserScan``
     A 2D laser scan from the laser pose (x, y, yaw) in the world frame at time ``t_s`` (s since
     the start, for the people), with the noise model of ``LaserConfig``.
