@@ -234,3 +234,20 @@ def test_builder_with_tf_poses_reports_a_scan_frame_missing_from_the_tree():
     build_from_records(recs, b, evs.append)
     (ev,) = evs
     assert isinstance(ev, ScanSkipped) and "laser" in ev.reason
+
+
+def test_cli_build_with_slam_poses_maps_in_the_slam_frame(tmp_path):
+    """--poses slam: mapmgr's 2D SLAM places the scans (the CLI composes it with EAPD, which does
+    not import mapmgr). SLAM's frame starts at the first scan, which faces west at (7, 1.5) in the
+    world, so the L's arm (north of the corridor in the world, y > 3) lies at negative y."""
+    log = tmp_path / "room.log"
+    _write_carmen(log, l_room_walls(), _route())
+    out = tmp_path / "slam.geojson"
+    res = CliRunner().invoke(eapd, ["build", str(log), "--poses", "slam", "-o", str(out), "--json"])
+    assert res.exit_code == 0, res.output
+    summary = json.loads(res.output[res.output.index("{"):])
+    assert summary["scans_integrated"] == 30 and summary["files"]["geojson"] == str(out)
+    free = load_geojson(out).free
+    assert 20.0 < free.area_m2() < 60.0
+    lo = np.vstack(free.rings_m()).min(axis=0)
+    assert lo[1] < -3.0  # with the log's own poses the map has y >= 0

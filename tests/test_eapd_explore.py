@@ -105,3 +105,35 @@ def test_cli_explore_writes_map_run_log_and_coverage_and_the_log_replays(tmp_pat
     from exporters.geojson import load_geojson
     a, b = load_geojson(out / "eapd_map.geojson").free, load_geojson(replay).free
     assert a.difference(b).area_m2() < 0.02 * a.area_m2()  # the replay rebuilds the same map
+
+
+def test_explore_world_keeps_what_the_exporters_write_and_the_run_folder_is_checked_first(tmp_path):
+    from eapd.explore_world import explore_world, run_names
+    from exporters.eapd_outputs import RunFolderError, check_run_folder, write_exploration
+    from readers.records import LaserScan, Odometry
+
+    world = tmp_path / "tiny.yaml"
+    world.write_text(SIM_WORLD)
+    res = explore_world(world, ExploreConfig(max_time_s=20), baseline=False)
+    assert [r.name for r in res.runs] == ["eapd"] == list(run_names(False))
+    run = res.runs[0]
+    assert run.map_snapshot is not None and run.map_snapshot.free.area_m2() > 5.0
+    assert 30.0 < res.truth_area_m2 < 33.0  # two rooms, 5 x 4 and 3 x 4
+    d = res.to_dict()
+    assert set(d) == {"world", "truth_area_m2", "eapd"} and d["eapd"]["strategy"] == "eapd-polygon"
+    recs = list(run.iter_records())
+    assert len(recs) == 2 * len(run.result.scans)
+    for odo, scan in zip(recs[::2], recs[1::2]):  # each scan after the pose it was taken at
+        assert isinstance(odo, Odometry) and isinstance(scan, LaserScan)
+        assert odo.stamp_ns == scan.stamp_ns and odo.child_frame_id == scan.frame_id
+    np.testing.assert_allclose(recs[0].position_m[:2], [1.5, 2.0])  # the world's start
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "eapd_run.mcap").write_bytes(b"left from an interrupted run")
+    with pytest.raises(RunFolderError, match="eapd_run.mcap"):
+        check_run_folder(out, run_names(False))
+    check_run_folder(out, ["grid"])  # the grid's files are others
+    (out / "eapd_run.mcap").unlink()
+    files = write_exploration(out, res)
+    assert files[-1].endswith("summary.json") and not (out / "grid_run.mcap").exists()
+    assert sorted(files) == sorted(str(p) for p in out.iterdir())  # all it wrote, nothing else

@@ -1,0 +1,94 @@
+"""``build_log_map``: the polygon map of an open log with a named pose source.
+
+The use case behind ``mapmgr eapd build``. Pose sources: ``log`` (the laser poses a CARMEN log
+carries, ``Pose2D`` topics ``<scan>/laser_pose``), ``odom`` (the log's one Odometry topic),
+``tf:FRAME`` (FRAME -> the scan's frame through the log's TF tree) and ``slam``. EAPD does not
+import the Map Manager, so ``slam`` poses come from the caller: ``place_scans(records,
+scan_topic)`` yields (scan, laser pose) pairs (the CLI passes mapmgr's 2D SLAM). Nothing is
+written here; ``exporters.eapd_outputs.write_map_files`` writes the map.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable, Iterable, Iterator
+
+import numpy as np
+
+from eapd.builder import BuildResult, ScanIntegrated, ScanSkipped, build_from_posed_scans, build_map
+from eapd.config import MapConfig
+from eapd.errors import EapdError
+from readers.core.errors import TopicError
+from readers.open import choose_topic, topics_of
+from readers.records import LaserScan, Odometry, Pose2D, Record, Transform
+
+POSE_KINDS = ("log", "odom", "tf", "slam")
+PlaceScans = Callable[[Iterator[Record], str], Iterable[tuple[LaserScan, np.ndarray]]]
+
+
+@dataclass(frozen=True)
+class PoseChoice:
+    kind: str  # one of POSE_KINDS
+    frame: str | None = None  # the fixed frame of tf:FRAME
+
+    @staticmethod
+    def parse(text: str) -> "PoseChoice":
+        kind, _, frame = text.partition(":")
+        if kind not in POSE_KINDS or (kind == "tf") != bool(frame):
+            raise EapdError(f"unknown pose source {text!r}; expected log, odom, tf:FRAME (e.g. tf:map) or slam")
+        return PoseChoice(kind, frame or None)
+
+
+@dataclass(frozen=True)
+class LogMapResult:
+    scan_topic: str
+    pose_source: str
+    build: BuildResult
+
+    def to_dict(self) -> dict:
+        b, snap = self.build, self.build.snapshot
+        return {"scans_integrated": b.n_integrated, "scans_skipped": b.n_skipped,
+                "invalid_beams": b.n_invalid_beams, "skip_reasons": list(b.first_skip_reasons),
+                "free_area_m2": round(snap.free.area_m2(), 3), "free_vertices": snap.free.n_vertices(),
+                "frontiers": len(snap.frontier_lines_m)}
+
+
+def build_log_map(source, cfg: MapConfig | None = None, *, poses: PoseChoice = PoseChoice("log"),
+                  scan_topic: str | None = None, T_base_laser: np.ndarray | None = None,
+                  place_scans: PlaceScans | None = None,
+                  progress: Callable[[], None] | None = None) -> LogMapResult:
+    """The map of ``source`` (an open ``readers.open`` LogSet) from the scans of ``scan_topic``
+    (None: the log's one LaserScan topic). ``T_base_laser`` places the laser on the base for
+    ``odom`` and ``tf``; ``progress()`` is called once per scan placed or skipped. Raises
+    ``EapdError`` when no scan could be placed (the reasons of the first skips)."""
+    cfg = cfg or MapConfig()
+    scan_topic = choose_topic(source, LaserScan, scan_topic)
+    if poses.kind == "slam":
+        if place_scans is None:
+            raise EapdError("pose source 'slam' needs place_scans (a SLAM that places the scans)")
+        build = build_from_posed_scans(place_scans(source.iter_records(), scan_topic), cfg)
+    else:
+        def tick(event) -> None:
+            if progress is not None and isinstance(event, (ScanIntegrated, ScanSkipped)):
+                progress()
+        topics = [scan_topic] + pose_topics(source, poses.kind, scan_topic)
+        build = build_map(source.iter_records(topics), cfg, pose_source=poses.kind, scan_topic=scan_topic,
+                          tf_frame=poses.frame, T_base_laser=None if poses.kind == "log" else T_base_laser,
+                          on_event=tick)
+    if build.n_integrated == 0:
+        raise EapdError(f"no scan of {scan_topic} could be placed: {build.n_skipped} had no pose "
+                        f"({'; '.join(build.first_skip_reasons[:2])})")
+    return LogMapResult(scan_topic, poses.kind if poses.frame is None else f"tf:{poses.frame}", build)
+
+
+def pose_topics(source, kind: str, scan_topic: str) -> list[str]:
+    """The topics the pose source ``kind`` reads besides the scans."""
+    if kind == "log":
+        names = [t.name for t in topics_of(source, Pose2D) if t.name.endswith("laser_pose")]
+        own = [n for n in names if n == f"{scan_topic}/laser_pose"]
+        if not (own or names):
+            raise TopicError("--poses log: the log carries no laser poses (Pose2D '<scan>/laser_pose' "
+                             "topics, as CARMEN logs do); use --poses odom or tf:FRAME")
+        return own or names[:1]
+    if kind == "odom":
+        return [choose_topic(source, Odometry, None, "--poses odom")]
+    return [t.name for t in topics_of(source, Transform)]
