@@ -48,9 +48,10 @@ def _slam_places_scans(tick):
     from mapmgr.slam.pipeline import run_slam
 
     def place(records, scan_topic):
-        res = run_slam(records, SlamConfig(), pose_source="slam", scan_topic=scan_topic,
-                       progress=lambda rec: tick() if isinstance(rec, LaserScan) and rec.topic == scan_topic
-                       else None)
+        def seen(rec) -> None:
+            if isinstance(rec, LaserScan) and rec.topic == scan_topic:
+                tick()
+        res = run_slam(records, SlamConfig(), pose_source="slam", scan_topic=scan_topic, progress=seen)
         return ((res.scans[int(i)], p) for i, p in zip(res.scan_index, res.poses))
     return place
 
