@@ -3,31 +3,21 @@ from __future__ import annotations
 
 import json
 import sys
-from dataclasses import dataclass
 from pathlib import Path
 
 import click
 
-from exporters.logwriter import FORMATS, WriteSummary, write_log
-from readers.sim import SimReader, truth, truth_path, write_truth
+from exporters.logwriter import FORMATS
+from exporters.simlog import SimulatedLog, write_simulated_log
+from readers.sim import SimReader
 
 
-@dataclass
-class SimulateResult:
-    log: WriteSummary
-    truth_path: Path
-    duration_s: float
-    door_crossings: int
-
-
-def run_simulation(world_path: Path, out: Path, fmt: str = "mcap", seed: int | None = None,
-                   progress=None) -> SimulateResult:
-    """Write the log of ``world_path`` to ``out`` and the truth next to it."""
-    with SimReader(world_path, seed=seed) as reader:
-        summary = write_log(reader.iter_records(), out, fmt, progress=progress)
-        doc = truth(reader.world, reader.sensors)
-        tp = write_truth(truth_path(out), doc)
-    return SimulateResult(summary, tp, reader.world.duration_s, len(doc["door_crossings"]))
+def render_text(result: SimulatedLog) -> str:
+    s = result.log
+    lines = [f"  {topic:<40} {n:>7} messages" for topic, n in sorted(s.per_topic.items())]
+    lines.append(f"wrote {s.path} ({s.format}, {s.messages} messages, {result.duration_s:.1f} s of log)"
+                 f" and {result.truth_path} ({result.door_crossings} door crossings)")
+    return "\n".join(lines)
 
 
 @click.command("simulate")
@@ -53,18 +43,6 @@ def simulate(world: Path, out: Path, fmt: str, seed: int | None, as_json: bool) 
     """
     with SimReader(world, seed=seed) as probe:
         total = probe.record_count()
-    out.parent.mkdir(parents=True, exist_ok=True)
     with click.progressbar(length=total, label=f"simulating {world.name}", file=sys.stderr) as bar:
-        result = run_simulation(world, out, fmt, seed, progress=lambda r: bar.update(1))
-    s = result.log
-    if as_json:
-        click.echo(json.dumps({"log": str(s.path), "format": s.format, "messages": s.messages,
-                               "records": s.records, "per_topic": s.per_topic,
-                               "duration_s": round(result.duration_s, 3),
-                               "door_crossings": result.door_crossings,
-                               "truth": str(result.truth_path)}, indent=1))
-        return
-    for topic, n in sorted(s.per_topic.items()):
-        click.echo(f"  {topic:<40} {n:>7} messages")
-    click.echo(f"wrote {s.path} ({s.format}, {s.messages} messages, {result.duration_s:.1f} s of log)"
-               f" and {result.truth_path} ({result.door_crossings} door crossings)")
+        result = write_simulated_log(world, out, fmt, seed, progress=lambda r: bar.update(1))
+    click.echo(json.dumps(result.to_dict(), indent=1) if as_json else render_text(result))

@@ -16,7 +16,7 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
 
-from cli.simulate import run_simulation  # noqa: E402
+from exporters.simlog import write_simulated_log  # noqa: E402
 from readers.sim import truth_path  # noqa: E402
 
 SAMPLES = ("campus", "corridor")
@@ -30,7 +30,7 @@ def build(out_dir: Path, names=SAMPLES) -> list[Path]:
         for p in (log, truth_path(log)):
             if p.exists():
                 p.unlink()
-        result = run_simulation(HERE / f"{name}.yaml", log, "mcap")
+        result = write_simulated_log(HERE / f"{name}.yaml", log, "mcap")
         written += [log, result.truth_path]
     return written
 

@@ -53,11 +53,11 @@ def small_log(tmp_path_factory) -> Path:
     folder = tmp_path_factory.getbasetemp() / "small_log"
     log = folder / "small.mcap"
     if not log.exists():
-        from cli.simulate import run_simulation
+        from exporters.simlog import write_simulated_log
         folder.mkdir(exist_ok=True)
         (folder / "world.yaml").write_text(SMALL_WORLD)
         tmp = folder / "small.partial.mcap"
-        run_simulation(folder / "world.yaml", tmp, "mcap")
+        write_simulated_log(folder / "world.yaml", tmp, "mcap")
         (folder / "small.partial.truth.json").rename(folder / "small.truth.json")
         tmp.rename(log)
     return log

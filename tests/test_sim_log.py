@@ -11,7 +11,7 @@ from mcap.reader import make_reader
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
-from cli.simulate import run_simulation
+from exporters.simlog import write_simulated_log
 from exporters.logwriter import LogWriter, write_log
 from exporters.rosmsgs import LogWriteError
 from readers.core.errors import TopicError
@@ -42,12 +42,12 @@ def _files(path: Path) -> dict[str, bytes]:
 def test_same_world_and_seed_give_byte_identical_mcap_and_truth(world_file, tmp_path):
     for sub in "abc":
         (tmp_path / sub).mkdir()
-    a = run_simulation(world_file, tmp_path / "a" / "x.mcap")
-    b = run_simulation(world_file, tmp_path / "b" / "x.mcap")
+    a = write_simulated_log(world_file, tmp_path / "a" / "x.mcap")
+    b = write_simulated_log(world_file, tmp_path / "b" / "x.mcap")
     assert (tmp_path / "a" / "x.mcap").read_bytes() == (tmp_path / "b" / "x.mcap").read_bytes()
     assert a.truth_path.read_bytes() == b.truth_path.read_bytes()
     assert a.truth_path == tmp_path / "a" / "x.truth.json"
-    run_simulation(world_file, tmp_path / "c" / "x.mcap", seed=99)
+    write_simulated_log(world_file, tmp_path / "c" / "x.mcap", seed=99)
     assert (tmp_path / "c" / "x.mcap").read_bytes() != (tmp_path / "a" / "x.mcap").read_bytes()
 
 
@@ -176,7 +176,7 @@ def test_writer_refuses_overwrite_and_unsupported_records(tmp_path, records):
 
 
 def test_truth_sidecar_lists_crossings_areas_and_doors(world_file, tmp_path):
-    result = run_simulation(world_file, tmp_path / "t.mcap")
+    result = write_simulated_log(world_file, tmp_path / "t.mcap")
     doc = json.loads(truth_path(tmp_path / "t.mcap").read_text())
     [c] = doc["door_crossings"]
     assert (c["door"], c["from_area"], c["to_area"], c["direction"]) == ("d", "a", "b", "forward")

@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cli.simulate import run_simulation
+from exporters.simlog import write_simulated_log
 from readers import open_log
 from readers.records import DepthImage, Image, LaserScan, Odometry, PointCloud, Transform
 from readers.sim import SimReader
@@ -18,7 +18,7 @@ def both(tmp_path_factory):
     d = tmp_path_factory.mktemp("open")
     world = write_world(two_rooms(room_m=(6.0, 4.0), speed_mps=0.8, seed=SEED,
                                   second_kind="outdoor"), d / "w.yaml")
-    run_simulation(world, d / "w.mcap")
+    write_simulated_log(world, d / "w.mcap")
     # the world's own seed, passed explicitly (readers.open defaults the simulator's seed to 0)
     with open_log(world, seed=SEED) as sim, open_log(d / "w.mcap") as log:
         return list(sim), list(log), world
@@ -66,7 +66,7 @@ def test_sim_reader_without_seed_uses_the_worlds_seed(both):
 @pytest.mark.parametrize("fmt,name", [("ros1", "w.bag"), ("ros2-sqlite3", "w_bag")])
 def test_ros1_and_ros2_bags_read_back_through_open_log(both, tmp_path, fmt, name):
     sim, _, world = both
-    run_simulation(world, tmp_path / name, fmt)
+    write_simulated_log(world, tmp_path / name, fmt)
     with open_log(tmp_path / name) as log:
         got = list(log)
     assert [(r.topic, r.stamp_ns, r.log_time_ns) for r in got] == \
