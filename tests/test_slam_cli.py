@@ -65,6 +65,31 @@ def test_slam_cli_log_poses_source(tmp_path):
     np.testing.assert_allclose(poses[:, :2], truth[:, :2], atol=1e-4)
 
 
+def test_slam_log_chooses_its_inputs_from_the_log(tmp_path):
+    from mapmgr.slam.config import load_slam_config
+    from mapmgr.slam.errors import SlamError
+    from mapmgr.slam.slamlog import odometry_choice, slam_log
+    from readers.open import open_log
+    from readers.records import Pose2D
+
+    truth = loop_path(30)
+    log = tmp_path / "room.clf"
+    _write_carmen(log, truth)
+    with open_log(log) as source:
+        assert odometry_choice(source, "auto") == (Pose2D, "/carmen/FLASER/laser_pose")  # a CARMEN log's poses
+        assert odometry_choice(source, "none") == (None, None)
+        with pytest.raises(SlamError, match="no Odometry topic"):
+            odometry_choice(source, "odometry")
+        ticks = []
+        run = slam_log(source, load_slam_config("indoor"), pose_source="log", progress=ticks.append,
+                       clock=iter([10.0, 12.5]).__next__)
+    assert run.scan_topic == "/carmen/FLASER" and len(ticks) == 3 * len(truth)  # per FLASER line: scan, laser and robot pose
+    d = run.to_dict()
+    assert d["posed"] == len(truth) and d["processing_s"] == 2.5 and d["pose_source"] == "log"
+    assert d["log_duration_s"] == pytest.approx(0.2 * (len(truth) - 1))
+    assert d["grid_cells"] == [run.grid.log_odds.shape[1], run.grid.log_odds.shape[0]]
+
+
 @pytest.mark.slow
 def test_csail_end_to_end_accuracy(shared_data, tmp_path):
     carmen = shared_data / "carmen"
