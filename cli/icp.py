@@ -3,52 +3,12 @@ from __future__ import annotations
 
 import dataclasses
 import json
-from pathlib import Path
 
 import click
 import numpy as np
 
-from mapmgr.perception.icp import IcpConfig, register_clouds
-from readers.core.errors import LogFormatError, TopicError
-from readers.open import open_log, topics_of
-from readers.pcd import read_cloud
-from readers.records import PointCloud
-
-
-def load_cloud(spec: str, cloud_topic: str | None) -> PointCloud:
-    """A PCD/PLY file, or ``LOG@SECONDS``: the first cloud at or after that many seconds of
-    log time from the log's first record."""
-    p = Path(spec)
-    if p.exists():
-        return read_cloud(p)
-    if "@" not in spec:
-        raise LogFormatError(f"{spec}: no such file (give a PCD/PLY file or LOG@SECONDS)")
-    log_path, _, t = spec.rpartition("@")
-    try:
-        t_s = float(t)
-    except ValueError:
-        raise LogFormatError(f"{spec}: '{t}' is not a time in seconds (LOG@SECONDS)") from None
-    with open_log(log_path) as log:
-        clouds = topics_of(log, PointCloud)
-        if cloud_topic is None:
-            if len(clouds) != 1:
-                raise TopicError(f"{log_path}: {len(clouds)} point-cloud topics "
-                                 f"({', '.join(c.name for c in clouds) or 'none'}); pass --cloud-topic")
-            cloud_topic = clouds[0].name
-        t0 = None
-        for rec in log.iter_records([cloud_topic]):
-            t0 = rec.log_time_ns if t0 is None else t0
-            if rec.log_time_ns - t0 >= t_s * 1e9:
-                return rec
-    raise LogFormatError(f"{log_path}: no cloud on {cloud_topic} at or after {t_s} s")
-
-
-def result_dict(res, cfg: IcpConfig) -> dict:
-    return {"T_target_source": res.T_target_source.tolist(),
-            "translation_m": res.translation_m().tolist(), "rotation_deg": res.rotation_deg(),
-            "fitness_score_m2": res.fitness_score_m2, "inlier_rmse_m": res.inlier_rmse_m,
-            "overlap": res.overlap, "prealigned": res.prealigned,
-            "icp_fitness_score_thr": cfg.icp_fitness_score_thr, "accepted": res.accepted}
+from mapmgr.perception.icp import IcpConfig
+from mapmgr.perception.icpfiles import register_cloud_files
 
 
 def render_text(d: dict) -> str:
@@ -92,6 +52,5 @@ def icp(a, b, cloud_topic, method, voxel, prealign, threshold, as_json):
     if threshold is not None:
         changes["icp_fitness_score_thr"] = threshold
     cfg = dataclasses.replace(IcpConfig(), **changes)
-    res = register_clouds(load_cloud(b, cloud_topic), load_cloud(a, cloud_topic), cfg)
-    d = result_dict(res, cfg)
+    d = register_cloud_files(a, b, cfg, cloud_topic=cloud_topic).to_dict()
     click.echo(json.dumps(d, indent=2) if as_json else render_text(d))

@@ -6,49 +6,9 @@ import json
 from pathlib import Path
 
 import click
-import cv2
 
-from mapmgr.perception.matcher import MatcherConfig, decide, extract_features, match_features
-from readers.core.errors import LogFormatError
-
-IMAGE_SUFFIXES = {".png", ".jpg", ".jpeg", ".pgm", ".ppm", ".bmp", ".tif", ".tiff"}
-
-
-def image_paths(p: Path) -> list[Path]:
-    if p.is_dir():
-        files = sorted(f for f in p.iterdir() if f.suffix.lower() in IMAGE_SUFFIXES)
-        if not files:
-            raise LogFormatError(f"{p}: folder holds no images ({', '.join(sorted(IMAGE_SUFFIXES))})")
-        return files
-    if not p.is_file():
-        raise LogFormatError(f"{p}: no such image or folder")
-    return [p]
-
-
-def read_image(p: Path):
-    img = cv2.imread(str(p), cv2.IMREAD_COLOR)
-    if img is None:
-        raise LogFormatError(f"{p}: not an image OpenCV can read")
-    return img
-
-
-def match_sets(stored: list[Path], current: list[Path], cfg: MatcherConfig) -> dict:
-    """Every stored image against the last ``num_last_imgs`` current images."""
-    cur = current[-cfg.num_last_imgs:]
-    cur_feats = [extract_features(read_image(p), cfg) for p in cur]
-    out = []
-    for s in stored:
-        fs = extract_features(read_image(s), cfg)
-        pairs = []
-        for p, fc in zip(cur, cur_feats):
-            m = match_features(fs, fc, cfg)
-            pairs.append({"current": str(p), "good_matches": m.n_good, "inliers": m.n_inliers,
-                          "score": m.score})
-        d = decide([x["score"] for x in pairs], cfg)
-        out.append({"stored": str(s), "keypoints": fs.n_keypoints, "pairs": pairs,
-                    "median": d.median_score, "threshold": d.threshold, "accepted": d.accepted})
-    return {"config": dataclasses.asdict(cfg), "stored": out,
-            "accepted": any(o["accepted"] for o in out)}
+from mapmgr.perception.matchfiles import match_image_files
+from mapmgr.perception.matcher import MatcherConfig
 
 
 def render_text(r: dict) -> str:
@@ -97,5 +57,5 @@ def match(a, b, detector, nndr, threshold, num_last_imgs, check, tilts, as_json)
     if not tilts:
         changes["affine_tilts"] = ()
     cfg = dataclasses.replace(cfg, **changes)
-    r = match_sets(image_paths(a), image_paths(b), cfg)
+    r = match_image_files(a, b, cfg).to_dict()
     click.echo(json.dumps(r, indent=2) if as_json else render_text(r))

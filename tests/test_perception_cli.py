@@ -80,6 +80,31 @@ def test_match_images_and_folders(tmp_path):
     assert r.exit_code != 0 and "no such image" in str(r.exception)
 
 
+def test_match_image_files_decides_each_stored_image_of_a_folder(tmp_path):
+    from mapmgr.perception.matchfiles import match_image_files
+    from mapmgr.perception.matcher import MatcherConfig
+
+    rng = np.random.default_rng(1)
+    img = np.full((240, 320, 3), 120, np.uint8)
+    for _ in range(150):
+        x, y = (int(v) for v in rng.integers(0, 300, 2))
+        cv2.circle(img, (x, y % 230), int(rng.integers(3, 15)), tuple(int(v) for v in rng.integers(0, 255, 3)), -1)
+    stored, cur = tmp_path / "stored", tmp_path / "cur"
+    stored.mkdir()
+    cur.mkdir()
+    cv2.imwrite(str(stored / "a_same_place.png"), img)
+    cv2.imwrite(str(stored / "b_elsewhere.png"),
+                cv2.GaussianBlur(rng.integers(0, 255, (240, 320, 3)).astype(np.uint8), (0, 0), 3))
+    (stored / "notes.txt").write_text("not an image")
+    for k in range(7):
+        cv2.imwrite(str(cur / f"{k}.png"), np.roll(img, 3 * k, axis=1))
+    res = match_image_files(stored, cur, MatcherConfig(num_last_imgs=5))
+    assert [s.stored.name for s in res.stored] == ["a_same_place.png", "b_elsewhere.png"]
+    assert [p.name for p, _ in res.stored[0].pairs] == ["2.png", "3.png", "4.png", "5.png", "6.png"]
+    assert res.stored[0].decision.accepted and not res.stored[1].decision.accepted and res.accepted
+    assert res.to_dict()["stored"][1]["accepted"] is False
+
+
 def test_icp_on_real_clouds(shared_data):
     d = shared_data / "clouds" / "open3d"
     r = run(icp, [str(d / "cloud_bin_0.pcd"), str(d / "cloud_bin_1.pcd"), "--json"])
