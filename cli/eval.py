@@ -5,6 +5,10 @@ import json
 
 import click
 
+from exporters.trajectory import read_tum
+from mapmgr.evaluation.relations import evaluate_relations, load_relations
+from mapmgr.evaluation.trajectory import Trajectory2D
+
 
 @click.group("eval")
 def eval_group():
@@ -34,9 +38,6 @@ def relations(traj, relations, offset_s, tolerance_s, as_json):
     Example:
       mapmgr eval relations out/csail/trajectory.tum ../shared/data/carmen/mit-csail.relations --json
     """
-    from exporters.trajectory import read_tum
-    from mapmgr.evaluation.relations import evaluate_relations, load_relations
-    from mapmgr.evaluation.trajectory import Trajectory2D
     t_s, poses = read_tum(traj)
     res = evaluate_relations(Trajectory2D(t_s, poses), load_relations(relations), offset_s, tolerance_s)
     if as_json:
