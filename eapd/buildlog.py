@@ -37,6 +37,9 @@ class PoseChoice:
             raise EapdError(f"unknown pose source {text!r}; expected log, odom, tf:FRAME (e.g. tf:map) or slam")
         return PoseChoice(kind, frame or None)
 
+    def __str__(self) -> str:
+        return f"tf:{self.frame}" if self.kind == "tf" else self.kind
+
 
 @dataclass(frozen=True)
 class LogMapResult:
@@ -46,7 +49,8 @@ class LogMapResult:
 
     def to_dict(self) -> dict:
         b, snap = self.build, self.build.snapshot
-        return {"scans_integrated": b.n_integrated, "scans_skipped": b.n_skipped,
+        return {"scan_topic": self.scan_topic, "pose_source": self.pose_source,
+                "scans_integrated": b.n_integrated, "scans_skipped": b.n_skipped,
                 "invalid_beams": b.n_invalid_beams, "skip_reasons": list(b.first_skip_reasons),
                 "free_area_m2": round(snap.free.area_m2(), 3), "free_vertices": snap.free.n_vertices(),
                 "frontiers": len(snap.frontier_lines_m)}
@@ -77,7 +81,7 @@ def build_log_map(source, cfg: MapConfig | None = None, *, poses: PoseChoice = P
     if build.n_integrated == 0:
         raise EapdError(f"no scan of {scan_topic} could be placed: {build.n_skipped} had no pose "
                         f"({'; '.join(build.first_skip_reasons[:2])})")
-    return LogMapResult(scan_topic, poses.kind if poses.frame is None else f"tf:{poses.frame}", build)
+    return LogMapResult(scan_topic, str(poses), build)
 
 
 def pose_topics(source, kind: str, scan_topic: str) -> list[str]:

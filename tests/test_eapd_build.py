@@ -247,7 +247,19 @@ def test_cli_build_with_slam_poses_maps_in_the_slam_frame(tmp_path):
     assert res.exit_code == 0, res.output
     summary = json.loads(res.output[res.output.index("{"):])
     assert summary["scans_integrated"] == 30 and summary["files"]["geojson"] == str(out)
+    assert summary["pose_source"] == "slam" and summary["scan_topic"] == "/carmen/FLASER"
     free = load_geojson(out).free
     assert 20.0 < free.area_m2() < 60.0
     lo = np.vstack(free.rings_m()).min(axis=0)
     assert lo[1] < -3.0  # with the log's own poses the map has y >= 0
+
+
+def test_pose_choice_names_what_it_accepts():
+    from eapd.buildlog import PoseChoice
+    from eapd.errors import EapdError
+
+    assert PoseChoice.parse("tf:map") == PoseChoice("tf", "map") and str(PoseChoice.parse("tf:map")) == "tf:map"
+    assert str(PoseChoice.parse("odom")) == "odom"
+    for bad in ("tf", "odom:base", "gps"):
+        with pytest.raises(EapdError, match="expected log, odom, tf:FRAME"):
+            PoseChoice.parse(bad)
