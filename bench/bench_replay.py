@@ -31,7 +31,7 @@ DEFAULT_LOG = Path(__file__).resolve().parents[1] / "sample_logs" / "campus.mcap
 def read_baseline(log: Path) -> float:
     t0 = time.perf_counter()
     with open_log(log) as src:
-        topics = select_topics(src.topics(), load_config(), "automated")
+        topics = select_topics(src, load_config(), "automated")
         for _ in src.iter_records(topics.wanted()):
             pass
     return time.perf_counter() - t0

@@ -102,7 +102,7 @@ def detect(logs, scan_topic, odom_topic, depth_topic, camera_topic, criteria, cn
     det_cfg, choice_cfgs = load_configs(config_path, criteria, cnn_model)
     show = sys.stderr.isatty() if progress is None else progress
     with open_log(list(logs), seed=seed) as log:
-        src = pick_sources(log.topics(), scan_topic=scan_topic, odom_topic=odom_topic,
+        src = pick_sources(log, scan_topic=scan_topic, odom_topic=odom_topic,
                            depth_topic=depth_topic, camera_topic=camera_topic)
         n = next((t.count for t in log.topics() if t.name == src.scan_topic), None)
         if show:

@@ -8,7 +8,9 @@ from pathlib import Path
 import click
 
 from mapmgr.config import load_config
-from mapmgr.replay import ReplayOptions, ReplayResult, TopicChoice, replay as run_replay
+from mapmgr.replay import ReplayOptions, ReplayResult, TopicChoice, replay as run_replay, select_topics
+from readers.core.errors import MapmgrError
+from readers.open import open_log
 
 
 def render_text(r: ReplayResult) -> str:
@@ -37,14 +39,10 @@ def render_text(r: ReplayResult) -> str:
 
 def _total_records(logs, cfg, options: ReplayOptions) -> int | None:
     """How many records the replay will read (for the progress bar); None when unknown."""
-    from mapmgr.replay import select_topics
-    from readers.core.errors import MapmgrError
-    from readers.open import open_log
     try:
         with open_log(list(logs)) as log:
-            infos = log.topics()
-            wanted = set(select_topics(infos, cfg, options.mode, options.topics).wanted())
-            return sum(t.count for t in infos if t.name in wanted)
+            wanted = set(select_topics(log, cfg, options.mode, options.topics).wanted())
+            return sum(t.count for t in log.topics() if t.name in wanted)
     except MapmgrError:  # the replay itself reports a bad log properly
         return None
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import heapq
 import importlib
+import re
 from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass
 from pathlib import Path
@@ -172,25 +173,54 @@ def topics_of(source, record_type: type[Record]) -> list[TopicInfo]:
     return [t for t in source.topics() if t.record_type == record_type.__name__]
 
 
-def choose_topic(source, record_type: type[Record], explicit: str | None = None,
-                 option: str = "--scan-topic") -> str:
-    """The topic to read ``record_type`` from: ``explicit`` if given (checked), else the one
-    topic of that type; otherwise TopicError listing the candidates and the option to pass."""
-    fits = topics_of(source, record_type)
-    kind = record_type.__name__
-    names = ", ".join(t.name for t in fits) or "none"
+def _topic_words(name: str) -> set[str]:
+    """The words of a topic name, split at '/' and '_': ``/ground_truth/odom`` → ground, truth, odom."""
+    return {w for w in re.split(r"[/_]", name) if w}
+
+
+def choose_topic(source, record_type: type[Record] | tuple[type[Record], ...], explicit: str | None = None,
+                 option: str = "--scan-topic", *, prefer: Sequence[str] = (), exclude: Sequence[str] = (),
+                 required: bool = True) -> str | None:
+    """The topic of ``source`` (an open log) to read ``record_type`` (a record class or a tuple
+    of them) from: the project's one rule for choosing a topic.
+
+    ``explicit`` (the user's choice) must be in the log and hold that type. Otherwise the topics
+    of that type are considered, less those whose name or one of whose name words is in
+    ``exclude`` (``truth``: a simulator's ground truth is not the robot's odometry; the front
+    camera's name, when choosing the rear one); the first word of ``prefer`` that
+    names exactly one of them picks it, else the only one left is taken. When none or several
+    are left: a TopicError listing the candidates and naming ``option``, or None when the topic
+    is optional (``required=False``: the caller decides what its absence means).
+    """
+    kinds = tuple(t.__name__ for t in (record_type if isinstance(record_type, tuple) else (record_type,)))
+    kind = " or ".join(kinds)
+    infos = source.topics()
+    fits = [t.name for t in infos if t.record_type in kinds]
     if explicit is not None:
-        all_topics = {t.name: t for t in source.topics()}
-        if explicit not in all_topics:
-            raise TopicError(f"topic {explicit!r} not in the log; {kind} topics present: "
-                             f"{names} — pass {option}")
-        if all_topics[explicit].record_type != kind:
-            raise TopicError(f"topic {explicit!r} holds {all_topics[explicit].msgtype}, not "
-                             f"{kind}; {kind} topics present: {names} — pass {option}")
-        return explicit
-    if len(fits) == 1:
-        return fits[0].name
-    if not fits:
+        return _checked_topic(infos, explicit, kinds, fits, option)
+    left = [n for n in fits if n not in exclude and not _topic_words(n) & set(exclude)]
+    for word in prefer:
+        hits = [n for n in left if word in _topic_words(n)]
+        if len(hits) == 1:
+            return hits[0]
+    if len(left) == 1:
+        return left[0]
+    if not required:
+        return None
+    if not left:
         raise TopicError(f"no {kind} topic in the log (topics: "
-                         f"{', '.join(t.name for t in source.topics()) or 'none'})")
-    raise TopicError(f"{len(fits)} {kind} topics fit: {names} — pass {option} to choose one")
+                         f"{', '.join(t.name for t in infos) or 'none'})")
+    raise TopicError(f"{len(left)} {kind} topics fit: {', '.join(left)} — pass {option} to choose one")
+
+
+def _checked_topic(infos: list[TopicInfo], explicit: str, kinds: tuple[str, ...], fits: list[str],
+                   option: str) -> str:
+    kind = " or ".join(kinds)
+    names = ", ".join(fits) or "none"
+    by_name = {t.name: t for t in infos}
+    if explicit not in by_name:
+        raise TopicError(f"topic {explicit!r} not in the log; {kind} topics present: {names} — pass {option}")
+    if by_name[explicit].record_type not in kinds:
+        raise TopicError(f"topic {explicit!r} holds {by_name[explicit].msgtype}, not {kind}; "
+                         f"{kind} topics present: {names} — pass {option}")
+    return explicit

@@ -10,8 +10,9 @@ import pytest
 
 from mapmgr import config as mmconfig
 from mapmgr.config import load_config
-from mapmgr.replay import ReplayInputError, ReplayOptions, replay
+from mapmgr.replay import ReplayInputError, ReplayOptions, TopicChoice, replay
 from mapmgr.store import OverwriteError, SchemaError, Workspace, WorkspaceLockedError
+from readers.core.errors import TopicError
 
 SMALL_WORLD = """\
 name: small
@@ -151,9 +152,9 @@ def test_missing_cloud_with_record_imgs_and_pc_names_the_option(tmp_path, log):
 
 
 def test_explicit_topic_that_is_not_in_the_log_is_named(tmp_path, log):
-    from mapmgr.replay import TopicChoice
-    with pytest.raises(ReplayInputError, match="'/nope'.*--scan-topic"):
+    with pytest.raises(TopicError, match="'/nope'.*--scan-topic"):
         replay([log], tmp_path / "ws", options=ReplayOptions(topics=TopicChoice(scan="/nope")))
+    assert not (tmp_path / "ws").exists()
 
 
 def test_existing_workspace_is_not_replaced_without_force(tmp_path_factory, tmp_path):

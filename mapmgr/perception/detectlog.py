@@ -17,7 +17,7 @@ from mapmgr.events import (CandidateTriggered, ConfigChosen, DoorPassed, Environ
                            Event)
 from mapmgr.perception.configchoice import ConfigChoiceConfig, ConfigChooser
 from mapmgr.perception.detector import DetectorConfig, EnvironmentDetector
-from readers.core.errors import TopicError
+from readers.open import choose_topic
 from readers.records import DepthImage, Image, LaserScan, Odometry, PointCloud
 
 
@@ -52,42 +52,26 @@ class DetectResult:
         return [e for e in self.events if isinstance(e, DoorPassed)]
 
 
-def pick_sources(topics, *, scan_topic=None, odom_topic=None, depth_topic=None,
+def pick_sources(source, *, scan_topic=None, odom_topic=None, depth_topic=None,
                  camera_topic=None) -> Sources:
-    """Topics by record type; a PointCloud beats a LaserScan (the seed projects the lidar)."""
-    by_type: dict[str, list[str]] = {}
-    for t in topics:
-        by_type.setdefault(t.record_type or "", []).append(t.name)
-    names = {t.name: t.record_type for t in topics}
-
-    def check(name, kinds):
-        if name not in names:
-            raise TopicError(f"topic {name!r} not in the log; topics: {', '.join(sorted(names))}")
-        if names[name] not in kinds:
-            raise TopicError(f"topic {name!r} holds {names[name]}, expected {' or '.join(kinds)}")
-        return name
-
-    if scan_topic:
-        scan_topic = check(scan_topic, ("PointCloud", "LaserScan"))
+    """The topics of ``source`` (an open log) to read (``readers.open.choose_topic``): the scan
+    source is required, and a PointCloud beats a LaserScan (the seed projects the lidar); the
+    others are optional. Odometry leaves out ground truth, the camera prefers a "front" one."""
+    if scan_topic is None:
+        kind = PointCloud if _has(source, PointCloud) else LaserScan
+        scan = choose_topic(source, kind, None, "--scan-topic")
     else:
-        cands = by_type.get("PointCloud", []) or by_type.get("LaserScan", [])
-        if len(cands) != 1:
-            raise TopicError(f"{len(cands)} point-cloud/scan topics fit "
-                             f"({', '.join(cands) or 'none'}); pass --scan-topic")
-        scan_topic = cands[0]
-    odoms = by_type.get("Odometry", [])
-    odom = check(odom_topic, ("Odometry",)) if odom_topic else (
-        "/odom" if "/odom" in odoms else (odoms[0] if len(odoms) == 1 else None))
-    depth = check(depth_topic, ("DepthImage",)) if depth_topic else _only(by_type, "DepthImage")
-    images = by_type.get("Image", [])
-    cam = check(camera_topic, ("Image",)) if camera_topic else (
-        images[0] if len(images) == 1 else next((n for n in images if "front" in n), None))
-    return Sources(scan_topic, names[scan_topic] == "PointCloud", odom, depth, cam)
+        scan = choose_topic(source, (PointCloud, LaserScan), scan_topic, "--scan-topic")
+    odom = choose_topic(source, Odometry, odom_topic, "--odom-topic", prefer=("odom",), exclude=("truth",),
+                        required=False)
+    depth = choose_topic(source, DepthImage, depth_topic, "--depth-topic", required=False)
+    cam = choose_topic(source, Image, camera_topic, "--camera-topic", prefer=("front",), required=False)
+    is_cloud = next(t.record_type for t in source.topics() if t.name == scan) == "PointCloud"
+    return Sources(scan, is_cloud, odom, depth, cam)
 
 
-def _only(by_type, kind):
-    names = by_type.get(kind, [])
-    return names[0] if len(names) == 1 else None
+def _has(source, record_type) -> bool:
+    return any(t.record_type == record_type.__name__ for t in source.topics())
 
 
 class _SegmentChooser:
@@ -127,7 +111,7 @@ def detect_log(log, cfg: DetectorConfig = DetectorConfig(),
                choice_cfgs: list[ConfigChoiceConfig] | None = None, *, sources: Sources | None = None,
                settle_s: float = 1.0, progress: Callable[[int], None] | None = None) -> DetectResult:
     """``log``: an open LogSet/reader (``readers.open.open_log``)."""
-    src = sources or pick_sources(log.topics())
+    src = sources or pick_sources(log)
     choice_cfgs = [ConfigChoiceConfig()] if choice_cfgs is None else choice_cfgs
     det = EnvironmentDetector(cfg)
     seg = _SegmentChooser(choice_cfgs, cfg.projection, settle_s)

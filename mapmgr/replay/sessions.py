@@ -1,9 +1,5 @@
-"""The replay's adapters around the per-map SLAM (``mapmgr/slam``): one session per stretch of
-mapping in a map, the robot's frames, and odometry dead reckoning between SLAM poses.
-
-Frames: the SLAM poses the laser (its scans are in the laser frame); the Map Manager keeps the
-robot's base pose. ``Frames`` holds the mounts from ``/tf_static`` (identity when the log has
-none) and converts. A map's origin is the laser pose at the first scan of its first session.
+"""The per-map SLAM (``mapmgr/slam``) as the replay runs it: one session per stretch of mapping
+in a map, and one record per map of everything its database holds.
 
 ``MapSession`` wraps ``Slam2D`` for one map: odometry is fed as the laser's motion (``Pose2D``
 records of T_odom_laser), so that the SLAM's prediction and its poses refer to the same frame.
@@ -14,7 +10,6 @@ session's keyframes so that the map's database (``map_<id>.db``) can be (re)writ
 from __future__ import annotations
 
 import os
-from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -25,72 +20,8 @@ from mapmgr.slam.database import SlamDatabase
 from mapmgr.slam.engine import Slam2D
 from mapmgr.slam.events import KeyframeAdded, ScanPosed
 from mapmgr.slam.pipeline import SlamResult
-from readers.core.errors import TfLookupError
-from readers.core.geometry import se2_between, se2_compose, se2_inverse, yaw_from_quat
-from readers.records import LaserScan, Odometry, Pose2D, Transform
-from readers.tf import TfBuffer
-
-
-class Frames:
-    """Sensor mounts in the base frame, from the static transforms seen so far."""
-
-    def __init__(self) -> None:
-        self.tf = TfBuffer()
-        self.base_frame: str | None = None
-        self._cache: dict[str, np.ndarray] = {}
-
-    def add(self, tf: Transform) -> None:
-        if tf.is_static:
-            self.tf.add(tf)
-            self._cache.clear()
-
-    def T_base_sensor(self, frame_id: str) -> np.ndarray:
-        """(x, y, yaw) of a sensor frame in the base frame; identity when unknown."""
-        if frame_id not in self._cache:
-            value = np.zeros(3)
-            if self.base_frame is not None and frame_id and frame_id != self.base_frame:
-                try:
-                    value = self.tf.lookup_pose2d(self.base_frame, frame_id, 0)
-                except TfLookupError:  # no static mount: the sensor is at the base
-                    value = np.zeros(3)
-            self._cache[frame_id] = value
-        return self._cache[frame_id]
-
-
-class OdomTrack:
-    """Recent odometry poses (base in the odometry frame) for dead reckoning."""
-
-    def __init__(self, keep: int = 400) -> None:
-        self._t: deque[int] = deque(maxlen=keep)
-        self._p: deque[np.ndarray] = deque(maxlen=keep)
-
-    def add(self, odo: Odometry) -> None:
-        if self._t and odo.stamp_ns <= self._t[-1]:
-            return
-        self._t.append(int(odo.stamp_ns))
-        self._p.append(odo.pose2d())
-
-    def at(self, stamp_ns: int) -> np.ndarray | None:
-        """Interpolated odometry pose; clamped to the ends of the kept history."""
-        if not self._t:
-            return None
-        t = np.fromiter(self._t, dtype=np.int64)
-        i = int(np.searchsorted(t, stamp_ns))
-        if i <= 0:
-            return self._p[0].copy()
-        if i >= len(t):
-            return self._p[-1].copy()
-        a, b = self._p[i - 1], self._p[i]
-        f = (stamp_ns - t[i - 1]) / max(t[i] - t[i - 1], 1)
-        d = se2_between(a, b)
-        return se2_compose(a, d * f)
-
-    def motion(self, t0_ns: int, t1_ns: int) -> np.ndarray:
-        """Base motion between two times (zero without odometry)."""
-        a, b = self.at(t0_ns), self.at(t1_ns)
-        if a is None or b is None:
-            return np.zeros(3)
-        return se2_between(a, b)
+from readers.core.geometry import cov_body_to_parent, se2_compose
+from readers.records import LaserScan, Odometry, Pose2D
 
 
 @dataclass
@@ -161,6 +92,7 @@ class MapSession:
         self.last_stamp_ns: int | None = None
         self.last_T_map_laser: np.ndarray | None = None
         self.last_keyframe: int | None = None
+        self.last_rel: np.ndarray | None = None  # the last posed scan relative to its keyframe
         self._kf_scan: dict[int, int] = {}
         self.last_fed_ns: int | None = None
 
@@ -196,10 +128,9 @@ class MapSession:
         """The SLAM marginal of the last keyframe (x, y, yaw in the map frame), if any."""
         if self.last_keyframe is None:
             return None
-        from mapmgr.graphopt import body_to_parent_cov
         cov = self.slam.graph.marginal_cov(self.last_keyframe)
         yaw = float(self.slam.graph.pose(self.last_keyframe)[2])
-        return body_to_parent_cov(np.asarray(cov), yaw)
+        return cov_body_to_parent(np.asarray(cov), yaw)
 
     def finish(self) -> None:
         """End of the session: final optimisation; its keyframes go into the map's record."""
@@ -216,34 +147,3 @@ class MapSession:
             rec.covs.append(np.asarray(self.slam.graph.marginal_cov(kf.node_id), dtype=np.float64))
             rec.scans.append(self._scans[kf_scan[kf.node_id]])
         rec.constraints += [c for c in self.slam.graph.constraints]
-
-
-def sensor_height_m(frames: Frames, frame_id: str) -> float | None:
-    """Height of a sensor above the base frame's origin (the floor), from the static mounts."""
-    if frames.base_frame is None or not frame_id:
-        return None
-    try:
-        return float(frames.tf.lookup(frames.base_frame, frame_id, 0)[0][2])
-    except TfLookupError:  # no mount in the log
-        return None
-
-
-def T_base_from_laser(T_map_laser: np.ndarray, T_base_laser: np.ndarray) -> np.ndarray:
-    return se2_compose(T_map_laser, se2_inverse(T_base_laser))
-
-
-def pose_to_matrix(p) -> np.ndarray:
-    """A 4x4 homogeneous transform of an SE(2) pose (z = 0)."""
-    c, s = np.cos(p[2]), np.sin(p[2])
-    m = np.eye(4)
-    m[:2, :2] = [[c, -s], [s, c]]
-    m[0, 3], m[1, 3] = p[0], p[1]
-    return m
-
-
-def matrix_to_pose(m: np.ndarray) -> np.ndarray:
-    return np.array([m[0, 3], m[1, 3], np.arctan2(m[1, 0], m[0, 0])])
-
-
-def yaw_of(q_xyzw) -> float:
-    return float(yaw_from_quat(q_xyzw))

@@ -1,17 +1,18 @@
-"""CHECK_PLACE for the replay: is the place behind the door already known?
+"""The stored places the replay compares with after a door passage, and the image comparison.
 
-After a door passage the current front-camera images are compared (SIFT/AKAZE + RANSAC,
+A place is a link-point candidate or a link point, named by its key (``candidate:<id>``,
+``link_point:<id>``: the ``PlaceRecognised.stored_id``). ``PlaceMemory`` holds their images and
+point clouds: the ones this run stored as they were taken, those of an earlier run read from
+the workspace when first needed, and the image features extracted once.
+
+``PlaceCheck`` compares the current front-camera images (SIFT/AKAZE + RANSAC,
 ``mapmgr.perception.matcher``) with the stored images of the places the global tracker offers
 (inside its search radius): a candidate's REAR image (taken standing in front of the door,
 looking back into its map: what the robot sees after coming through that door from the other
 side, the seed's Fig. 3) and a link point's front and rear images. The median score over
-``num_last_imgs`` images decides. A recognised candidate must also pass the ICP check of its
-stored point cloud against the current one (``mapmgr.perception.icp``), which gives the robot's
-pose relative to the candidate.
-
-``PlaceCheck`` is a stage: ``update(image) -> PlaceDecision | None``; it answers once, after at
-most ``num_last_imgs`` images (earlier when more than half of the window already decides every
-place: the same accept/reject verdict as the full window's median, with fewer images).
+``num_last_imgs`` images decides. It is a stage: ``update(image) -> PlaceDecision | None``; it
+answers once, after at most ``num_last_imgs`` images (earlier when more than half of the window
+already decides every place: the same verdict as the full window's median, with fewer images).
 """
 from __future__ import annotations
 
@@ -20,9 +21,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mapmgr.perception.icp import IcpConfig, register
-from mapmgr.perception.matcher import Features, MatcherConfig, decide, extract_features, match_features
 from mapmgr.perception.errors import PerceptionError
+from mapmgr.perception.matcher import Features, MatcherConfig, decide, extract_features, match_features
+from mapmgr.store import Workspace, decode_image
 from mapmgr.tracker import SearchHit
 from readers.records import Image
 
@@ -129,7 +130,37 @@ class PlaceCheck:
                              float(self.cfg.feature_matching_thr), len(self.places), max(best, 0.0))
 
 
-def verify_by_icp(stored_xyz: np.ndarray, current_xyz: np.ndarray, guess_T_stored_current: np.ndarray,
-                  cfg: IcpConfig):
-    """ICP of the current cloud (source) to the stored one (target) from the tracker's guess."""
-    return register(current_xyz, stored_xyz, cfg, guess_T_stored_current)
+class PlaceMemory:
+    """Images, point clouds and image features of the stored places, by place key."""
+
+    def __init__(self, ws: Workspace, matcher_cfg: MatcherConfig) -> None:
+        self.ws = ws
+        self.features = FeatureCache(matcher_cfg)
+        self._images: dict[str, dict[str, np.ndarray]] = {}
+        self._clouds: dict[str, np.ndarray | None] = {}
+
+    def keep_image(self, key: str, side: str, pixels: np.ndarray) -> None:
+        self._images.setdefault(key, {})[side] = pixels
+
+    def keep_cloud(self, key: str, xyz_m: np.ndarray) -> None:
+        self._clouds[key] = xyz_m
+
+    def images(self, key: str) -> dict[str, np.ndarray]:
+        """The place's first image of each side (front, rear)."""
+        if key not in self._images:  # a place of an earlier run: from the workspace
+            kind, ident = parse_place_key(key)
+            self._images[key] = {r["side"]: decode_image(r["data"]) for r in self.ws.images(kind, ident)
+                                 if r["idx"] == 0}
+        return self._images[key]
+
+    def cloud(self, key: str) -> np.ndarray | None:
+        """The place's stored point cloud (None: it has none)."""
+        if key not in self._clouds:
+            self._clouds[key] = self.ws.point_cloud(*parse_place_key(key))
+        return self._clouds[key]
+
+    def promoted(self, old_key: str, new_key: str) -> None:
+        """A candidate became a link point: its images are the link point's now."""
+        if old_key in self._images:
+            self._images[new_key] = self._images.pop(old_key)
+        self.features.forget(old_key)

@@ -1,0 +1,303 @@
+"""The state machine's actions as the replay performs them (see ``mapmgr.statemachine``).
+
+``do(action, step, tx, scan)`` changes the in-memory topology and the stages, writes the same
+change through ``tx`` (the step's transaction) and returns the events it answers at once (the
+state machine takes them after the transaction). ``scan`` is the scan the step's trigger came
+with: ConfigChosen is decided at a scan, and the new map starts at that very scan.
+
+Poses: the robot's base pose in the current map comes from the SLAM (``Mapping.pose_now``: the
+last SLAM pose and the odometry since). A new map's origin is the laser pose at its first scan;
+the link point that leads into it has the robot's pose at that scan in both maps (dead reckoned
+in the map left behind, whose SLAM was stopped at the door). A recognised candidate becomes a
+link point at the candidate's pose: its pose in the map being left is the robot's pose there
+composed with the inverse of the robot's pose relative to the candidate (ICP of the current
+cloud against the candidate's).
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from mapmgr import graphopt, posecov as pc
+from mapmgr.config import EffectiveConfig
+from mapmgr.events import DoorPassed, Event, PlaceRecognised
+from mapmgr.replay.choice import ConfigChoice
+from mapmgr.replay.journal import Journal, SkippedTx
+from mapmgr.replay.mapping import Mapping, PoseAt
+from mapmgr.replay.places import PlaceMemory, parse_place_key, place_key
+from mapmgr.replay.recognition import PlaceRecognition
+from mapmgr.replay.sensors import Recent
+from mapmgr.replay.sessions import MapRecord
+from mapmgr.replay.timing import StageTimes
+from mapmgr.replay.tracking import Tracking
+from mapmgr.slam.config import config_from_json, profile_config
+from mapmgr.statemachine import Action, MenuChoice, PlaceNotRecognised, Step, menu_choice_after
+from mapmgr.store import Tx, Workspace
+from mapmgr.topology import Candidate, LinkPoint, MapNode, Topology, TopologyError
+from readers.core.geometry import se2_compose, se2_inverse
+from readers.records import Command, Image, LaserScan
+
+
+@dataclass
+class Ids:
+    """The next id of each kind of thing the run adds (after the workspace's existing ones)."""
+
+    map: int = 0
+    link_point: int = 0
+    candidate: int = 0
+
+    @classmethod
+    def after(cls, ws: Workspace) -> "Ids":
+        return cls(ws.next_id("map"), ws.next_id("link_point"), ws.next_id("candidate"))
+
+    def new_map(self) -> int:
+        self.map += 1
+        return self.map - 1
+
+    def new_link_point(self) -> int:
+        self.link_point += 1
+        return self.link_point - 1
+
+    def new_candidate(self) -> int:
+        self.candidate += 1
+        return self.candidate - 1
+
+
+@dataclass
+class Tally:
+    """What the run did, for its result."""
+
+    configurations: list[dict] = field(default_factory=list)  # per ConfigChosen
+    loop_closures: int = 0
+
+
+@dataclass(frozen=True)
+class _LinkBegun:
+    """BEGIN_LINKPOINT: the robot's pose in the map being left (the link point's first pose)."""
+
+    at: PoseAt
+    cov: np.ndarray
+
+
+class Actions:
+    def __init__(self, cfg: EffectiveConfig, ws: Workspace, journal: Journal, topo: Topology, ids: Ids,
+                 mapping: Mapping, choice: ConfigChoice, tracking: Tracking, recognition: PlaceRecognition,
+                 memory: PlaceMemory, recent: Recent, times: StageTimes) -> None:
+        self.mm, self.rc = cfg.map_manager, cfg.sections["replay"]
+        self.ws, self.journal, self.topo, self.ids = ws, journal, topo, ids
+        self.mapping, self.choice, self.tracking = mapping, choice, tracking
+        self.recognition, self.memory, self.recent, self.times = recognition, memory, recent, times
+        self.tally = Tally()
+        self._link_begun: _LinkBegun | None = None
+        self._saved_rear: Image | None = None  # SAVE_REAR_IMAGE, for the next link point
+        self._crossing_ns: int | None = None  # the last door crossing (CHECK_PLACE)
+        self._promoted_now = False  # PROMOTE_CANDIDATE closed a loop: OPTIMIZE_GRAPH runs
+        A = Action
+        self._handlers = {
+            A.OPEN_WORKSPACE: self._open_workspace, A.CHOOSE_CONFIG: self._choose_config,
+            A.START_NEW_MAP: self._start_new_map, A.COMPLETE_LINKPOINT: self._complete_linkpoint,
+            A.RESUME_MAP: self._resume_map, A.START_SLAM: self._start_slam, A.KILL_SLAM: self._kill_slam,
+            A.INIT_TRACKER: self._init_tracker, A.STORE_CANDIDATE: self._store_candidate,
+            A.SAVE_REAR_IMAGE: self._save_rear_image, A.CHECK_PLACE: self._check_place,
+            A.PROMOTE_CANDIDATE: self._promote_candidate, A.OPTIMIZE_GRAPH: self._optimize_graph,
+            A.BEGIN_LINKPOINT: self._begin_linkpoint, A.DELETE_MAP: self._delete_map,
+            A.DELETE_LINKPOINT: self._delete_linkpoint, A.FINISH: self._finish,
+        }
+
+    def do(self, action: Action, step: Step, tx: Tx | SkippedTx, scan: LaserScan | None) -> list[Event]:
+        """Perform one action of ``step``; the events it answers at once."""
+        return self._handlers[action](step, tx, scan) or []
+
+    def menu_choice_after(self, step: Step, command: Command | None) -> MenuChoice:
+        """Manual variant: the main-menu choice after set_linkpoint's place check."""
+        r = self.recognition.recognised
+        recognised = r.resume_map(self.topo) if isinstance(step.trigger, PlaceRecognised) else None
+        return menu_choice_after(recognised, step.log_time_ns, command)
+
+    # --- a run and its maps --------------------------------------------------------------------
+    def _open_workspace(self, step, tx, scan) -> None:
+        self.journal.open_run(tx)
+
+    def _choose_config(self, step, tx, scan) -> None:
+        self.choice.ask(step.log_time_ns)
+
+    def _start_new_map(self, step, tx, scan) -> None:
+        ev = step.trigger
+        m = self.ids.new_map()
+        slam_cfg = profile_config(ev.profile)
+        self.topo.add_map(MapNode(m, ev.profile, step.log_time_ns))
+        origin = pc.PoseCov.exact(np.zeros(3)) if self.topo.world_map_id == m else None
+        config = {"profile": ev.profile, "criterion": ev.criterion, "value": ev.value, "threshold": ev.threshold,
+                  "slam": dataclasses.asdict(slam_cfg)}
+        tx.add_map(m, ev.profile, config, origin)
+        self.mapping.open_map(MapRecord(m, slam_cfg), None)
+        self.tally.configurations.append({"map_id": m, "profile": ev.profile, "criterion": ev.criterion,
+                                          "value": float(ev.value), "threshold": float(ev.threshold)})
+
+    def _resume_map(self, step, tx, scan) -> None:
+        r = self.recognition.take()
+        if isinstance(step.trigger, MenuChoice):  # --on-map or the manual menu
+            m = int(step.trigger.map_id)
+            # the recognised place's map: the robot is there; --on-map: the log starts at the origin
+            at = r.robot_in_resumed_map(self.topo) if r is not None and r.resume_map(self.topo) == m else None
+        else:
+            m = r.resume_map(self.topo)
+            at = r.robot_in_resumed_map(self.topo)
+        record = self.mapping.records[m] if m in self.mapping.records else self._load_record(m)
+        self.mapping.open_map(record, at)
+
+    def _start_slam(self, step, tx, scan) -> None:
+        self.mapping.start()  # the session begins at the next scan fed
+
+    def _kill_slam(self, step, tx, scan) -> None:
+        session = self.mapping.kill()
+        if session is not None:
+            with self.times.timed("store"):
+                session.record.write(self.ws.slam_db_path(session.map_id))
+
+    def _init_tracker(self, step, tx, scan) -> None:
+        self.tracking.restart(self.topo, self.mapping.current_map)
+
+    def _delete_map(self, step, tx, scan) -> None:
+        tx.delete_map(int(step.trigger.map_id))
+
+    def _delete_linkpoint(self, step, tx, scan) -> None:
+        tx.delete_link_point(int(step.trigger.lp_id))
+
+    def _finish(self, step, tx, scan) -> None:
+        pass
+
+    # --- link points and candidates ------------------------------------------------------------
+    def _store_candidate(self, step, tx, scan) -> None:
+        here = self.mapping.pose_now(step.log_time_ns)
+        if here is None:
+            return
+        c_id = self.ids.new_candidate()
+        cand = Candidate(c_id, here.map_id, pc.PoseCov(here.T_map_base, self.mapping.local_cov()), step.log_time_ns)
+        self.topo.add_candidate(cand)
+        tx.add_candidate(cand, self._global_or_none(lambda: self.topo.candidate_global(c_id)))
+        if self.mm.record_imgs_and_pc:
+            front, rear = self.recent.front, self.recent.rear
+            self._store_images(tx, "candidate", c_id, front[-1] if front else None, rear[-1] if rear else None)
+            cloud = self.recent.cloud
+            if cloud is not None:
+                xyz = np.asarray(cloud.xyz_m)
+                tx.add_point_cloud("candidate", c_id, xyz, cloud.stamp_ns)
+                self.memory.keep_cloud(place_key("candidate", c_id), xyz)
+
+    def _save_rear_image(self, step, tx, scan) -> None:
+        if self.recent.rear:
+            self._saved_rear = self.recent.rear[-1]
+
+    def _begin_linkpoint(self, step, tx, scan) -> None:
+        here = self.mapping.pose_now(step.log_time_ns)
+        if here is None:
+            return
+        cov = self.mapping.left_cov
+        self._link_begun = _LinkBegun(here, cov if cov is not None else self.mapping.initial_cov)
+
+    def _complete_linkpoint(self, step, tx, scan) -> None:
+        begun, self._link_begun = self._link_begun, None
+        if begun is None:
+            return
+        t_scan = scan.stamp_ns if scan is not None else step.log_time_ns
+        pose_a = self.mapping.dead_reckon(begun.at, t_scan)
+        pose_b = se2_inverse(self.mapping.T_base_laser())  # the base when the laser is at the new origin
+        lp_id = self.ids.new_link_point()
+        current = self.mapping.current_map
+        lp = LinkPoint(lp_id, begun.at.map_id, pc.PoseCov(pose_a, begun.cov), current,
+                       pc.PoseCov(pose_b, self.mapping.initial_cov), step.log_time_ns)
+        self.topo.add_link_point(lp)
+        tx.add_link_point(lp, self._global_or_none(lambda: self.topo.link_point_global(lp_id)))
+        origin = self._global_or_none(lambda: self.topo.T_world_map(current))
+        if origin is not None:
+            tx.set_map_origin(current, origin)
+        if self.mm.record_imgs_and_pc:
+            self._store_images(tx, "link_point", lp_id, *self._link_point_images())
+        self._saved_rear = None
+
+    def _link_point_images(self) -> tuple[Image | None, Image | None]:
+        """Front: ``front_image_lag_s`` after the crossing; rear: the one SAVE_REAR_IMAGE kept
+        at this door, else ``rear_image_lead_s`` before the crossing."""
+        t, rc = self._crossing_ns, self.rc
+        front = Recent.nearest(self.recent.front, None if t is None else t + int(rc.front_image_lag_s * 1e9))
+        rear = self._saved_rear_for_this_door() or Recent.nearest(
+            self.recent.rear, None if t is None else t - int(rc.rear_image_lead_s * 1e9))
+        return front, rear
+
+    def _saved_rear_for_this_door(self) -> Image | None:
+        img = self._saved_rear
+        if img is None or self._crossing_ns is None:
+            return img
+        age_ns = self._crossing_ns - img.log_time_ns
+        return img if 0 <= age_ns <= int(self.rc.rear_image_max_age_s * 1e9) else None
+
+    # --- known places --------------------------------------------------------------------------
+    def _check_place(self, step, tx, scan) -> list[Event]:
+        trig = step.trigger
+        self._crossing_ns = trig.crossing_time_ns if isinstance(trig, DoorPassed) else step.log_time_ns
+        here = self.mapping.pose_now(step.log_time_ns)
+        hits = []
+        if here is not None and self.recognition.has_camera:
+            hits = self.tracking.places_near(self.topo, here)
+        if not hits:
+            return [PlaceNotRecognised(step.log_time_ns, 0, 0.0)]
+        self.recognition.start(hits, here.map_id, max(step.log_time_ns, int(self._crossing_ns)))
+        return []
+
+    def _promote_candidate(self, step, tx, scan) -> None:
+        kind, ident = parse_place_key(step.trigger.stored_id)
+        if kind != "candidate":
+            self._promoted_now = False
+            return
+        r = self.recognition.recognised
+        pose_in_cur = se2_compose(r.seen_from.T_map_base, se2_inverse(r.rel_base))
+        lp_id = self.ids.new_link_point()
+        lp = self.topo.promote_candidate(ident, lp_id, r.seen_from.map_id,
+                                         pc.PoseCov(pose_in_cur, self.mapping.initial_cov), step.log_time_ns)
+        tx.promote_candidate(ident, lp, self._global_or_none(lambda: self.topo.link_point_global(lp_id)))
+        self.memory.promoted(place_key("candidate", ident), place_key("link_point", lp_id))
+        self.recognition.promoted(lp_id)
+        self._promoted_now = True
+        self.tally.loop_closures += 1
+
+    def _optimize_graph(self, step, tx, scan) -> None:
+        if not (self._promoted_now and self.mm.graph_optimization.optimize_on_loop_closure):
+            return
+        self._promoted_now = False
+        with self.times.timed("optimise"):
+            res = graphopt.optimise(self.topo, self.mm.graph_optimization)
+            graphopt.apply(self.topo, res)
+        tx.record_optimisation(res)
+
+    # --- helpers -------------------------------------------------------------------------------
+    def _global_or_none(self, fn):
+        """A global pose when the tracker is on and the place has a chain to the world."""
+        if not self.mm.use_global_tracker:
+            return None
+        try:
+            return fn()
+        except TopologyError:
+            return None
+
+    def _store_images(self, tx, kind: str, ident: int, front: Image | None, rear: Image | None) -> None:
+        key = place_key(kind, ident)
+        for side, img in (("front", front), ("rear", rear)):
+            if img is None:
+                continue
+            px = np.asarray(img.pixels)
+            tx.add_image(kind, ident, side, px, img.stamp_ns, fmt="jpeg")
+            self.memory.keep_image(key, side, px)
+
+    def _load_record(self, m: int) -> MapRecord:
+        """A map of an earlier run: its SLAM database, or (none written yet) its configuration."""
+        p = self.ws.slam_db_path(m)
+        if p.exists():
+            return MapRecord.load(m, p)
+        row = next(r for r in self.ws.maps() if r["map_id"] == m)
+        slam = row["config"].get("slam")
+        cfg = config_from_json(json.dumps(slam)) if slam else profile_config(row["profile"])
+        return MapRecord(m, cfg)

@@ -1,0 +1,27 @@
+"""What the caller asks of a replay (``ReplayOptions``), checked before anything is opened."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from mapmgr.replay.errors import ReplayError
+from mapmgr.replay.topics import TopicChoice
+
+
+@dataclass(frozen=True)
+class ReplayOptions:
+    mode: str = "automated"  # or "manual" (with commands_file)
+    commands_file: Path | None = None
+    on_map: int | None = None  # mapping on an old map: continue this map of the workspace
+    resume: bool = False
+    force: bool = False
+    topics: TopicChoice = TopicChoice()
+
+    def check(self) -> "ReplayOptions":
+        """ReplayError naming the bad option (the mode, a manual run without its commands file)."""
+        if self.mode not in ("automated", "manual"):
+            raise ReplayError(f"mode must be automated or manual, got {self.mode!r}")
+        if self.mode == "manual" and self.commands_file is None:
+            raise ReplayError("manual mapping (mode: manual) needs a commands file with the service calls: "
+                              "pass --manual FILE")
+        return self

@@ -1,0 +1,237 @@
+"""The replay's parts one at a time: the topic rule, the null transaction of a resume, the
+actions table, dead reckoning between SLAM poses, and the place check with its ICP stage fed one
+record at a time (``update(record) -> events``)."""
+from __future__ import annotations
+
+import inspect
+
+import cv2
+import numpy as np
+import pytest
+
+from mapmgr import posecov as pc
+from mapmgr.config import load_config
+from mapmgr.events import PlaceRecognised
+from mapmgr.perception.icp import IcpConfig
+from mapmgr.perception.matcher import MatcherConfig
+from mapmgr.replay import ReplayInputError, ReplayOptions, select_topics
+from mapmgr.replay.journal import Journal, Run, SkippedTx
+from mapmgr.replay.mapping import Mapping, PoseAt
+from mapmgr.replay.places import PlaceMemory
+from mapmgr.replay.recognition import PlaceRecognition, Recognition
+from mapmgr.replay.run import build
+from mapmgr.replay.timing import StageTimes
+from mapmgr.statemachine import Action, PlaceNotRecognised
+from mapmgr.store import Tx, Workspace
+from mapmgr.topology import Candidate, LinkPoint, MapNode, Topology
+from mapmgr.tracker import SearchHit
+from readers.base import TopicInfo
+from readers.core.errors import TopicError
+from readers.core.geometry import quat_from_yaw
+from readers.open import choose_topic
+from readers.records import Image, LaserScan, Odometry, PointCloud
+
+T0 = 1_700_000_000_000_000_000
+S = 1_000_000_000
+
+
+class FakeLog:
+    """A log's topic list (what ``choose_topic`` and ``select_topics`` read)."""
+
+    def __init__(self, infos: list[TopicInfo]) -> None:
+        self._infos = infos
+
+    def topics(self) -> list[TopicInfo]:
+        return self._infos
+
+
+def log_of(*pairs: tuple[str, str]) -> FakeLog:
+    return FakeLog([TopicInfo(name, f"pkg/msg/{kind}", 1, kind) for name, kind in pairs])
+
+
+# --- the one topic rule ---------------------------------------------------------------------
+def test_choose_topic_leaves_out_ground_truth_and_prefers_a_name_word():
+    log = log_of(("/ground_truth/odom", "Odometry"), ("/odom", "Odometry"))
+    assert choose_topic(log, Odometry, prefer=("odom",), exclude=("truth",)) == "/odom"
+    with pytest.raises(TopicError, match=r"2 Odometry topics fit: /ground_truth/odom, /odom — pass --odom-topic"):
+        choose_topic(log, Odometry, option="--odom-topic")
+    # the user may still name an excluded topic
+    assert choose_topic(log, Odometry, "/ground_truth/odom", exclude=("truth",)) == "/ground_truth/odom"
+
+
+def test_choose_topic_ambiguity_is_an_error_or_none_when_optional():
+    log = log_of(("/odom", "Odometry"), ("/wheel_odom", "Odometry"), ("/scan", "LaserScan"))
+    with pytest.raises(TopicError, match="/odom, /wheel_odom .*--odom-topic"):
+        choose_topic(log, Odometry, None, "--odom-topic", prefer=("odom",))
+    assert choose_topic(log, Odometry, prefer=("odom",), required=False) is None
+    assert choose_topic(log, PointCloud, required=False) is None
+    with pytest.raises(TopicError, match="no PointCloud topic"):
+        choose_topic(log, PointCloud)
+
+
+def test_choose_topic_of_either_type_and_by_excluded_name():
+    log = log_of(("/scan", "LaserScan"), ("/odom", "Odometry"), ("/cam/front", "Image"), ("/cam/side", "Image"))
+    assert choose_topic(log, (PointCloud, LaserScan), "/scan") == "/scan"
+    with pytest.raises(TopicError, match="'/odom' holds pkg/msg/Odometry, not PointCloud or LaserScan"):
+        choose_topic(log, (PointCloud, LaserScan), "/odom")
+    assert choose_topic(log, Image, exclude=("/cam/front",)) == "/cam/side"
+    assert choose_topic(log, Image, prefer=("rear", "front")) == "/cam/front"  # words, not substrings
+
+
+def test_select_topics_picks_the_rear_camera_apart_from_the_front_one_and_depth_only_when_needed():
+    log = log_of(("/scan", "LaserScan"), ("/velodyne_points", "PointCloud"), ("/odom", "Odometry"),
+                 ("/ground_truth/odom", "Odometry"), ("/front_camera/image", "Image"),
+                 ("/back_camera/image", "Image"), ("/depth/image", "DepthImage"), ("/tf_static", "Transform"))
+    t = select_topics(log, load_config(), "automated")
+    assert (t.scan, t.cloud, t.odom, t.front, t.rear, t.tf_static) == (
+        "/scan", "/velodyne_points", "/odom", "/front_camera/image", "/back_camera/image", "/tf_static")
+    assert t.depth is None  # config_criterion range measures no depth image
+    assert select_topics(log, load_config(values={"config_criterion": "ssim"}), "automated").depth == "/depth/image"
+    no_odom = log_of(*[(i.name, i.record_type) for i in log.topics() if i.record_type != "Odometry"])
+    with pytest.raises(ReplayInputError, match="no odometry topic.*--odom-topic"):
+        select_topics(no_odom, load_config(), "automated")
+
+
+# --- the resume's null transaction and the actions table --------------------------------------
+def test_skipped_transaction_has_every_write_of_the_real_one_with_the_same_parameters():
+    public = {n: f for n, f in inspect.getmembers(Tx, inspect.isfunction) if not n.startswith("_")}
+    assert public, "store.Tx has no public methods?"
+    for name, fn in public.items():
+        mine = getattr(SkippedTx, name, None)
+        assert mine is not None, f"SkippedTx lacks {name}"
+        assert list(inspect.signature(mine).parameters) == list(inspect.signature(fn).parameters), name
+    assert SkippedTx().add_map(0, "indoor", {}) is None
+
+
+def test_every_action_of_the_state_machine_has_a_handler(tmp_path):
+    cfg = load_config()
+    with Workspace.create(tmp_path / "ws") as ws:
+        times = StageTimes()
+        journal = Journal(ws, Run("log", "automated", "", None), [], None, times)
+        topics = select_topics(log_of(("/scan", "LaserScan"), ("/pts", "PointCloud"), ("/odom", "Odometry"),
+                                      ("/front", "Image")), cfg, "automated")
+        _, actions = build(ws, cfg, topics, ReplayOptions(), journal, times)
+        assert set(actions._handlers) == set(Action)
+
+
+# --- dead reckoning between SLAM poses ---------------------------------------------------------
+def odometry(t_ns: int, x: float, y: float, yaw: float) -> Odometry:
+    z6 = np.zeros((6, 6))
+    return Odometry("/odom", t_ns, t_ns, "odom", "base_link", np.array([x, y, 0.0]), quat_from_yaw(yaw), z6,
+                    np.zeros(3), np.zeros(3), z6)
+
+
+def test_dead_reckoning_follows_the_odometry_and_stands_still_without_it():
+    m = Mapping(np.eye(3) * 0.01, "slam", 0.2, StageTimes())
+    ref = PoseAt(0, np.array([1.0, 2.0, np.pi / 2]), T0)
+    assert m.pose_now(T0) is None  # no SLAM pose yet
+    np.testing.assert_allclose(m.dead_reckon(ref, T0 + S), ref.T_map_base)  # no odometry yet
+    for i in range(3):  # 1 m/s straight ahead in the odometry frame
+        m.add_odometry(odometry(T0 + i * S, 5.0 + i, 0.0, 0.0))
+    # 1.5 s later: 1.5 m ahead of the reference, i.e. along +y in the map (the robot faces +y)
+    np.testing.assert_allclose(m.dead_reckon(ref, T0 + 3 * S // 2), [1.0, 3.5, np.pi / 2], atol=1e-12)
+    # after the last sample the odometry is held (clamped): the robot stopped where it was seen last
+    np.testing.assert_allclose(m.dead_reckon(ref, T0 + 9 * S), [1.0, 4.0, np.pi / 2], atol=1e-12)
+    m.left = ref
+    assert m.pose_now(T0 + 2 * S).map_id == 0 and m.pose_now(T0 + 2 * S).stamp_ns == T0 + 2 * S
+
+
+# --- the recognised place ----------------------------------------------------------------------
+def two_maps_and_a_door() -> Topology:
+    topo = Topology()
+    topo.add_map(MapNode(0))
+    topo.add_map(MapNode(1))
+    cov = np.eye(3) * 0.01
+    topo.add_link_point(LinkPoint(0, 0, pc.PoseCov([2.0, 0.0, 0.0], cov), 1, pc.PoseCov([0.0, 0.0, np.pi / 2], cov)))
+    topo.add_candidate(Candidate(0, 0, pc.PoseCov([1.0, 1.0, 0.0], cov)))
+    return topo
+
+
+def test_a_link_point_seen_from_one_map_resumes_the_other_at_the_robots_pose_there():
+    topo = two_maps_and_a_door()
+    r = Recognition("link_point:0", "front", PoseAt(0, np.array([3.0, 0.0, 0.0]), T0))
+    assert r.resume_map(topo) == 1
+    at = r.robot_in_resumed_map(topo)
+    # 1 m past the link point in map 0; map 1 sees the link point at (0, 0) facing +y
+    assert at.map_id == 1 and at.stamp_ns == T0
+    np.testing.assert_allclose(at.T_map_base, [0.0, 1.0, np.pi / 2], atol=1e-12)
+
+
+def test_a_recognised_candidate_resumes_its_map_relative_to_the_candidate():
+    topo = two_maps_and_a_door()
+    r = Recognition("candidate:0", "rear", PoseAt(1, np.zeros(3), T0), rel_base=np.array([0.5, 0.0, np.pi / 2]),
+                    candidate_map=0)
+    assert r.resume_map(topo) == 0
+    np.testing.assert_allclose(r.robot_in_resumed_map(topo).T_map_base, [1.5, 1.0, np.pi / 2], atol=1e-12)
+
+
+# --- the place check as a stage: images, then clouds -------------------------------------------
+def texture(seed: int) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    small = rng.integers(0, 255, (30, 40), dtype=np.uint8)
+    img = cv2.resize(small, (320, 240), interpolation=cv2.INTER_CUBIC)
+    return cv2.cvtColor(cv2.GaussianBlur(img, (3, 3), 0), cv2.COLOR_GRAY2BGR)
+
+
+def room_cloud() -> np.ndarray:
+    """Three walls and a pillar, 0.05 m apart, 0..2 m high: an unambiguous ICP target."""
+    s = np.arange(0.0, 6.0, 0.05)
+    z = np.arange(0.0, 2.0, 0.1)
+    walls = [np.column_stack([s - 3, np.full_like(s, 3.0)]), np.column_stack([np.full_like(s, -3.0), s - 3]),
+             np.column_stack([np.full_like(s[:60], 3.0), s[:60] - 3])]
+    pillar = np.column_stack([1 + 0.2 * np.cos(s), -1 + 0.2 * np.sin(s)])
+    xy = np.vstack(walls + [pillar])
+    return np.array([[x, y, h] for x, y in xy for h in z], dtype=np.float32)
+
+
+@pytest.fixture
+def stage(tmp_path):
+    """A place check on candidate 0 (stored in map 0 with a rear image and a cloud), the robot
+    back in map 0 0.1 m from it."""
+    ws = Workspace.create(tmp_path / "ws")
+    topo = two_maps_and_a_door()
+    mapping = Mapping(np.eye(3) * 0.01, "initial", 0.2, StageTimes())
+    mapping.left = PoseAt(0, np.array([1.1, 1.0, 0.0]), T0)
+    memory = PlaceMemory(ws, MatcherConfig())
+    memory.keep_image("candidate:0", "rear", texture(1))
+    memory.keep_cloud("candidate:0", room_cloud())
+    rec = PlaceRecognition(topo, mapping, memory, load_config().sections["replay"], MatcherConfig(), IcpConfig(),
+                           "/front", StageTimes())
+    rec.start([SearchHit("candidate", 0, 0, 0.1)], current_map=1, started_ns=T0)
+    yield rec
+    ws.close()
+
+
+def feed_images(rec: PlaceRecognition, pixels: np.ndarray) -> list:
+    out = []
+    for i in range(MatcherConfig().num_last_imgs):
+        out += rec.update(Image("/front", T0 + i * S // 2, T0 + i * S // 2, "cam", pixels, "bgr8"))
+    return out
+
+
+def cloud_at(t_ns: int, xyz: np.ndarray) -> PointCloud:
+    return PointCloud("/pts", t_ns, t_ns, "lidar", xyz)
+
+
+def test_a_candidate_recognised_by_its_image_waits_for_icp_and_then_answers(stage):
+    assert stage.update(LaserScan("/scan", T0, T0, "l", 0.0, 0.1, np.ones(3, np.float32), 0.1, 10.0)) == []
+    assert feed_images(stage, texture(1)) == []  # matched, but the candidate's cloud must agree first
+    (ev,) = stage.update(cloud_at(T0 + 3 * S, room_cloud()))
+    assert isinstance(ev, PlaceRecognised) and ev.stored_id == "candidate:0"
+    r = stage.recognised
+    assert r.resume_map(stage.topo) == 0 and r.seen_from.stamp_ns == T0 + 3 * S
+    # ICP of the cloud against itself: the robot is at the candidate, not at the tracker's 0.1 m guess
+    np.testing.assert_allclose(r.rel_base, np.zeros(3), atol=0.02)
+    assert stage.update(cloud_at(T0 + 4 * S, room_cloud())) == []  # answered once
+
+
+def test_a_candidate_whose_cloud_disagrees_is_refused_and_the_check_answers_not_recognised(stage):
+    assert feed_images(stage, texture(1)) == []
+    other = np.random.default_rng(3).uniform(-10, 10, (3000, 3)).astype(np.float32)
+    (ev,) = stage.update(cloud_at(T0 + 3 * S, other))
+    assert isinstance(ev, PlaceNotRecognised) and stage.recognised is None
+
+
+def test_other_images_are_not_recognised(stage):
+    (ev,) = feed_images(stage, texture(2))
+    assert isinstance(ev, PlaceNotRecognised)
