@@ -185,12 +185,12 @@ def choose_topic(source, record_type: type[Record] | tuple[type[Record], ...], e
     of them) from: the project's one rule for choosing a topic.
 
     ``explicit`` (the user's choice) must be in the log and hold that type. Otherwise the topics
-    of that type are considered, less those whose name or one of whose name words is in
+    of that type are considered, less those whose name, or one of whose name words, is in
     ``exclude`` (``truth``: a simulator's ground truth is not the robot's odometry; the front
-    camera's name, when choosing the rear one); the first word of ``prefer`` that
-    names exactly one of them picks it, else the only one left is taken. When none or several
-    are left: a TopicError listing the candidates and naming ``option``, or None when the topic
-    is optional (``required=False``: the caller decides what its absence means).
+    camera's name, when choosing the rear one). The first word of ``prefer`` that names exactly
+    one of them picks it, else the only one left is taken. When none or several are left: a
+    TopicError listing the candidates and naming ``option``, or None when the topic is optional
+    (``required=False``: the caller decides what its absence means).
     """
     kinds = tuple(t.__name__ for t in (record_type if isinstance(record_type, tuple) else (record_type,)))
     kind = " or ".join(kinds)

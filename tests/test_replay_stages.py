@@ -12,6 +12,7 @@ import pytest
 from mapmgr import posecov as pc
 from mapmgr.config import load_config
 from mapmgr.events import PlaceRecognised
+from mapmgr.perception.detectlog import pick_sources
 from mapmgr.perception.icp import IcpConfig
 from mapmgr.perception.matcher import MatcherConfig
 from mapmgr.replay import ReplayInputError, ReplayOptions, select_topics
@@ -90,6 +91,17 @@ def test_select_topics_picks_the_rear_camera_apart_from_the_front_one_and_depth_
     no_odom = log_of(*[(i.name, i.record_type) for i in log.topics() if i.record_type != "Odometry"])
     with pytest.raises(ReplayInputError, match="no odometry topic.*--odom-topic"):
         select_topics(no_odom, load_config(), "automated")
+
+
+def test_the_door_detector_reads_its_topics_by_the_same_rule():
+    log = log_of(("/scan", "LaserScan"), ("/velodyne_points", "PointCloud"), ("/odom", "Odometry"),
+                 ("/ground_truth/odom", "Odometry"), ("/front_camera/image", "Image"), ("/rear_camera/image", "Image"))
+    src = pick_sources(log)  # a cloud beats a scan (the seed projects the lidar)
+    assert (src.scan_topic, src.scan_is_cloud, src.odom_topic, src.camera_topic, src.depth_topic) == (
+        "/velodyne_points", True, "/odom", "/front_camera/image", None)
+    assert pick_sources(log, scan_topic="/scan").scan_is_cloud is False
+    with pytest.raises(TopicError, match="'/odom' holds .*--scan-topic"):
+        pick_sources(log, scan_topic="/odom")
 
 
 # --- the resume's null transaction and the actions table --------------------------------------

@@ -58,7 +58,7 @@ def pick_sources(source, *, scan_topic=None, odom_topic=None, depth_topic=None,
     source is required, and a PointCloud beats a LaserScan (the seed projects the lidar); the
     others are optional. Odometry leaves out ground truth, the camera prefers a "front" one."""
     if scan_topic is None:
-        kind = PointCloud if _has(source, PointCloud) else LaserScan
+        kind = PointCloud if _names(source, PointCloud) else LaserScan
         scan = choose_topic(source, kind, None, "--scan-topic")
     else:
         scan = choose_topic(source, (PointCloud, LaserScan), scan_topic, "--scan-topic")
@@ -66,12 +66,11 @@ def pick_sources(source, *, scan_topic=None, odom_topic=None, depth_topic=None,
                         required=False)
     depth = choose_topic(source, DepthImage, depth_topic, "--depth-topic", required=False)
     cam = choose_topic(source, Image, camera_topic, "--camera-topic", prefer=("front",), required=False)
-    is_cloud = next(t.record_type for t in source.topics() if t.name == scan) == "PointCloud"
-    return Sources(scan, is_cloud, odom, depth, cam)
+    return Sources(scan, scan in _names(source, PointCloud), odom, depth, cam)
 
 
-def _has(source, record_type) -> bool:
-    return any(t.record_type == record_type.__name__ for t in source.topics())
+def _names(source, record_type) -> set[str]:
+    return {t.name for t in source.topics() if t.record_type == record_type.__name__}
 
 
 class _SegmentChooser:

@@ -1,20 +1,22 @@
 """The Map Manager replayed over recorded logs, as a pipeline of stages.
 
-Read the files in the order a record flows through them:
+A LaserScan's way through the files, from the log to the workspace:
 
-- ``run.py``: ``replay(logs, workspace, ...)``, the entry: opens the logs and the workspace,
-  builds the stages, feeds the record stream to the loop, returns a ``ReplayResult``;
-- ``options.py``, ``errors.py``, ``result.py``: what the caller asks, how it is refused, what
-  it gets back; ``topics.py``: which topics are read and what the mode needs;
-- ``loop.py``: the record loop, dispatching each record by type to the stages;
-- ``choice.py`` (the SLAM configuration of a new map), ``recognition.py`` with ``places.py``
-  (is the place behind a door known: image comparison and ICP), ``tracking.py`` (the global
-  pose), ``mapping.py`` with ``sessions.py`` and ``frames.py`` (the per-map SLAM and the robot's
-  pose in the current map);
-- ``machine.py``: the state machine, one workspace transaction per step; ``actions.py``: what
-  each of its actions does; ``journal.py``: the run in the workspace, and ``--resume``;
-- ``sensors.py``, ``timing.py``: the recent images and cloud kept for the actions, the time per
-  stage.
+1. ``run.py`` ``replay()``: reads it from ``open_log`` (the topics chosen by ``topics.py``) and
+   feeds it to the record loop;
+2. ``loop.py`` ``RecordLoop.feed``: the door detector and the configuration choice
+   (``choice.py``) see it; their events go to the state machine (``machine.py``), which writes
+   each step as one transaction (``journal.py``) in which its actions (``actions.py``) run;
+   a configuration ready to decide is decided at this scan, and the new map starts at it;
+3. ``mapping.py`` ``Mapping.add_scan``: the current map's SLAM session (``sessions.py``,
+   ``frames.py`` for the laser's mount) maps it; the global tracker (``tracking.py``) then
+   samples the robot's pose, stored as an event through the journal;
+4. at the next door KILL_SLAM (``actions.py``) writes the map's record to ``map_<id>.db``.
+
+Front images and point clouds take the same road to ``recognition.py`` (with ``places.py``):
+after a door, is the place known (image comparison, then ICP for a candidate)?
+``options.py``, ``errors.py``, ``result.py``: what the caller asks, how it is refused, what it
+gets back; ``sensors.py`` and ``timing.py``: the recent images kept, the time per stage.
 """
 from __future__ import annotations
 

@@ -111,7 +111,7 @@ class Actions:
         """Perform one action of ``step``; the events it answers at once."""
         return self._handlers[action](step, tx, scan) or []
 
-    def menu_choice_after(self, step: Step, command: Command | None) -> MenuChoice:
+    def menu_after_check(self, step: Step, command: Command | None) -> MenuChoice:
         """Manual variant: the main-menu choice after set_linkpoint's place check."""
         r = self.recognition.recognised
         recognised = r.resume_map(self.topo) if isinstance(step.trigger, PlaceRecognised) else None

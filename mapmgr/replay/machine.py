@@ -31,6 +31,11 @@ class Machine:
         """Mapping: the global tracker runs."""
         return self.sm.accepts_poses
 
+    @property
+    def ignored(self) -> dict[str, int]:
+        """Triggers the machine had no transition for, by kind."""
+        return dict(self.sm.ignored)
+
     def trigger(self, ev: Event | Command, scan: LaserScan | None = None) -> None:
         """Run ``ev`` (that came with ``scan``, if any) and the events its actions answer."""
         queue: deque[tuple[Event | Command, LaserScan | None]] = deque([(ev, scan)])
@@ -42,7 +47,7 @@ class Machine:
                 answers = self._perform(step, at_scan)
                 queue.extend((a, None) for a in answers)
                 if self._menu_follows(step):
-                    queue.append((self.actions.menu_choice_after(step, self.last_command), None))
+                    queue.append((self.actions.menu_after_check(step, self.last_command), None))
 
     def _perform(self, step: Step, scan: LaserScan | None) -> list[Event]:
         kind, payload = describe(step.trigger)

@@ -113,4 +113,4 @@ def _result(ws: Workspace, logs: list[str], options: ReplayOptions, loop: Record
     return ReplayResult(ws.folder, list(logs), options.mode, int(journal.run_id or 0), loop.n_records, dur_s,
                         maps, len(ws.link_points()), len(ws.candidates()), actions.tally.loop_closures,
                         actions.tally.configurations, ws.optimisations(), journal.n_written, len(journal.committed),
-                        times.rounded(), outputs_of(ws), dict(loop.machine.sm.ignored))
+                        times.rounded(), outputs_of(ws), loop.machine.ignored)
