@@ -7,7 +7,7 @@ from hypothesis import given, settings, strategies as st
 
 from readers.core.errors import PoseGapError
 from readers.core.geometry import se2_between, se2_compose
-from readers.core.poses import GapPolicy, PoseSeries, bracket
+from readers.core.poses import GapPolicy, PoseSeries, StampedRows, bracket
 
 MS = 1_000_000
 
@@ -101,3 +101,52 @@ def test_bracket_weight_reproduces_the_time_inside_the_span(stamps, t):
     assert bool(ok[0]) == inside
     if inside:
         assert abs((1 - w[0]) * s[i[0]] + w[0] * s[i[0] + 1] - t) <= 1e-6 * max(1, s[-1])
+
+
+def test_a_sample_at_the_asked_time_is_answered_even_beside_a_long_gap():
+    """Exact hits need no interpolation: the odometry buffer answered them before any gap rule."""
+    s = _series(GapPolicy(max_gap_ns=300 * MS))
+    assert np.allclose(s.at(200 * MS), [1, 1, np.pi])  # sample 2 borders the 0.7 s gap
+    assert np.allclose(s.at(900 * MS), [0, 1, -np.pi / 2])
+    with pytest.raises(PoseGapError, match="gap"):
+        s.at(200 * MS + 1)
+
+
+def test_a_time_answered_by_one_sample_gets_it_as_stored():
+    """yaw = pi stays pi (wrapping would make it -pi), an unwrapped yaw stays unwrapped."""
+    s = PoseSeries.from_arrays([0, 100, 200], [[0, 0, np.pi], [1, 0, 7.0], [2, 0, 0.0]],
+                               GapPolicy(end_tolerance_ns=10))
+    assert s.at(0)[2] == np.pi and s.at(100)[2] == 7.0 and s.at(-5)[2] == np.pi
+    assert -np.pi <= s.at(150)[2] < np.pi  # an interpolated yaw is wrapped
+
+
+def test_snap_prefers_the_nearer_of_two_close_samples():
+    s = PoseSeries.from_arrays([0, 10, 1000], [[0, 0, 0], [1, 0, 0], [2, 0, 0]], GapPolicy(snap_ns=8))
+    assert s.at(3)[0] == 0.0 and s.at(6)[0] == 1.0 and s.at(5)[0] == 0.0  # a tie: the earlier
+    assert s.at(1007)[0] == 2.0 and s.get(1009) is None
+
+
+def test_one_sample_answers_its_own_time_and_the_tolerance_around_it():
+    s = PoseSeries.from_arrays([100], [[1, 2, 3]], GapPolicy(end_tolerance_ns=5))
+    assert np.allclose(s.at(105), [1, 2, 3]) and s.get(106) is None and s.get(94) is None
+    i, w, ok = bracket(np.array([100]), [50, 100], GapPolicy())
+    assert list(ok) == [False, True] and list(i) == [0, 0] and list(w) == [0, 0]
+
+
+def test_stamped_rows_keep_any_width_replace_on_a_held_stamp_and_bound_the_history():
+    r = StampedRows(7, keep=3)
+    for t in (10, 30, 20):
+        r.insert(t, np.full(7, t))
+    r.insert(20, np.full(7, 99.0))  # the newer row at a held stamp replaces the old one
+    assert list(r.stamps_ns) == [10, 20, 30] and r.rows[1, 0] == 99.0
+    r.insert(40, np.zeros(7))
+    r.insert(5, np.ones(7))  # older than all that is kept: gone again at once
+    assert list(r.stamps_ns) == [20, 30, 40] and (r.first_ns, r.last_ns) == (20, 40)
+    assert not r.append(40, np.ones(7)) and r.rows[-1, 0] == 0.0  # append ignores a held stamp
+
+
+def test_from_arrays_sorts_and_keeps_the_first_of_a_repeated_stamp():
+    s = PoseSeries.from_arrays([20, 10, 10], [[2, 0, 0], [1, 0, 0], [9, 9, 9]], keep=2)
+    assert list(s.stamps_ns) == [10, 20] and np.allclose(s.at(10), [1, 0, 0])
+    with pytest.raises(ValueError, match="2 stamps but 1 rows"):
+        PoseSeries.from_arrays([1, 2], [[0, 0, 0]])
