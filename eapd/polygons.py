@@ -1,4 +1,5 @@
-"""Geometry over float rings (metres): simplification, areas, segment tests, validity.
+"""Geometry over float rings (metres): simplification, lengths, validity. (Areas, distances and
+segment tests are the project's plane geometry in ``readers.core.geometry``.)
 
 Rings are float64[N,2] arrays without the closing vertex repeated. Nothing here scales to
 integers; that lives in :mod:`eapd.clipper`.
@@ -7,21 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-
-def signed_area_m2(ring: np.ndarray) -> float:
-    x, y = ring[:, 0], ring[:, 1]
-    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
-
-
-def point_segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Distances of points p[N,2] to the segment a-b."""
-    ab = b - a
-    L2 = float(ab @ ab)
-    if L2 == 0.0:
-        return np.hypot(*(p - a).T)
-    t = np.clip(((p - a) @ ab) / L2, 0.0, 1.0)
-    d = p - (a + t[:, None] * ab)
-    return np.hypot(d[:, 0], d[:, 1])
+from readers.core.geometry import cross2, point_segment_distance, segments_cross
 
 
 def simplify_indices(pts: np.ndarray, tol_m: float, fixed: np.ndarray | None = None) -> np.ndarray:
@@ -42,12 +29,7 @@ def simplify_indices(pts: np.ndarray, tol_m: float, fixed: np.ndarray | None = N
         kept = np.flatnonzero(keep)
         k = np.minimum(np.searchsorted(kept, idx, side="right") - 1, len(kept) - 2)
         a, b = pts[kept[k]], pts[kept[k + 1]]
-        ab = b - a
-        L2 = np.einsum("ij,ij->i", ab, ab)
-        good = L2 > 0
-        t = np.einsum("ij,ij->i", pts - a, ab) / np.where(good, L2, 1.0)
-        t = np.clip(np.where(good, t, 0.0), 0.0, 1.0)
-        d = np.hypot(*(pts - (a + t[:, None] * ab)).T)
+        d = point_segment_distance(pts, a, b)
         d[keep] = -1.0
         m = np.maximum.reduceat(d, kept[:-1])  # farthest distance per interval
         hit = (d == m[k]) & (m[k] > tol_m)
@@ -98,23 +80,6 @@ def point_along(pts: np.ndarray, s_m: float) -> np.ndarray:
     return pts[i] + t * (pts[i + 1] - pts[i])
 
 
-def _orient(ax, ay, bx, by, cx, cy):
-    return (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
-
-
-def segments_cross(p1: np.ndarray, p2: np.ndarray, q1: np.ndarray, q2: np.ndarray) -> np.ndarray:
-    """Proper crossings (interiors intersect at one point) between broadcastable segment sets.
-
-    Touching at an end point or collinear overlap does not count; callers that need those
-    handle them separately.
-    """
-    d1 = _orient(q1[..., 0], q1[..., 1], q2[..., 0], q2[..., 1], p1[..., 0], p1[..., 1])
-    d2 = _orient(q1[..., 0], q1[..., 1], q2[..., 0], q2[..., 1], p2[..., 0], p2[..., 1])
-    d3 = _orient(p1[..., 0], p1[..., 1], p2[..., 0], p2[..., 1], q1[..., 0], q1[..., 1])
-    d4 = _orient(p1[..., 0], p1[..., 1], p2[..., 0], p2[..., 1], q2[..., 0], q2[..., 1])
-    return (d1 * d2 < 0) & (d3 * d4 < 0)
-
-
 def ring_edges(rings: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """All edges of the rings as (start[E,2], end[E,2], ring_index[E])."""
     starts, ends, idx = [], [], []
@@ -159,5 +124,5 @@ def _min_end_distance(p1, p2, q1, q2) -> np.ndarray:
     """Smallest distance of an end point of one segment to the other segment's line."""
     def dist(a, b, c):
         ab = b - a
-        return np.abs(_orient(a[:, 0], a[:, 1], b[:, 0], b[:, 1], c[:, 0], c[:, 1])) / np.hypot(ab[:, 0], ab[:, 1])
+        return np.abs(cross2(ab, c - a)) / np.hypot(ab[:, 0], ab[:, 1])
     return np.minimum.reduce([dist(q1, q2, p1), dist(q1, q2, p2), dist(p1, p2, q1), dist(p1, p2, q2)])

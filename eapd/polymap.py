@@ -16,8 +16,9 @@ from eapd.clipper import Region, buffer_polylines, clip_polylines_inside, clip_p
 from eapd.clipper import simplify_rings, union_regions
 from eapd.config import MapConfig
 from eapd.merge_tree import MergeTree, TiledUnion
-from eapd.polygons import polyline_length_m, signed_area_m2, simplify_ring
+from eapd.polygons import polyline_length_m, simplify_ring
 from eapd.scan_polygon import ScanPolygon, scan_to_polygon
+from readers.core.geometry import signed_area
 from readers.records import LaserScan
 
 
@@ -157,7 +158,7 @@ def build_snapshot(free_raw: Region, obst_raw: Region, cfg: MapConfig, n_scans: 
 
 def _is_tiny_hole(ring: np.ndarray, min_area_m2: float) -> bool:
     """A hole smaller than the map resolution (``poly_epsilon`` squared by default)."""
-    a = signed_area_m2(ring)
+    a = signed_area(ring)
     return a < 0 and -a < min_area_m2
 
 

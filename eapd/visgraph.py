@@ -15,7 +15,7 @@ import numpy as np
 
 from eapd.clipper import Region
 from eapd.errors import GoalNotFreeError, NoPathError, StartNotFreeError
-from eapd.polygons import segments_cross
+from readers.core.geometry import segments_cross
 
 _CHUNK = 4096
 

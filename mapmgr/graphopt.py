@@ -23,6 +23,7 @@ from mapmgr import posecov as pc
 from mapmgr.config import GraphOptConfig
 from mapmgr.topology import Topology
 from readers.core.errors import MapmgrError
+from readers.core.geometry import cov_body_to_parent, cov_parent_to_body
 
 _MIN_VAR = 1e-12
 _ANCHOR_SIGMA = 1e-6
@@ -45,23 +46,8 @@ class OptimisationResult:
     discrepancy_after_m: float
 
 
-def _rot3(yaw: float) -> np.ndarray:
-    c, s = np.cos(yaw), np.sin(yaw)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
-
-def parent_to_body_cov(cov: np.ndarray, yaw: float) -> np.ndarray:
-    j = _rot3(yaw)
-    return j.T @ cov @ j
-
-
-def body_to_parent_cov(cov: np.ndarray, yaw: float) -> np.ndarray:
-    j = _rot3(yaw)
-    return j @ cov @ j.T
-
-
 def _noise(p: pc.PoseCov):
-    cov = parent_to_body_cov(p.cov, float(p.mean[2]))
+    cov = cov_parent_to_body(p.cov, float(p.mean[2]))
     cov = 0.5 * (cov + cov.T) + _MIN_VAR * np.eye(3)
     if np.linalg.eigvalsh(cov).min() <= 0.0:
         raise GraphOptError(f"covariance is not positive definite: {p.cov.tolist()}")
@@ -125,7 +111,7 @@ def _discrepancy_m(topo: Topology, origin_of) -> float:
 
 
 def _marginal(marginals: gtsam.Marginals, key: int, mean: np.ndarray) -> pc.PoseCov:
-    cov = body_to_parent_cov(marginals.marginalCovariance(key), float(mean[2]))
+    cov = cov_body_to_parent(marginals.marginalCovariance(key), float(mean[2]))
     return pc.PoseCov(mean, 0.5 * (cov + cov.T))
 
 

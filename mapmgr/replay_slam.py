@@ -196,10 +196,10 @@ class MapSession:
         """The SLAM marginal of the last keyframe (x, y, yaw in the map frame), if any."""
         if self.last_keyframe is None:
             return None
-        from mapmgr.graphopt import body_to_parent_cov
+        from readers.core.geometry import cov_body_to_parent
         cov = self.slam.graph.marginal_cov(self.last_keyframe)
         yaw = float(self.slam.graph.pose(self.last_keyframe)[2])
-        return body_to_parent_cov(np.asarray(cov), yaw)
+        return cov_body_to_parent(np.asarray(cov), yaw)
 
     def finish(self) -> None:
         """End of the session: final optimisation; its keyframes go into the map's record."""

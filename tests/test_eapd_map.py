@@ -8,9 +8,10 @@ from hypothesis import strategies as st
 
 from eapd.clipper import Region
 from eapd.config import MapConfig
-from eapd.polygons import count_self_intersections, simplify_polyline, point_segment_distance
+from eapd.polygons import count_self_intersections, simplify_polyline
 from eapd.polymap import PolygonMap
 from eapd.scan_polygon import scan_to_polygon
+from readers.core.geometry import point_segment_distance
 from readers.records import LaserScan
 from tests.test_eapd_support import box_walls, cast_scan, l_room_walls
 

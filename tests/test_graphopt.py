@@ -97,14 +97,6 @@ def test_apply_makes_global_poses_use_optimised_origins():
     assert errors_m({4: t.link_point_global(4).mean})[4] < 0.3
 
 
-def test_covariance_frame_conversion_round_trips():
-    rng = np.random.default_rng(3)
-    a = rng.normal(size=(3, 3))
-    cov = a @ a.T + np.eye(3) * 0.1
-    back = graphopt.body_to_parent_cov(graphopt.parent_to_body_cov(cov, 0.7), 0.7)
-    assert np.allclose(back, cov)
-
-
 # --- the pieces together, as the replay will drive them -----------------------------------------
 class _Driver:
     """State machine → actions on topology, tracker, graph optimiser and workspace, in log time.

@@ -1,7 +1,9 @@
-"""Small geometry over values shared by every package: quaternions, yaw, SE(2) poses.
+"""Small geometry over values shared by every package: quaternions, yaw, SE(2) poses and their
+covariances, and plane geometry of points, segments and rings.
 
 Poses are float64 arrays (x, y, yaw). Functions accept a single pose (shape [3]) or a stack
-(shape [N,3]) and never mutate their inputs.
+(shape [N,3]) and never mutate their inputs. Points are float[..., 2]; rings are float[N,2]
+without the closing vertex repeated.
 """
 from __future__ import annotations
 
@@ -86,10 +88,10 @@ def se2_between(a, b) -> np.ndarray:
 
 def se2_transform_points(pose, pts_xy) -> np.ndarray:
     """Points float[N,2] given in the frame of ``pose`` → in the pose's parent frame."""
-    pose = np.asarray(pose, dtype=np.float64)
     c, s = np.cos(pose[2]), np.sin(pose[2])
-    R = np.array([[c, -s], [s, c]])
-    return np.asarray(pts_xy, dtype=np.float64) @ R.T + pose[:2]
+    pts = np.asarray(pts_xy, dtype=np.float64)
+    x, y = pts[:, 0], pts[:, 1]
+    return np.column_stack((pose[0] + c * x - s * y, pose[1] + s * x + c * y))
 
 
 def se2_to_matrix(pose) -> np.ndarray:
@@ -123,3 +125,50 @@ def cov_parent_to_body(cov, yaw: float) -> np.ndarray:
     """The inverse of ``cov_body_to_parent``."""
     j = _rot3(float(yaw))
     return j.T @ np.asarray(cov, dtype=np.float64) @ j
+
+
+# ------------------------------------------------------------------------------ plane geometry
+def cross2(a, b) -> np.ndarray:
+    """z of the cross product of 2D vectors a[..., 2] and b[..., 2] (> 0: b is left of a)."""
+    return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+
+
+def signed_area(ring_xy) -> float:
+    """Shoelace area of a ring; > 0 counter-clockwise."""
+    x, y = ring_xy[:, 0], ring_xy[:, 1]
+    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
+
+
+def point_segment_distance(p, a, b) -> np.ndarray:
+    """Distances of points p[..., 2] to segments a-b (a, b [..., 2]), broadcast; a segment of
+    zero length is its point."""
+    p, a, b = (np.asarray(v, dtype=np.float64) for v in (p, a, b))
+    ab, ap = b - a, p - a
+    L2 = ab[..., 0] * ab[..., 0] + ab[..., 1] * ab[..., 1]
+    good = L2 > 0
+    t = (ap[..., 0] * ab[..., 0] + ap[..., 1] * ab[..., 1]) / np.where(good, L2, 1.0)
+    t = np.clip(np.where(good, t, 0.0), 0.0, 1.0)
+    d = p - (a + t[..., None] * ab)
+    return np.hypot(d[..., 0], d[..., 1])
+
+
+def segments_cross(p1, p2, q1, q2) -> np.ndarray:
+    """Proper crossings (the interiors meet at one point) between broadcastable segment sets
+    p1-p2 and q1-q2. Touching at an end point or collinear overlap does not count: a
+    visibility edge may pass through a polygon's vertex; callers that need those handle them."""
+    d1, d2 = cross2(q2 - q1, p1 - q1), cross2(q2 - q1, p2 - q1)
+    d3, d4 = cross2(p2 - p1, q1 - p1), cross2(p2 - p1, q2 - p1)
+    return (d1 * d2 < 0) & (d3 * d4 < 0)
+
+
+def segment_hits(p0, p1, a, b, eps: float = 1e-9) -> np.ndarray:
+    """bool[M]: does segment p0-p1 meet segments a[M]-b[M], end points within ``eps`` (of the
+    segment parameter) included; parallel segments never meet. The stricter test for walls
+    and routes, where touching is a collision."""
+    d, e = p1 - p0, b - a
+    denom = cross2(d[None, :], e)
+    w = a - p0[None, :]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = cross2(w, e) / denom
+        u = cross2(w, d[None, :]) / denom
+    return (np.abs(denom) > eps) & (t >= -eps) & (t <= 1 + eps) & (u >= -eps) & (u <= 1 + eps)

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from readers.sim.geom2d import cross2
+from readers.core.geometry import cross2
 from readers.sim.surfaces import MAT_GLASS, MAT_WALL, Circles, Segments
 
 CHUNK_ELEMS = 1_500_000

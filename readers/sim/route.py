@@ -11,9 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from readers.core.geometry import wrap_angle
+from readers.core.geometry import point_segment_distance, segment_hits, wrap_angle
 from readers.sim.errors import WorldError
-from readers.sim.geom2d import point_segment_distance, segment_hits
 
 TURN, DRIVE, STAND = 0, 1, 2
 

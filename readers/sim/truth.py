@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from readers.sim.geom2d import cross2
+from readers.core.geometry import cross2
 from readers.sim.route import DRIVE
 
 TRUTH_VERSION = 1

@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from readers.core.geometry import point_segment_distance, signed_area
 from readers.sim.errors import WorldError
-from readers.sim.geom2d import point_segment_distance, ring_self_intersections, signed_area
+from readers.sim.geom2d import ring_self_intersections
 from readers.sim.schema import Area, Door
 
 ON_WALL_TOL_M = 0.02

@@ -154,7 +154,7 @@ def _leaf_texture(textures: list, door, area_id: str) -> int:
 
 
 def _add_box(sb: SegmentBuilder, o, textures: list) -> None:
-    from readers.sim.geom2d import signed_area
+    from readers.core.geometry import signed_area
 
     ring = np.array(o.polygon, dtype=np.float64)
     if np.hypot(*(ring[0] - ring[-1])) > 1e-9:
