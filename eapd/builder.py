@@ -14,10 +14,9 @@ from typing import Iterable, Literal
 import numpy as np
 
 from eapd.config import MapConfig
-from eapd.errors import PoseMissingError
 from eapd.polymap import PolygonMap
-from eapd.poses import PoseTrack, pose_of_record
-from readers.core.errors import TfLookupError
+from eapd.poses import pose_of_record, pose_track
+from readers.core.errors import PoseGapError, TfLookupError
 from readers.core.geometry import se2_compose
 from readers.records import LaserScan, Record, Transform
 from readers.tf import TfBuffer
@@ -49,7 +48,7 @@ class MapBuilder:
         self.scan_topic = scan_topic
         self.tf_frame = tf_frame
         self.T_base_laser = T_base_laser
-        self.track = PoseTrack(max_gap_ns=max_pose_gap_ns)
+        self.track = pose_track(max_pose_gap_ns)
         # tf:FRAME looks the scan's own frame up through the whole TF tree (chains, slerp)
         self.tf = TfBuffer(max_history_per_edge=10_000) if pose_source == "tf" else None
         self._tf_latest_ns = -1
@@ -70,7 +69,7 @@ class MapBuilder:
         pose = pose_of_record(record, self.pose_source, self.T_base_laser)
         if pose is None:
             return []
-        self.track.add(record.stamp_ns, pose)
+        self.track.insert(record.stamp_ns, pose)
         return self._drain(final=False)
 
     def finish(self) -> list:
@@ -90,10 +89,7 @@ class MapBuilder:
     def _pose_at(self, scan: LaserScan) -> np.ndarray:
         if self.tf is None:
             return self.track.at(scan.stamp_ns)
-        try:
-            T = self.tf.lookup_pose2d(self.tf_frame, scan.frame_id, scan.stamp_ns)
-        except TfLookupError as e:
-            raise PoseMissingError(str(e)) from None
+        T = self.tf.lookup_pose2d(self.tf_frame, scan.frame_id, scan.stamp_ns)
         return se2_compose(T, self.T_base_laser) if self.T_base_laser is not None else T
 
     def _drain(self, final: bool) -> list:
@@ -107,7 +103,7 @@ class MapBuilder:
     def _integrate(self, scan: LaserScan):
         try:
             T = self._pose_at(scan)
-        except PoseMissingError as e:
+        except (PoseGapError, TfLookupError) as e:  # no pose for this scan: skipped, with why
             self.n_skipped += 1
             return ScanSkipped(scan.stamp_ns, str(e))
         sp = self.map.add_scan(scan, T)

@@ -8,10 +8,6 @@ class EapdError(MapmgrError):
     """Something in the polygon-map pipeline cannot be done with the given input."""
 
 
-class PoseMissingError(EapdError):
-    """No pose is known for a scan's time (outside the pose data or across a gap)."""
-
-
 class PlanningError(EapdError):
     """The planner cannot produce a path."""
 

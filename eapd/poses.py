@@ -1,77 +1,27 @@
-"""Poses for scans: a time-indexed SE(2) track with interpolation and explicit gaps.
+"""Poses for scans: the pose track (a ``PoseSeries`` under EAPD's gap policy) and which records
+feed it.
 
-A scan gets the pose interpolated between the two track samples around its stamp (yaw
-interpolated along the short arc). A stamp outside the track, or between two samples further
-apart than ``max_gap_ns``, has no pose: ``PoseMissingError`` says which and why.
+A scan gets the pose interpolated between the two track samples around its stamp (yaw along
+the short arc), or the sample within ``SNAP_NS`` of it (a CARMEN laser line carries its own
+pose at the scan's stamp). A stamp outside the track, or between two samples further apart
+than the builder's ``max_pose_gap_ns``, has no pose: ``PoseGapError`` says which and why.
 """
 from __future__ import annotations
 
-import bisect
-
 import numpy as np
 
-from eapd.errors import PoseMissingError
-from readers.core.geometry import se2_compose, wrap_angle
+from readers.core.geometry import se2_compose
+from readers.core.poses import GapPolicy, PoseSeries
 from readers.records import Odometry, Pose2D, Record
 
+SNAP_NS = 1_000_000  # a pose sample this close to a scan is the scan's pose
 
-class PoseTrack:
-    def __init__(self, max_gap_ns: int = 500_000_000, tolerance_ns: int = 1_000_000) -> None:
-        self._t: list[int] = []
-        self._xyyaw: list[np.ndarray] = []
-        self.max_gap_ns = max_gap_ns
-        self.tolerance_ns = tolerance_ns
 
-    def __len__(self) -> int:
-        return len(self._t)
-
-    @property
-    def last_stamp_ns(self) -> int | None:
-        return self._t[-1] if self._t else None
-
-    def add(self, stamp_ns: int, xyyaw) -> None:
-        p = np.asarray(xyyaw, dtype=np.float64)
-        if self._t and stamp_ns < self._t[-1]:
-            i = bisect.bisect_right(self._t, stamp_ns)
-            self._t.insert(i, stamp_ns)
-            self._xyyaw.insert(i, p)
-        else:
-            self._t.append(stamp_ns)
-            self._xyyaw.append(p)
-
-    def covers(self, stamp_ns: int) -> bool:
-        """True once the track reaches (or passes) ``stamp_ns``: the answer cannot change."""
-        return bool(self._t) and self._t[-1] >= stamp_ns - self.tolerance_ns
-
-    def at(self, stamp_ns: int) -> np.ndarray:
-        if not self._t:
-            raise PoseMissingError(f"no pose at t={stamp_ns * 1e-9:.6f} s: the pose source has no data")
-        i = bisect.bisect_left(self._t, stamp_ns)
-        if i < len(self._t) and abs(self._t[i] - stamp_ns) <= self.tolerance_ns:
-            return self._xyyaw[i].copy()
-        if i > 0 and abs(self._t[i - 1] - stamp_ns) <= self.tolerance_ns:
-            return self._xyyaw[i - 1].copy()
-        if i == 0 or i == len(self._t):
-            raise PoseMissingError(
-                f"no pose at t={stamp_ns * 1e-9:.6f} s: outside the pose data "
-                f"[{self._t[0] * 1e-9:.6f}, {self._t[-1] * 1e-9:.6f}] s")
-        t0, t1 = self._t[i - 1], self._t[i]
-        if t1 - t0 > self.max_gap_ns:
-            raise PoseMissingError(
-                f"no pose at t={stamp_ns * 1e-9:.6f} s: it falls in a {(t1 - t0) * 1e-9:.3f} s gap "
-                f"of the pose data (max {self.max_gap_ns * 1e-9:.3f} s)")
-        a = (stamp_ns - t0) / (t1 - t0)
-        p0, p1 = self._xyyaw[i - 1], self._xyyaw[i]
-        xy = (1 - a) * p0[:2] + a * p1[:2]
-        yaw = float(wrap_angle(p0[2] + a * wrap_angle(p1[2] - p0[2])))
-        return np.array([xy[0], xy[1], yaw])
-
-    def drop_before(self, stamp_ns: int) -> None:
-        """Forget samples no longer needed (keeps one before ``stamp_ns`` for interpolation)."""
-        i = bisect.bisect_left(self._t, stamp_ns) - 1
-        if i > 0:
-            del self._t[:i]
-            del self._xyyaw[:i]
+def pose_track(max_gap_ns: int = 500_000_000) -> PoseSeries:
+    """The builder's track: samples inserted in any order, no extrapolation, no interpolation
+    across a gap longer than ``max_gap_ns``, a sample within ``SNAP_NS`` taken as it is."""
+    return PoseSeries(GapPolicy(max_gap_ns=max_gap_ns, end_tolerance_ns=0, snap_ns=SNAP_NS),
+                      name="pose data")
 
 
 def pose_of_record(record: Record, source: str,

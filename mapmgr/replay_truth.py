@@ -21,6 +21,7 @@ import numpy as np
 from mapmgr import posecov as pc
 from mapmgr.store import Workspace
 from readers.core.geometry import se2_between, se2_compose
+from readers.core.poses import GapPolicy, PoseSeries
 from readers.records import Odometry, Transform
 
 
@@ -61,10 +62,11 @@ def _ground_truth(log_paths, topic: str = "/ground_truth/odom"):
     return np.array(stamps, dtype=np.int64), np.array(poses), mounts
 
 
-def _at(stamps, poses, t_ns: int) -> np.ndarray:
-    i = int(np.clip(np.searchsorted(stamps, t_ns), 1, len(stamps) - 1))
-    f = (t_ns - stamps[i - 1]) / max(stamps[i] - stamps[i - 1], 1)
-    return se2_compose(poses[i - 1], se2_between(poses[i - 1], poses[i]) * float(np.clip(f, 0, 1)))
+def _truth_series(stamps, poses) -> PoseSeries:
+    """The ground-truth base poses. A time before the first or after the last sample gets that
+    sample: the simulator's truth spans the whole log, so such a time lies within one truth
+    period of it (a log's first map starts at its first scan)."""
+    return PoseSeries.from_arrays(stamps, poses, GapPolicy.clamp(), name="ground truth")
 
 
 def _area_at(truth: dict, t_ns: int) -> dict:
@@ -86,10 +88,11 @@ def evaluate(workspace: str | Path, log_paths, truth_path: str | Path, *, laser_
         samples = ws.con.execute("SELECT log_time_ns, gx, gy, g_cov FROM global_poses WHERE gx IS NOT NULL "
                                  "ORDER BY log_time_ns").fetchall()
     t0 = maps[0]["created_log_time_ns"]
-    T_W_map0 = se2_compose(_at(stamps, poses, t0), T_base_laser)
+    gt = _truth_series(stamps, poses)
+    T_W_map0 = se2_compose(gt.at(t0), T_base_laser)
 
     def true_global(t_ns):
-        return se2_between(T_W_map0, _at(stamps, poses, t_ns))
+        return se2_between(T_W_map0, gt.at(t_ns))
 
     for m in maps:
         iv = _area_at(truth, m["created_log_time_ns"])

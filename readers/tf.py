@@ -19,15 +19,14 @@ memory: each dynamic edge keeps only its newest samples (by stamp).
 """
 from __future__ import annotations
 
-import bisect
-from dataclasses import dataclass, field
 from typing import Iterable
 
 import numpy as np
 
 from readers.core.errors import MapmgrError, TfLookupError
 from readers.core.geometry import (quat_conjugate, quat_multiply, quat_slerp, quat_to_matrix,
-                              yaw_from_quat)
+                                   yaw_from_quat)
+from readers.core.poses import GapPolicy, StampedRows, bracket
 from readers.records import Record, Transform
 
 _IDENTITY_Q = np.array([0.0, 0.0, 0.0, 1.0])
@@ -63,45 +62,39 @@ def _invert(t_ab, q_ab) -> tuple[np.ndarray, np.ndarray]:
 
 
 # ------------------------------------------------------------------------------------------- edges
-@dataclass
+_NO_EXTRAPOLATION = GapPolicy(max_gap_ns=None, end_tolerance_ns=0)
+
+
 class _Edge:
-    """Samples of T_parent_child, sorted by stamp (one sample, any stamp, if static)."""
+    """Samples of T_parent_child: rows (translation xyz, quaternion xyzw) in stamp order; one
+    sample, any stamp, if static. Interpolated with the pose series' ``bracket`` rule (any gap,
+    no extrapolation): translation linearly, rotation by slerp."""
 
-    parent: str
-    is_static: bool
-    stamps_ns: list[int] = field(default_factory=list)
-    translations: list[np.ndarray] = field(default_factory=list)
-    quats: list[np.ndarray] = field(default_factory=list)
+    def __init__(self, parent: str, is_static: bool, max_history: int | None) -> None:
+        self.parent, self.is_static = parent, is_static
+        self.samples = StampedRows(7, keep=None if is_static else max_history)
 
-    def insert(self, stamp_ns: int, t: np.ndarray, q: np.ndarray, max_history: int | None) -> None:
+    def insert(self, stamp_ns: int, t: np.ndarray, q: np.ndarray) -> None:
         if self.is_static:
-            self.stamps_ns, self.translations, self.quats = [stamp_ns], [t], [q]
-            return
-        i = bisect.bisect_left(self.stamps_ns, stamp_ns)
-        if i < len(self.stamps_ns) and self.stamps_ns[i] == stamp_ns:
-            self.translations[i], self.quats[i] = t, q  # the newer message wins
-            return
-        self.stamps_ns.insert(i, stamp_ns)
-        self.translations.insert(i, t)
-        self.quats.insert(i, q)
-        if max_history is not None and len(self.stamps_ns) > max_history:
-            k = len(self.stamps_ns) - max_history
-            del self.stamps_ns[:k], self.translations[:k], self.quats[:k]
+            self.samples = StampedRows(7)
+        self.samples.insert(stamp_ns, np.concatenate((t, q)))  # at a held stamp the newer wins
 
     def at(self, stamp_ns: int, child: str) -> tuple[np.ndarray, np.ndarray]:
+        rows = self.samples.rows
         if self.is_static:
-            return self.translations[0], self.quats[0]
-        s = self.stamps_ns
-        if not s[0] <= stamp_ns <= s[-1]:
+            return rows[0, :3], rows[0, 3:]
+        s = self.samples.stamps_ns
+        i, w, ok = bracket(s, stamp_ns, _NO_EXTRAPOLATION)
+        if not ok[0]:
             raise TfLookupError(
                 f"no transform {self.parent} -> {child} at {_s(stamp_ns)}: that edge has data from "
                 f"{_s(s[0])} to {_s(s[-1])} ({len(s)} samples); TF is not extrapolated")
-        i = bisect.bisect_left(s, stamp_ns)
-        if s[i] == stamp_ns:
-            return self.translations[i], self.quats[i]
-        w = (stamp_ns - s[i - 1]) / (s[i] - s[i - 1])
-        t = (1.0 - w) * self.translations[i - 1] + w * self.translations[i]
-        return t, quat_slerp(self.quats[i - 1], self.quats[i], w)
+        i, w = int(i[0]), float(w[0])
+        if w == 0.0 or w == 1.0:
+            k = i + int(w)
+            return rows[k, :3].copy(), rows[k, 3:].copy()
+        a, b = rows[i], rows[i + 1]
+        return (1.0 - w) * a[:3] + w * b[:3], quat_slerp(a[3:], b[3:], w)
 
 
 # ------------------------------------------------------------------------------------------ buffer
@@ -131,7 +124,7 @@ class TfBuffer:
         edge = self._edges.get(child)
         if edge is None:
             self._check_no_cycle(parent, child)
-            edge = self._edges[child] = _Edge(parent, tf.is_static)
+            edge = self._edges[child] = _Edge(parent, tf.is_static, self.max_history_per_edge)
         elif edge.parent != parent:
             raise TfTreeError(f"frame {child!r} already has parent {edge.parent!r}; the transform "
                               f"{parent} -> {child} at {_s(tf.stamp_ns)} would give it a second "
@@ -141,8 +134,7 @@ class TfBuffer:
             raise TfTreeError(f"edge {parent} -> {child} is {kinds[0]}; a {kinds[1]} transform at "
                               f"{_s(tf.stamp_ns)} cannot join it")
         q = np.asarray(tf.quat_xyzw, dtype=np.float64)
-        edge.insert(tf.stamp_ns, np.asarray(tf.translation_m, dtype=np.float64),
-                    q / np.linalg.norm(q), self.max_history_per_edge)
+        edge.insert(tf.stamp_ns, np.asarray(tf.translation_m, dtype=np.float64), q / np.linalg.norm(q))
 
     def _check_no_cycle(self, parent: str, child: str) -> None:
         frame = parent
@@ -163,7 +155,7 @@ class TfBuffer:
     def n_samples(self, child: str) -> int:
         """Samples buffered for the edge into ``child`` (0 if it has no parent)."""
         edge = self._edges.get(normalise_frame(child))
-        return len(edge.stamps_ns) if edge else 0
+        return len(edge.samples) if edge else 0
 
     def _ancestors(self, frame: str) -> list[str]:
         chain = [frame]
@@ -222,8 +214,8 @@ class TfBuffer:
         dynamic = [self._edges[c] for c in chain_t + chain_s if not self._edges[c].is_static]
         if not dynamic:
             return None
-        first = max(e.stamps_ns[0] for e in dynamic)
-        last = min(e.stamps_ns[-1] for e in dynamic)
+        first = max(e.samples.first_ns for e in dynamic)
+        last = min(e.samples.last_ns for e in dynamic)
         if first > last:
             raise TfLookupError(f"the edges between {target_frame!r} and {source_frame!r} never "
                                 f"have data at the same time (latest start {_s(first)}, "

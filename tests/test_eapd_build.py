@@ -10,14 +10,14 @@ from click.testing import CliRunner
 from cli.eapd import eapd
 from eapd.builder import MapBuilder, ScanIntegrated, ScanSkipped, build_from_records
 from eapd.config import MapConfig
-from eapd.errors import PoseMissingError
 from eapd.grid import GridGeometry, OccupancyGrid, iou, rasterize_region
 from eapd.polygons import count_self_intersections
-from eapd.poses import PoseTrack
+from eapd.poses import pose_track
 from exporters.geojson import (MapFileError, from_binary, load_binary, load_geojson, to_binary,
                                write_geojson)
-from readers.records import Odometry, Pose2D
+from readers.core.errors import PoseGapError
 from readers.core.geometry import quat_from_yaw
+from readers.records import Odometry, Pose2D
 from tests.test_eapd_support import box_walls, cast_scan, l_room_walls
 
 NS = 1_000_000_000
@@ -51,16 +51,20 @@ def _pose_record(t_ns, p):
 
 
 def test_pose_track_interpolates_and_reports_gaps_and_ends():
-    tr = PoseTrack(max_gap_ns=NS)
-    tr.add(0, [0, 0, 3.0])
-    tr.add(NS // 2, [1, 2, -3.0])  # yaw crosses +-pi: interpolate the short way
-    p = tr.at(NS // 4)
+    tr = pose_track(max_gap_ns=NS)
+    tr.insert(0, [0, 0, 3.0])
+    tr.insert(5 * NS, [9, 9, 0])
+    tr.insert(NS // 2, [1, 2, -3.0])  # out of order: the track sorts it in
+    p = tr.at(NS // 4)  # yaw crosses +-pi: interpolated the short way
     assert np.allclose(p[:2], [0.5, 1.0]) and abs(abs(p[2]) - np.pi) < 0.2
-    tr.add(5 * NS, [9, 9, 0])
-    with pytest.raises(PoseMissingError, match="gap"):
+    with pytest.raises(PoseGapError, match="gap"):
         tr.at(2 * NS)
-    with pytest.raises(PoseMissingError, match="outside"):
+    with pytest.raises(PoseGapError, match="outside"):
         tr.at(6 * NS)
+    # a sample within 1 ms is the scan's pose, also beyond the end and across the gap
+    assert np.allclose(tr.at(5 * NS + 999_999), [9, 9, 0]) and np.allclose(tr.at(5 * NS - 999_999), [9, 9, 0])
+    with pytest.raises(PoseGapError, match="outside"):
+        tr.at(5 * NS + 1_000_001)
 
 
 def test_builder_skips_scans_without_pose_and_reports_why():

@@ -11,7 +11,7 @@ from click.testing import CliRunner
 
 from cli.savemaps import save_maps as save_maps_cmd
 from exporters.map_server import load_map, save_map
-from mapmgr.replay_truth import _ground_truth, _at
+from mapmgr.replay_truth import _ground_truth, _truth_series
 from mapmgr.savemaps import SaveMapsError, save_maps
 from mapmgr.store import Workspace
 from readers.core.geometry import se2_compose
@@ -68,7 +68,7 @@ def test_the_rooms_walls_are_where_the_world_has_them(tmp_path_factory, ws):
     with Workspace.open(ws, writable=False) as w:
         t0 = w.maps()[0]["created_log_time_ns"]
     stamps, poses, mounts = _ground_truth([small_log(tmp_path_factory)])
-    T = se2_compose(_at(stamps, poses, t0), mounts["laser"])  # the laser at map 0's first scan
+    T = se2_compose(_truth_series(stamps, poses).at(t0), mounts["laser"])  # the laser at map 0's first scan
     c, s = np.cos(T[2]), np.sin(T[2])
     world = xy @ np.array([[c, s], [-s, c]]) + T[:2]
     inside = (world[:, 0] > -0.3) & (world[:, 0] < 7.3) & (world[:, 1] > 0.3) & (world[:, 1] < 6.3)

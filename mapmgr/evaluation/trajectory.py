@@ -1,5 +1,9 @@
-"""A 2D trajectory as values: times in seconds (float64) and poses (x, y, yaw); interpolation in
-time (linear in x, y; shortest-arc in yaw) and nearest-stamp lookup."""
+"""A 2D trajectory as values: times in seconds (float64) and poses (x, y, yaw); poses at other
+times by the project's one interpolation (``readers.core.poses``), and nearest-stamp lookup.
+
+Times are handed to the pose series as integer nanoseconds after the first stamp (a difference
+of two float seconds is exact, so interpolation weights keep their precision at epoch times).
+"""
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -8,6 +12,9 @@ import numpy as np
 
 from mapmgr.evaluation.errors import EvaluationError
 from readers.core.geometry import wrap_angle
+from readers.core.poses import GapPolicy, PoseSeries
+
+END_TOLERANCE_NS = 1_000  # a time this close outside the trajectory gets its end pose
 
 
 @dataclass(frozen=True)
@@ -23,22 +30,18 @@ class Trajectory2D:
         if np.any(np.diff(self.t_s) <= 0):
             raise EvaluationError("trajectory times are not strictly increasing")
 
+    def _ns(self, t_s) -> np.ndarray:
+        return np.rint((np.asarray(t_s, dtype=np.float64) - self.t_s[0]) * 1e9).astype(np.int64)
+
     def interpolate(self, t_s: np.ndarray, max_gap_s: float = np.inf) -> tuple[np.ndarray, np.ndarray]:
-        """Poses at times t_s and a mask of the times inside the trajectory (and gap limit)."""
-        t = np.asarray(t_s, dtype=np.float64)
-        tt = self.t_s
-        i = np.clip(np.searchsorted(tt, t), 1, len(tt) - 1) if len(tt) > 1 else np.zeros(len(t), int)
-        if len(tt) == 1:
-            ok = np.abs(t - tt[0]) < 1e-6
-            return np.repeat(self.poses, len(t), axis=0), ok
-        t0, t1 = tt[i - 1], tt[i]
-        a = (t - t0) / (t1 - t0)
-        ok = (t >= tt[0] - 1e-6) & (t <= tt[-1] + 1e-6) & ((t1 - t0) <= max_gap_s)
-        a = np.clip(a, 0.0, 1.0)
-        p0, p1 = self.poses[i - 1], self.poses[i]
-        out = np.column_stack((p0[:, 0] + a * (p1[:, 0] - p0[:, 0]),
-                               p0[:, 1] + a * (p1[:, 1] - p0[:, 1]),
-                               wrap_angle(p0[:, 2] + a * wrap_angle(p1[:, 2] - p0[:, 2]))))
+        """Poses at times t_s (yaw in [-pi, pi)) and a mask of the times inside the trajectory
+        (within 1 us) and not in a gap longer than ``max_gap_s``."""
+        gap = None if not np.isfinite(max_gap_s) else int(round(max_gap_s * 1e9))
+        series = PoseSeries.from_arrays(self._ns(self.t_s), self.poses,
+                                        GapPolicy(max_gap_ns=gap, end_tolerance_ns=END_TOLERANCE_NS),
+                                        name="trajectory")
+        out, ok = series.at_many(self._ns(t_s))
+        out[:, 2] = wrap_angle(out[:, 2])
         return out, ok
 
     def nearest(self, t_s: np.ndarray, tolerance_s: float) -> tuple[np.ndarray, np.ndarray]:
