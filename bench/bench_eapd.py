@@ -25,12 +25,13 @@ sys.path.insert(0, str(REPO))
 
 from eapd.builder import MapBuilder, ScanIntegrated  # noqa: E402
 from eapd.config import ExploreConfig, MapConfig  # noqa: E402
-from eapd.grid import GridGeometry, OccupancyGrid, iou, rasterize_region  # noqa: E402
+from eapd.grid import iou, rasterize_region  # noqa: E402
 from eapd.polymap import PolygonMap  # noqa: E402
 from eapd.polygons import count_self_intersections  # noqa: E402
 from eapd.visgraph import VisibilityGraph  # noqa: E402
 from exporters.geojson import to_binary, to_geojson  # noqa: E402
 from readers.carmen import CarmenReader  # noqa: E402
+from readers.core.grid import GridGeometry, OccupancyGrid  # noqa: E402
 
 DATA = REPO.parent / "shared" / "data" / "carmen"
 LOGS = {"FR079": ("freiburg-079-corrected.log.gz", None), "ACES": ("aces-corrected.log.gz", 50.0)}
@@ -90,7 +91,7 @@ def bench_maps(name):
     grid = OccupancyGrid(geo)
     t = time.perf_counter()
     for s, p in zip(scans, poses):
-        grid.integrate(s, p.as_array(), MapConfig().map_laser_range)
+        grid.integrate_scan(s, p.as_array(), MapConfig().map_laser_range)
     tg = time.perf_counter() - t
     rows, cols = geo.shape
     pgm, i8 = pgm_bytes(rows, cols), rows * cols

@@ -46,16 +46,16 @@ def _write_outputs(out: Path, result, profile: str, map_profile: str) -> dict:
     cfg = result.config
     write_tum(out / "trajectory.tum", result.stamps_ns, result.poses)
     grid = render_grid([result.scans[i] for i in result.scan_index], result.poses, cfg.grid, cfg.scan_filter)
-    occ = grid.occupancy_percent()
-    save_map(occ, grid.resolution_m, (*grid.origin_xy, 0.0), out / "map", profile=map_profile)
+    occ, g = grid.occupancy_percent(), grid.geometry
+    save_map(occ, g.resolution_m, (*g.origin_xy_m, 0.0), out / "map", profile=map_profile)
     loops = [(result.keyframe_poses[c.i], result.keyframe_poses[c.j]) for c in result.constraints
              if c.kind == "loop" and c.accepted]
-    plot_map(out / "map.png", occ, grid.resolution_m, grid.origin_xy, result.poses,
+    plot_map(out / "map.png", occ, g.resolution_m, g.origin_xy_m, result.poses,
              title=f"mapmgr slam ({result.pose_source}, {profile})", loop_pairs=np.array(loops) if loops else None)
     with SlamDatabase.create(out / "map.db") as db:
         db.write_result(result)
     (out / "config.yaml").write_text(yaml.safe_dump(to_dict(cfg), sort_keys=False))
-    return {"grid_cells": [int(occ.shape[1]), int(occ.shape[0])], "resolution_m": grid.resolution_m}
+    return {"grid_cells": [int(occ.shape[1]), int(occ.shape[0])], "resolution_m": g.resolution_m}
 
 
 @click.command("slam")

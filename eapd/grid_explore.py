@@ -17,7 +17,8 @@ import numpy as np
 from eapd.clipper import Region
 from eapd.config import ExploreConfig
 from eapd.errors import ExplorationFinished, NoPathError
-from eapd.grid import GridGeometry, OccupancyGrid, rasterize_region
+from eapd.grid import rasterize_region
+from readers.core.grid import GridGeometry, OccupancyGrid
 
 _NB8 = [(-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1)]
 
@@ -34,7 +35,7 @@ class GridStrategy:
         self._truth_mask = None
 
     def integrate(self, scan, pose_xyyaw) -> None:
-        self.grid.integrate(scan, np.asarray(pose_xyyaw), self.cfg.map.map_laser_range)
+        self.grid.integrate_scan(scan, np.asarray(pose_xyyaw), self.cfg.map.map_laser_range)
 
     # ---- frontiers ------------------------------------------------------------------------
     def frontier_clusters(self) -> list[np.ndarray]:

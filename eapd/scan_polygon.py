@@ -1,10 +1,10 @@
 """One laser scan -> its free-space polygon with obstacle and frontier edges (the map node).
 
-Beam classes:
-  * a return within ``map_laser_range``: the end point is on an obstacle;
-  * no return (inf, or at/above ``range_max``) or a return beyond ``map_laser_range``: the
-    beam is cut at ``map_laser_range`` and its end point is on a frontier;
-  * invalid (NaN, -inf, below ``range_min``): the beam is dropped, and the edge spanning it
+Beam classes (``readers.core.scan.classify_beams`` with ``map_laser_range`` as the maximum):
+  * ``HIT``, a return within ``map_laser_range``: the end point is on an obstacle;
+  * ``MISS``, no return (inf, or at/above ``range_max``) or a return beyond ``map_laser_range``:
+    the beam is cut at ``map_laser_range`` and its end point is on a frontier;
+  * ``INVALID`` (NaN, -inf, below ``range_min``): the beam is dropped, and the edge spanning it
     is a frontier (nothing was observed there).
 An edge between two consecutive returns is an obstacle when it is short enough to be one
 surface (see ``MapConfig.obstacle_edge_*``); every other edge, the two sides of a scan
@@ -20,6 +20,7 @@ from eapd.clipper import Region
 from eapd.config import MapConfig
 from eapd.polygons import simplify_ring_indices
 from readers.core.geometry import se2_transform_points
+from readers.core.scan import beam_ends, classify_beams
 from readers.records import LaserScan
 
 
@@ -38,17 +39,6 @@ class ScanPolygon:
         return self.free.is_empty()
 
 
-def classify_beams(scan: LaserScan, map_laser_range_m: float):
-    """(ranges_m used for the polygon, is_valid, is_hit) per beam."""
-    r = scan.ranges_m.astype(np.float64)
-    with np.errstate(invalid="ignore"):
-        invalid = np.isnan(r) | (r < scan.range_min_m) | (r <= 0.0)
-        no_return = ~invalid & (~np.isfinite(r) | (r >= scan.range_max_m))
-        hit = ~invalid & ~no_return & (r <= map_laser_range_m)
-    used = np.where(hit, r, map_laser_range_m)
-    return used, ~invalid, hit
-
-
 def _is_full_circle(scan: LaserScan) -> bool:
     span = abs(scan.angle_increment_rad) * scan.n_beams
     return span >= 2.0 * np.pi - 1e-6
@@ -56,15 +46,11 @@ def _is_full_circle(scan: LaserScan) -> bool:
 
 def scan_to_polygon(scan: LaserScan, T_map_laser: np.ndarray, cfg: MapConfig) -> ScanPolygon:
     """The free-space polygon of one scan taken at laser pose ``T_map_laser`` (x, y, yaw)."""
-    used, valid, hit = classify_beams(scan, cfg.map_laser_range)
-    idx = np.flatnonzero(valid)
+    ends = beam_ends(scan, classify_beams(scan, max_range_m=cfg.map_laser_range), cfg.map_laser_range)
+    idx, r, pts_l, h = ends.index, ends.range_m, ends.xy, ends.is_hit
     n_invalid = int(scan.n_beams - len(idx))
     if len(idx) < 2:
         return _empty(scan.n_beams, n_invalid)
-    a = scan.angles_rad()[idx]
-    r = used[idx]
-    pts_l = np.column_stack((r * np.cos(a), r * np.sin(a)))
-    h = hit[idx]
     # edge k joins beam k and k+1 (kept order); obstacle only between adjacent returns
     seg = np.hypot(*np.diff(pts_l, axis=0).T)
     thr = np.maximum(cfg.obstacle_edge_min_m,

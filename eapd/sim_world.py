@@ -13,7 +13,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from eapd.clipper import Region
-from eapd.grid import GridGeometry
+from readers.core.grid import GridGeometry
 
 
 _ROBOT_HEIGHT_M = 0.5

@@ -62,7 +62,8 @@ def render_map(db_path: Path):
         stored = db.load()
     cfg = stored.config
     grid = render_grid(stored.scans, stored.poses, cfg.grid, cfg.scan_filter)
-    return grid.occupancy_percent(), grid.resolution_m, (*grid.origin_xy, 0.0), len(stored.scans)
+    g = grid.geometry
+    return grid.occupancy_percent(), g.resolution_m, (*g.origin_xy_m, 0.0), len(stored.scans)
 
 
 Writer = Callable[..., tuple[Path, Path]]

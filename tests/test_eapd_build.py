@@ -10,13 +10,14 @@ from click.testing import CliRunner
 from cli.eapd import eapd
 from eapd.builder import MapBuilder, ScanIntegrated, ScanSkipped, build_from_records
 from eapd.config import MapConfig
-from eapd.grid import GridGeometry, OccupancyGrid, iou, rasterize_region
+from eapd.grid import iou, rasterize_region
 from eapd.polygons import count_self_intersections
 from eapd.poses import pose_track
 from exporters.geojson import (MapFileError, from_binary, load_binary, load_geojson, to_binary,
                                write_geojson)
 from readers.core.errors import PoseGapError
 from readers.core.geometry import quat_from_yaw
+from readers.core.grid import GridGeometry, OccupancyGrid
 from readers.records import Odometry, Pose2D
 from tests.test_eapd_support import box_walls, cast_scan, l_room_walls
 
@@ -162,7 +163,7 @@ def test_polygon_free_space_matches_an_occupancy_grid_of_the_same_scans():
         s = cast_scan(walls, p, stamp_ns=k * NS, n_beams=360)
         b.update(_pose_record(k * NS, p))
         b.update(s)
-        grid.integrate(s, np.asarray(p), cfg.map_laser_range)
+        grid.integrate_scan(s, np.asarray(p), cfg.map_laser_range)
     b.finish()
     poly = rasterize_region(b.map.snapshot().free, geo)
     assert poly.sum() * 0.05 ** 2 == pytest.approx(33.0, rel=0.03)

@@ -10,9 +10,10 @@ from click.testing import CliRunner
 from cli.eapd import eapd
 from eapd.builder import MapBuilder
 from eapd.config import MapConfig
-from eapd.grid import GridGeometry, OccupancyGrid, iou, rasterize_region
+from eapd.grid import iou, rasterize_region
 from eapd.polygons import count_self_intersections
 from exporters.geojson import load_geojson, to_binary
+from readers.core.grid import GridGeometry, OccupancyGrid
 
 TOPICS = ["/carmen/FLASER", "/carmen/FLASER/laser_pose"]
 
@@ -36,7 +37,7 @@ def _grid_of(snap, scans, poses):
     geo = GridGeometry.covering(lo, hi, 0.05, margin_m=0.5)
     grid = OccupancyGrid(geo)
     for s, p in zip(scans, poses):
-        grid.integrate(s, p.as_array(), MapConfig().map_laser_range)
+        grid.integrate_scan(s, p.as_array(), MapConfig().map_laser_range)
     return geo, grid
 
 

@@ -15,8 +15,9 @@ SEGS = segments(l_room())
 
 
 def _cell(grid, x, y):
-    j = int(np.floor((x - grid.origin_xy[0]) / grid.resolution_m))
-    i = int(np.floor((y - grid.origin_xy[1]) / grid.resolution_m))
+    g = grid.geometry
+    j = int(np.floor((x - g.origin_xy_m[0]) / g.resolution_m))
+    i = int(np.floor((y - g.origin_xy_m[1]) / g.resolution_m))
     return grid.occupancy_percent()[i, j]
 
 
@@ -37,7 +38,7 @@ def test_grid_walls_free_space_and_unknown():
     assert _cell(g, 8.0, 8.0) == -1  # outside the L: behind walls, never observed
     # the origin is the lower-left corner of cell (0, 0) and the walls lie where they should
     occ_rows, occ_cols = np.nonzero(g.occupancy_percent() >= 65)
-    xs = g.origin_xy[0] + (occ_cols + 0.5) * g.resolution_m
+    xs = g.geometry.origin_xy_m[0] + (occ_cols + 0.5) * g.geometry.resolution_m
     assert xs.min() == pytest.approx(0.0, abs=0.05) and xs.max() == pytest.approx(12.0, abs=0.05)
 
 
@@ -82,7 +83,7 @@ def test_database_round_trip_re_renders_equal(tmp_path):
     g1 = render_grid([res.scans[i] for i in res.scan_index], res.poses, cfg.grid, cfg.scan_filter)
     g2 = render_grid(m.scans, m.poses, m.config.grid, m.config.scan_filter)
     np.testing.assert_array_equal(g1.log_odds, g2.log_odds)
-    assert g1.origin_xy == g2.origin_xy
+    assert g1.geometry == g2.geometry
 
 
 def test_database_refuses_overwrite_and_foreign_files(tmp_path):

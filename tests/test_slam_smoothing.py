@@ -4,7 +4,8 @@ from __future__ import annotations
 import numpy as np
 
 from mapmgr.slam.config import ScanFilterConfig, SmoothingConfig
-from mapmgr.slam.scan_points import deskew_xy, scan_hits_xy, voxel_downsample
+from mapmgr.slam.scan_points import deskew_xy, voxel_downsample
+from readers.core.scan import hits_xy
 from mapmgr.slam.smoothing import ScanChain
 from readers.core.geometry import se2_between, se2_compose
 from tests.test_slam_world import l_room, make_scan, raycast, segments
@@ -21,7 +22,7 @@ def _truth(n: int) -> np.ndarray:
 def _chain(truth: np.ndarray, guesses: np.ndarray) -> ScanChain:
     chain = ScanChain(SmoothingConfig())
     for k, p in enumerate(truth):
-        hits = scan_hits_xy(make_scan(raycast(SEGS, p), k * 200_000_000), FILT)
+        hits = hits_xy(make_scan(raycast(SEGS, p), k * 200_000_000), FILT.min_range_m, FILT.max_range_m)
         guess = None if k == 0 else guesses[k - 1]
         chain.add(k * 200_000_000, hits, voxel_downsample(hits, 0.05), guess)
     return chain
@@ -58,7 +59,7 @@ def test_smoothing_removes_per_scan_jitter_and_keeps_the_global_shape():
 def test_no_edge_when_the_match_disagrees_with_the_front_end_or_after_a_gap():
     truth = _truth(3)
     chain = ScanChain(SmoothingConfig())
-    hits = [scan_hits_xy(make_scan(raycast(SEGS, p), 0), FILT) for p in truth]
+    hits = [hits_xy(make_scan(raycast(SEGS, p), 0), FILT.min_range_m, FILT.max_range_m) for p in truth]
     chain.add(0, hits[0], voxel_downsample(hits[0], 0.05), None)
     chain.add(5_000_000_000, hits[1], voxel_downsample(hits[1], 0.05), se2_between(truth[0], truth[1]))
     assert chain.edges == []  # 5 s gap

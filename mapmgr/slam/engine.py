@@ -25,10 +25,11 @@ from mapmgr.slam.graph import Constraint, PoseGraph, odometry_cov
 from mapmgr.slam.loop_closure import LoopCloser
 from mapmgr.slam.matcher import SearchLevels, correlative_search, refine
 from mapmgr.slam.odometry import OdometryBuffer, OdometryCalibration
-from mapmgr.slam.scan_points import densify_polyline, deskew_xy, scan_hits_xy, transform_xy, voxel_downsample
+from mapmgr.slam.scan_points import densify_polyline, deskew_xy, voxel_downsample
 from mapmgr.slam.smoothing import ScanChain
 from mapmgr.slam.submaps import SubmapSet
-from readers.core.geometry import se2_between, se2_compose
+from readers.core.geometry import se2_between, se2_compose, se2_transform_points
+from readers.core.scan import hits_xy
 from readers.records import LaserScan, Odometry, Pose2D
 
 MIN_POINTS = 10
@@ -86,8 +87,8 @@ class Slam2D:
                 self._pending.append((self._n_scans, record))
                 self._n_scans += 1
         elif self.odometry_type is not None and isinstance(record, self.odometry_type):
-            self.odom.add(record.stamp_ns, record.pose2d() if isinstance(record, Odometry)
-                          else record.as_array())
+            self.odom.series.append(record.stamp_ns, record.pose2d() if isinstance(record, Odometry)
+                                    else record.as_array())
         events += self._drain(record.stamp_ns)
         return events
 
@@ -112,7 +113,7 @@ class Slam2D:
         wait_ns = int(self.cfg.odometry.max_gap_s * 1e9)
         while self._pending:
             idx, scan = self._pending[0]
-            latest = self.odom.latest_ns
+            latest = self.odom.series.last_ns
             ready = (now_ns is None or self.odometry_type is None
                      or (latest is not None and latest >= scan.stamp_ns)
                      or now_ns > scan.stamp_ns + wait_ns)
@@ -128,12 +129,12 @@ class Slam2D:
         if self._last_local is None:  # the map frame starts at the first odometry pose
             if self._initial_global is not None:
                 return self._initial_global.copy(), "none"
-            first = self.odom.at(scan.stamp_ns) if self.odometry_type is not None else None
+            first = self.odom.series.get(scan.stamp_ns) if self.odometry_type is not None else None
             return (np.zeros(3) if first is None else first), "odom"
         rel, why = (None, None)
         if self.odometry_type is not None:
             rel, why = self.odom.motion(self._last_scan_ns, scan.stamp_ns)
-            if why is not None and len(self.odom):
+            if why is not None and len(self.odom.series):
                 events.append(InputWarning(scan.stamp_ns, why,
                                            f"{why.replace('_', ' ')} before scan at {scan.stamp_ns} ns; "
                                            "searching a wider window"))
@@ -149,7 +150,7 @@ class Slam2D:
 
     def _process(self, idx: int, scan: LaserScan) -> list:
         events: list = []
-        hits = scan_hits_xy(scan, self.cfg.scan_filter)
+        hits = hits_xy(scan, self.cfg.scan_filter.min_range_m, self.cfg.scan_filter.max_range_m)
         sweep_s = self.cfg.scan_filter.deskew_sweep_s
         if sweep_s and self._last_local is not None:  # motion during the sweep: constant velocity
             a1 = scan.angle_min_rad + scan.angle_increment_rad * (scan.n_beams - 1)
@@ -174,7 +175,7 @@ class Slam2D:
             self._last_velocity = step / dt
         self.chain.add(scan.stamp_ns, hits, pts, step)
         self._last_local, self._last_scan_ns = local, scan.stamp_ns
-        self.odom.prune_before(scan.stamp_ns)
+        self.odom.series.drop_before(scan.stamp_ns)
         if self._is_keyframe(scan, local):
             events += self._add_keyframe(idx, scan, local, pts, hits)
         kf = self.keyframes[-1]
@@ -281,7 +282,7 @@ class Slam2D:
         sc = self.cfg.submaps
         near = hits[np.hypot(hits[:, 0], hits[:, 1]) <= sc.insert_max_range_m]
         dense = densify_polyline(near, sc.densify_step_m, sc.densify_max_gap_m)
-        self.submaps.insert(node, local, transform_xy(local, dense))
+        self.submaps.insert(node, local, se2_transform_points(local, dense))
         events += self.loops.maybe_close(kf)
         return events
 
@@ -302,13 +303,13 @@ class Slam2D:
             ids[int(stored.node_ids[k])] = node
             pose = stored.poses[k]
             self.graph.add_node(node, pose)
-            hits = scan_hits_xy(stored.scans[k], self.cfg.scan_filter)
+            hits = hits_xy(stored.scans[k], self.cfg.scan_filter.min_range_m, self.cfg.scan_filter.max_range_m)
             pts = voxel_downsample(hits, self.cfg.scan_filter.voxel_m)
             self.keyframes.append(Keyframe(node, int(stored.stamps_ns[k]), -1, pose.copy(), pts))
             sc = self.cfg.submaps
             near = hits[np.hypot(hits[:, 0], hits[:, 1]) <= sc.insert_max_range_m]
-            self.submaps.insert(node, pose, transform_xy(pose, densify_polyline(near, sc.densify_step_m,
-                                                                                sc.densify_max_gap_m)))
+            dense = densify_polyline(near, sc.densify_step_m, sc.densify_max_gap_m)
+            self.submaps.insert(node, pose, se2_transform_points(pose, dense))
         for c in stored.constraints:
             if c.kind != "prior" and c.accepted and c.i in ids and c.j in ids:
                 self.graph.add_constraint(Constraint(ids[c.i], ids[c.j], c.kind, c.rel, c.cov, True, c.score))

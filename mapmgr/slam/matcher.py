@@ -13,7 +13,7 @@ import cv2
 import numpy as np
 
 from mapmgr.slam.likelihood import LikelihoodField
-from mapmgr.slam.scan_points import transform_xy
+from readers.core.geometry import se2_transform_points
 
 
 @dataclass(frozen=True)
@@ -161,7 +161,7 @@ def refine(field: LikelihoodField, pts_xy: np.ndarray, guess, iterations: int,
     start = None
     for _ in range(iterations):
         c, s = np.cos(pose[2]), np.sin(pose[2])
-        pw = transform_xy(pose, pts_xy)
+        pw = se2_transform_points(pose, pts_xy)
         val, dx, dy = field.sample(pw, with_gradient=True)
         if start is None:
             start = float(val.mean()) if len(val) else 0.0
@@ -186,9 +186,9 @@ def refine(field: LikelihoodField, pts_xy: np.ndarray, guess, iterations: int,
             break
     if not len(pts_xy):
         return MatchResult(pose=pose, score=0.0, information=H)
-    score = float(field.sample(transform_xy(pose, pts_xy)).mean())
+    score = float(field.sample(se2_transform_points(pose, pts_xy)).mean())
     if start is None:
-        start = float(field.sample(transform_xy(g0, pts_xy)).mean())
+        start = float(field.sample(se2_transform_points(g0, pts_xy)).mean())
     if score < start:  # Gauss-Newton wandered off (poor local geometry): keep the start
         return MatchResult(pose=g0, score=start, information=H)
     return MatchResult(pose=pose, score=score, information=H)

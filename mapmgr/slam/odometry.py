@@ -1,65 +1,36 @@
-"""An odometry buffer: (stamp, x, y, yaw) samples, interpolated motion between two times, with
-gaps (no sample close enough) and jumps (implausible speed) reported instead of trusted."""
+"""Odometry for SLAM: the poses (a ``PoseSeries`` under the odometry gap policy) and the motion
+between two scans, with gaps (no sample close enough) and jumps (implausible speed) reported
+instead of trusted; and the online calibration of its scale."""
 from __future__ import annotations
-
-import bisect
 
 import numpy as np
 
 from mapmgr.slam.config import OdometryConfig
-from readers.core.geometry import se2_between, wrap_angle
+from readers.core.geometry import se2_between
+from readers.core.poses import GapPolicy, PoseSeries
+
+
+def odometry_policy(cfg: OdometryConfig) -> GapPolicy:
+    """Two samples further apart than ``max_gap_s`` bracket nothing; a time up to a tenth of
+    that before the first or after the last sample gets that sample (a scan stamped just
+    outside the odometry it waits for); farther out there is no pose."""
+    gap_ns = int(round(cfg.max_gap_s * 1e9))
+    return GapPolicy(max_gap_ns=gap_ns, end_tolerance_ns=gap_ns // 10)
 
 
 class OdometryBuffer:
+    """The odometry poses of a SLAM run (``series``: append, drop what is no longer needed)
+    and the motion between scans, with what is wrong with it."""
+
     def __init__(self, cfg: OdometryConfig):
         self.cfg = cfg
-        self._t: list[int] = []
-        self._p: list[np.ndarray] = []
-
-    def __len__(self) -> int:
-        return len(self._t)
-
-    @property
-    def latest_ns(self) -> int | None:
-        return self._t[-1] if self._t else None
-
-    def add(self, stamp_ns: int, pose) -> None:
-        if self._t and stamp_ns <= self._t[-1]:
-            return  # out of order or duplicate: the buffer stays monotonic
-        self._t.append(int(stamp_ns))
-        self._p.append(np.asarray(pose, dtype=np.float64))
-
-    def prune_before(self, stamp_ns: int) -> None:
-        i = bisect.bisect_left(self._t, stamp_ns) - 2
-        if i > 0:
-            del self._t[:i]
-            del self._p[:i]
-
-    def at(self, stamp_ns: int) -> np.ndarray | None:
-        """Interpolated pose, or None when no samples bracket the time within ``max_gap_s``."""
-        t = self._t
-        if not t:
-            return None
-        gap_ns = self.cfg.max_gap_s * 1e9
-        i = bisect.bisect_left(t, stamp_ns)
-        if i < len(t) and t[i] == stamp_ns:
-            return self._p[i].copy()
-        if i == 0:
-            return self._p[0].copy() if t[0] - stamp_ns <= gap_ns * 0.1 else None
-        if i == len(t):
-            return self._p[-1].copy() if stamp_ns - t[-1] <= gap_ns * 0.1 else None
-        if t[i] - t[i - 1] > gap_ns:
-            return None
-        a = (stamp_ns - t[i - 1]) / (t[i] - t[i - 1])
-        p0, p1 = self._p[i - 1], self._p[i]
-        return np.array([p0[0] + a * (p1[0] - p0[0]), p0[1] + a * (p1[1] - p0[1]),
-                         wrap_angle(p0[2] + a * wrap_angle(p1[2] - p0[2]))])
+        self.series = PoseSeries(odometry_policy(cfg), name="odometry")
 
     def motion(self, t0_ns: int, t1_ns: int) -> tuple[np.ndarray | None, str | None]:
         """Relative motion from t0 to t1 (in the frame at t0) and what is wrong with it: None
         (fine), "odometry_gap" (no motion known) or "odometry_jump" (implausibly fast: often a
         stall caught up at once; the motion is returned but must be searched around widely)."""
-        p0, p1 = self.at(t0_ns), self.at(t1_ns)
+        p0, p1 = self.series.get(t0_ns), self.series.get(t1_ns)
         if p0 is None or p1 is None:
             return None, "odometry_gap"
         rel = se2_between(p0, p1)

@@ -16,8 +16,9 @@ from mapmgr.slam.engine import Slam2D
 from mapmgr.slam.errors import SlamError
 from mapmgr.slam.events import InputWarning, LoopClosed, LoopRejected, ScanPosed, ScanRefined
 from mapmgr.slam.graph import Constraint
-from mapmgr.slam.odometry import OdometryBuffer
+from mapmgr.slam.odometry import odometry_policy
 from readers.core.geometry import se2_compose
+from readers.core.poses import PoseSeries
 from readers.records import LaserScan, Odometry, Pose2D, Record, Transform
 
 POSE_SOURCES = ("slam", "odom", "log", "tf:PARENT")
@@ -124,7 +125,7 @@ def _run_engine(records, cfg, odometry_type, scan_topic, progress, base_map=None
 
 
 def _run_given(records, cfg, pose_source, scan_topic, pose_topic, tf_buffer, progress) -> SlamResult:
-    buf = OdometryBuffer(cfg.odometry)
+    buf = PoseSeries(odometry_policy(cfg.odometry), name=f"'{pose_source}' poses")
     scans: list[LaserScan] = []
     parent = pose_source[3:] if pose_source.startswith("tf:") else None
     if parent is not None and tf_buffer is None:
@@ -136,9 +137,9 @@ def _run_given(records, cfg, pose_source, scan_topic, pose_topic, tf_buffer, pro
             if not scans or rec.stamp_ns > scans[-1].stamp_ns:
                 scans.append(rec)
         elif pose_source == "odom" and isinstance(rec, Odometry):
-            buf.add(rec.stamp_ns, rec.pose2d())
+            buf.append(rec.stamp_ns, rec.pose2d())
         elif pose_source == "log" and isinstance(rec, Pose2D) and (pose_topic is None or rec.topic == pose_topic):
-            buf.add(rec.stamp_ns, rec.as_array())
+            buf.append(rec.stamp_ns, rec.as_array())
         elif parent is not None and isinstance(rec, Transform):
             tf_buffer.add(rec)
     if not scans:
@@ -148,7 +149,7 @@ def _run_given(records, cfg, pose_source, scan_topic, pose_topic, tf_buffer, pro
         raise SlamError(f"pose source '{pose_source}' needs {what}; the input has none")
     idx, poses = [], []
     for i, s in enumerate(scans):
-        p = _lookup_tf(tf_buffer, parent, s) if parent is not None else buf.at(s.stamp_ns)
+        p = _lookup_tf(tf_buffer, parent, s) if parent is not None else buf.get(s.stamp_ns)
         if p is not None:
             idx.append(i)
             poses.append(p)

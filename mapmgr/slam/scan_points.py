@@ -1,33 +1,10 @@
-"""Laser scans to the point sets the matcher and the grid use.
-
-Bad beams never reach the algorithms: NaN, inf, zero, below ``min_range_m`` and at or beyond
-``max_range_m`` (or the sensor's own range_max) are dropped; "no return" beams are kept apart for
-free-space clearing in the occupancy grid.
+"""The point sets the matcher uses, made from a scan's returns (``readers.core.scan.hits_xy``
+with the ``ScanFilterConfig`` limits: bad and no-return beams never reach the algorithms):
+one point per voxel, walls densified into lines, motion during the sweep removed.
 """
 from __future__ import annotations
 
 import numpy as np
-
-from mapmgr.slam.config import ScanFilterConfig
-from readers.records import LaserScan
-
-
-def scan_hit_mask(scan: LaserScan, cfg: ScanFilterConfig) -> np.ndarray:
-    """Beams with a usable return."""
-    r = np.asarray(scan.ranges_m, dtype=np.float64)
-    with np.errstate(invalid="ignore"):
-        upper = min(cfg.max_range_m, float(scan.range_max_m) if np.isfinite(scan.range_max_m)
-                    and scan.range_max_m > 0 else cfg.max_range_m)
-        lower = max(cfg.min_range_m, float(scan.range_min_m) if np.isfinite(scan.range_min_m) else 0.0)
-        return np.isfinite(r) & (r > 0.0) & (r >= lower) & (r < upper - 1e-6)
-
-
-def scan_hits_xy(scan: LaserScan, cfg: ScanFilterConfig) -> np.ndarray:
-    """End points of usable beams in the scan frame, float64[M,2]."""
-    m = scan_hit_mask(scan, cfg)
-    a = scan.angles_rad()[m]
-    r = np.asarray(scan.ranges_m, dtype=np.float64)[m]
-    return np.column_stack((r * np.cos(a), r * np.sin(a)))
 
 
 def voxel_downsample(pts_xy: np.ndarray, voxel_m: float) -> np.ndarray:
@@ -38,13 +15,6 @@ def voxel_downsample(pts_xy: np.ndarray, voxel_m: float) -> np.ndarray:
     key = cells[:, 0] * 2_000_003 + cells[:, 1]
     _, first = np.unique(key, return_index=True)
     return pts_xy[np.sort(first)]
-
-
-def transform_xy(pose, pts_xy: np.ndarray) -> np.ndarray:
-    c, s = np.cos(pose[2]), np.sin(pose[2])
-    x = pts_xy[:, 0]
-    y = pts_xy[:, 1]
-    return np.column_stack((pose[0] + c * x - s * y, pose[1] + s * x + c * y))
 
 
 def densify_polyline(pts_xy: np.ndarray, step_m: float, max_gap_m: float) -> np.ndarray:
