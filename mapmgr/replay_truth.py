@@ -63,10 +63,11 @@ def _ground_truth(log_paths, topic: str = "/ground_truth/odom"):
 
 
 def _truth_series(stamps, poses) -> PoseSeries:
-    """The ground-truth base poses. A time before the first or after the last sample gets that
-    sample: the simulator's truth spans the whole log, so such a time lies within one truth
-    period of it (a log's first map starts at its first scan)."""
-    return PoseSeries.from_arrays(stamps, poses, GapPolicy.clamp(), name="ground truth")
+    """The ground-truth base poses, interpolated and never extrapolated: the simulator's truth
+    spans the whole log, so a time outside it is a workspace from another log, and judging it
+    against the truth's first or last pose would invent a figure (``PoseGapError`` instead)."""
+    return PoseSeries.from_arrays(stamps, poses, GapPolicy(max_gap_ns=None, end_tolerance_ns=0),
+                                  name="ground truth")
 
 
 def _area_at(truth: dict, t_ns: int) -> dict:

@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from readers.core.grid import GridGeometry, LogOdds, OccupancyGrid
+from readers.core.grid import GridGeometry, LogOddsUpdate, OccupancyGrid
 from readers.records import LaserScan
 
 
@@ -34,7 +34,7 @@ def test_a_scan_clears_what_it_crosses_marks_its_returns_and_leaves_the_rest_unk
 
 
 def test_no_return_clears_up_to_the_miss_range_and_log_odds_are_clipped():
-    g = OccupancyGrid(GridGeometry((-1.0, -1.0), 0.1, (20, 40)), LogOdds(l_free=-1.5, l_min=-2.0))
+    g = OccupancyGrid(GridGeometry((-1.0, -1.0), 0.1, (20, 40)), LogOddsUpdate(l_free=-1.5, l_min=-2.0))
     for _ in range(3):
         g.integrate_scan(_fan(np.inf), np.array([0.0, 0.0, 0.0]), 5.0, miss_range_m=1.5)
     assert g.log_odds[10, 20] == -2.0  # x = 1.0: crossed three times, clipped at l_min

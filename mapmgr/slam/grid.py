@@ -9,7 +9,7 @@ import numpy as np
 
 from mapmgr.slam.config import GridConfig, ScanFilterConfig
 from readers.core.geometry import se2_transform_points
-from readers.core.grid import GridGeometry, LogOdds, OccupancyGrid
+from readers.core.grid import GridGeometry, LogOddsUpdate, OccupancyGrid
 from readers.core.scan import beam_ends, classify_beams
 from readers.records import LaserScan
 
@@ -27,7 +27,7 @@ def render_grid(scans: Sequence[LaserScan], poses: np.ndarray, cfg: GridConfig,
     ends = [_beam_ends(s, p, filt, cfg.free_max_range_m) for s, p in zip(scans, poses)]
     allpts = np.concatenate([e[0] for e in ends] + [np.asarray(poses)[:, :2]])
     geometry = GridGeometry.covering(allpts.min(axis=0), allpts.max(axis=0), cfg.resolution_m, cfg.margin_m)
-    grid = OccupancyGrid(geometry, LogOdds(cfg.l_occ, cfg.l_free, cfg.l_min, cfg.l_max))
+    grid = OccupancyGrid(geometry, LogOddsUpdate(l_occ=cfg.l_occ, l_free=cfg.l_free, l_min=cfg.l_min, l_max=cfg.l_max))
     for (pts, is_hit), pose in zip(ends, poses):
         grid.integrate_beams(pose[:2], pts, is_hit)
     return grid

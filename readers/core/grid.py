@@ -26,7 +26,7 @@ from readers.core.scan import beam_ends, classify_beams
 
 
 @dataclass(frozen=True)
-class LogOdds:
+class LogOddsUpdate:
     """Increments and bounds of the log-odds update (the values of GMapping / Cartographer)."""
     l_occ: float = 0.85
     l_free: float = -0.4
@@ -68,8 +68,8 @@ class GridGeometry:
 class OccupancyGrid:
     """Log-odds per cell (float32, 0 = no evidence) and which cells any beam touched."""
 
-    def __init__(self, geometry: GridGeometry, log_odds: LogOdds = LogOdds()) -> None:
-        self.geometry, self.update = geometry, log_odds
+    def __init__(self, geometry: GridGeometry, update: LogOddsUpdate = LogOddsUpdate()) -> None:
+        self.geometry, self.update_rule = geometry, update
         self.log_odds = np.zeros(geometry.shape, dtype=np.float32)
         self.observed = np.zeros(geometry.shape, dtype=bool)
 
@@ -84,7 +84,7 @@ class OccupancyGrid:
 
     def integrate_beams(self, origin_xy, ends_xy: np.ndarray, is_hit: np.ndarray) -> None:
         """Add one scan given as its sensor position and beam end points (world, beam order)."""
-        g, u = self.geometry, self.update
+        g, u = self.geometry, self.update_rule
         rows, cols = g.shape
         cells = g.cells_of(ends_xy)
         poly = np.vstack((g.cells_of(np.asarray(origin_xy, dtype=np.float64)[:2]), cells))

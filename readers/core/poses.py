@@ -62,19 +62,22 @@ def bracket(stamps_ns: np.ndarray, t_ns, policy: GapPolicy) -> tuple[np.ndarray,
         tol = policy.end_tolerance_ns
         ok = (d <= policy.snap_ns) | (np.ones(len(t), dtype=bool) if tol is None else d <= tol)
         return np.zeros(len(t), dtype=np.int64), np.zeros(len(t)), ok
-    i = np.clip(np.searchsorted(s, t) - 1, 0, n - 2)  # searchsorted: the first sample >= t
+    i = np.searchsorted(s, t) - 1  # searchsorted: the first sample >= t
+    np.clip(i, 0, n - 2, out=i)
     t0, t1 = s[i], s[i + 1]
-    w = np.clip((t - t0) / np.maximum(t1 - t0, 1), 0.0, 1.0)
-    before, after = t < s[0], t > s[-1]
-    ok = ~before & ~after
+    d0, d1 = t - t0, t1 - t  # d0 < 0 only before the first sample, d1 < 0 only after the last
+    w = d0 / np.maximum(t1 - t0, 1)
+    np.clip(w, 0.0, 1.0, out=w)
+    ok = (d0 >= 0) & (d1 >= 0)
     if policy.max_gap_ns is not None:
         ok &= (t1 - t0) <= policy.max_gap_ns
     tol = policy.end_tolerance_ns
-    ok |= before & (True if tol is None else (s[0] - t) <= tol)
-    ok |= after & (True if tol is None else (t - s[-1]) <= tol)
-    d0, d1 = np.abs(t - t0), np.abs(t - t1)
-    near0, near1 = d0 <= policy.snap_ns, d1 <= policy.snap_ns  # snap 0: a sample at t itself
-    w = np.where(near0 & (~near1 | (d0 <= d1)), 0.0, np.where(near1, 1.0, w))
+    outside = (d0 < 0) | (d1 < 0)
+    ok |= outside if tol is None else outside & (np.minimum(d0, d1) >= -tol)
+    a0, a1 = np.abs(d0), np.abs(d1)
+    near0, near1 = a0 <= policy.snap_ns, a1 <= policy.snap_ns  # snap 0: a sample at t itself
+    w[near1] = 1.0
+    w[near0 & (~near1 | (a0 <= a1))] = 0.0
     return i, w, ok | near0 | near1
 
 
