@@ -14,7 +14,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from eapd.clipper import Region
-from eapd.grid import GridGeometry
+from readers.core.grid import GridGeometry
 from readers.sim import LaserConfig, World, load_world, scan_at
 
 

@@ -41,10 +41,10 @@ def write_slam_outputs(outdir: str | Path, run, *, map_profile: str = "ros1") ->
     result, grid = run.result, run.grid
     write_tum(out / "trajectory.tum", result.stamps_ns, result.poses)
     occ = grid.occupancy_percent()
-    save_map(occ, grid.resolution_m, (*grid.origin_xy, 0.0), out / "map", profile=map_profile)
+    save_map(occ, grid.geometry.resolution_m, (*grid.geometry.origin_xy_m, 0.0), out / "map", profile=map_profile)
     loops = [(result.keyframe_poses[c.i], result.keyframe_poses[c.j]) for c in result.constraints
              if c.kind == "loop" and c.accepted]
-    plot_map(out / "map.png", occ, grid.resolution_m, grid.origin_xy, result.poses,
+    plot_map(out / "map.png", occ, grid.geometry.resolution_m, grid.geometry.origin_xy_m, result.poses,
              title=f"mapmgr slam ({result.pose_source}, {result.config.profile})",
              loop_pairs=np.array(loops) if loops else None)
     (out / "config.yaml").write_text(yaml.safe_dump(to_dict(result.config), sort_keys=False))

@@ -13,7 +13,8 @@ from typing import Callable
 
 from mapmgr.slam.config import SlamConfig
 from mapmgr.slam.errors import SlamError
-from mapmgr.slam.grid import OccupancyGrid, render_grid
+from mapmgr.slam.grid import render_grid
+from readers.core.grid import OccupancyGrid
 from mapmgr.slam.pipeline import SlamResult, run_slam
 from readers.open import choose_topic, topics_of
 from readers.records import LaserScan, Odometry, Pose2D, Record
@@ -45,7 +46,7 @@ class SlamLogResult:
                 "log_duration_s": round(dur_s, 3),
                 "processing_s": None if wall_s is None else round(wall_s, 3),
                 "x_real_time": round(dur_s / wall_s, 2) if wall_s else None,
-                "grid_cells": [int(occ.shape[1]), int(occ.shape[0])], "resolution_m": self.grid.resolution_m}
+                "grid_cells": [int(occ.shape[1]), int(occ.shape[0])], "resolution_m": self.grid.geometry.resolution_m}
 
 
 def odometry_choice(source, odom: str = "auto") -> tuple[type | None, str | None]:
