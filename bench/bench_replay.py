@@ -21,7 +21,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from mapmgr.config import load_config  # noqa: E402
 from mapmgr.replay import replay, select_topics  # noqa: E402
-from mapmgr.replay_truth import evaluate  # noqa: E402
+from mapmgr.evaluation.simtruth import evaluate  # noqa: E402
 from readers.open import open_log  # noqa: E402
 from readers.sim import truth_path  # noqa: E402
 

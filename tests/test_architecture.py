@@ -15,7 +15,7 @@ PACKAGES = ("readers", "mapmgr", "eapd", "exporters", "cli")
 
 def test_import_linter_contracts_hold():
     lint = Path(sys.executable).with_name("lint-imports")
-    r = subprocess.run([str(lint), "--config", str(REPO / ".importlinter"), "--no-cache"], cwd=REPO,
+    r = subprocess.run([str(lint), str(REPO / ".importlinter"), "--no-cache"], cwd=REPO,
                        capture_output=True, text=True)
     assert r.returncode == 0, r.stdout[-4000:] + r.stderr[-2000:]
     assert "Contracts: " in r.stdout and " broken." in r.stdout  # the linter ran its contracts

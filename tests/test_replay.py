@@ -92,7 +92,7 @@ def log(tmp_path_factory):
 
 
 def test_one_map_per_area_and_one_link_point_at_the_door(tmp_path_factory, log):
-    from mapmgr.replay_truth import evaluate
+    from mapmgr.evaluation.simtruth import evaluate
     ws = replayed_small(tmp_path_factory)
     rep = evaluate(ws, [log], log.with_name("small.truth.json"))
     assert [(m["area"], m["profile"]) for m in rep.maps] == [("room", "indoor"), ("yard", "outdoor")]

@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from mapmgr.replay import replay
-from mapmgr.replay_truth import evaluate
+from mapmgr.evaluation.simtruth import evaluate
 
 SAMPLES = Path(__file__).resolve().parents[1] / "sample_logs"
 

@@ -11,7 +11,7 @@ from click.testing import CliRunner
 
 from cli.savemaps import save_maps as save_maps_cmd
 from exporters.map_server import load_map, save_map
-from mapmgr.replay_truth import _ground_truth, _truth_series
+from mapmgr.evaluation.simtruth import _ground_truth, _truth_series
 from mapmgr.savemaps import SaveMapsError, save_maps
 from mapmgr.store import Workspace
 from readers.core.geometry import se2_compose

@@ -12,6 +12,7 @@ whose true position error lies inside the 3-sigma ellipse: Mahalanobis² ≤ 9).
 """
 from __future__ import annotations
 
+import dataclasses
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -20,8 +21,9 @@ import numpy as np
 
 from mapmgr import posecov as pc
 from mapmgr.store import Workspace
-from readers.core.geometry import se2_between, se2_compose
+from readers.core.geometry import se2_between, se2_compose, yaw_from_quat
 from readers.core.poses import GapPolicy, PoseSeries
+from readers.open import open_log
 from readers.records import Odometry, Transform
 
 
@@ -42,12 +44,10 @@ class TruthReport:
     tracker_ok: bool = False
 
     def to_dict(self) -> dict:
-        import dataclasses
         return dataclasses.asdict(self)
 
 
 def _ground_truth(log_paths, topic: str = "/ground_truth/odom"):
-    from readers.open import open_log
     stamps, poses, mounts = [], [], {}
     with open_log(log_paths) as log:
         names = {t.name for t in log.topics()}
@@ -57,7 +57,6 @@ def _ground_truth(log_paths, topic: str = "/ground_truth/odom"):
                 stamps.append(r.stamp_ns)
                 poses.append(r.pose2d())
             elif isinstance(r, Transform) and r.is_static:
-                from readers.core.geometry import yaw_from_quat
                 mounts[r.child] = np.array([r.translation_m[0], r.translation_m[1], yaw_from_quat(r.quat_xyzw)])
     return np.array(stamps, dtype=np.int64), np.array(poses), mounts
 
