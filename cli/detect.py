@@ -7,29 +7,25 @@ import sys
 
 import click
 
-from readers.core.config import load_yaml, overlay
+from mapmgr.config import choice_config, load_config
 from mapmgr.events import event_to_dict
-from mapmgr.perception.configchoice import ConfigChoiceConfig
 from mapmgr.perception.detectlog import DetectResult, detect_log, pick_sources
-from mapmgr.perception.detector import DetectorConfig
-from readers.core.errors import ConfigError
+from readers.core.config import overlay
 from readers.open import open_log
 
 CRITERIA = ("range", "psnr", "ssim", "cnn")
 
 
 def load_configs(path: str | None, criteria, cnn_model: str | None):
-    data = load_yaml(path) if path else {}
-    unknown = set(data) - {"environment_detector", "config_choice"}
-    if unknown:
-        raise ConfigError(f"{path}: unknown section(s) {', '.join(sorted(unknown))}; expected "
-                          f"environment_detector, config_choice")
-    det = overlay(DetectorConfig(), data.get("environment_detector"), "environment_detector")
-    base = overlay(ConfigChoiceConfig(), data.get("config_choice"), "config_choice")
+    """The detector's and the chooser's settings from the Map Manager's one configuration (the
+    same params YAML ``replay`` reads), then the command's own options on top."""
+    cfg = load_config(path)
+    base = choice_config(cfg)
     if cnn_model:
         base = overlay(base, {"cnn_model_path": cnn_model}, "--cnn-model")
     crits = list(criteria) or [base.config_criterion]
-    return det, [overlay(base, {"config_criterion": c}, "--criterion") for c in crits]
+    return cfg.sections["environment_detector"], [overlay(base, {"config_criterion": c}, "--criterion")
+                                                  for c in crits]
 
 
 def to_dict(res: DetectResult, t0_ns: int) -> dict:
@@ -83,7 +79,8 @@ def render_text(d: dict) -> str:
                    "(default: config_criterion of the config, 'range').")
 @click.option("--cnn-model", type=click.Path(path_type=str), help="ONNX scene classifier (cnn).")
 @click.option("--config", "config_path", type=click.Path(path_type=str),
-              help="YAML with sections environment_detector and config_choice (seed names).")
+              help="The Map Manager's params YAML (as for replay; `mapmgr config dump` shows every key): "
+                   "the seed's config_criterion/range_thr/... and the section environment_detector.")
 @click.option("--seed", type=int, help="Simulator seed when LOG is a world file.")
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
 @click.option("--progress/--no-progress", default=None, help="Progress bar on stderr.")

@@ -27,6 +27,10 @@ from readers.decode import fast_constructor, frame, is_static_topic
 from readers.records import LaserScan, Odometry, Transform
 from readers.typesys import base_store
 
+# what the byte parsers raise on a message they cannot read (short, or not the standard layout);
+# anything else is a bug in them and is not hidden behind the fallback
+MALFORMED = (struct.error, IndexError, ValueError, UnicodeDecodeError, OverflowError)
+
 RawDecoder = Callable[[bytes, str, int], tuple]
 NS = 1_000_000_000
 ODOM_DOUBLES = 85  # position 3, orientation 4, covariance 36, linear 3, angular 3, covariance 36
@@ -272,7 +276,7 @@ def fast_decoder(store, encoding: str, msgtype: str, fallback: RawDecoder) -> Ra
                     out = parse(data, topic, log_time_ns)
                     if out is not None:
                         return out
-            except Exception:  # noqa: BLE001 - rosbags decodes it or raises its own error
+            except MALFORMED:  # bytes this parser cannot read: rosbags decodes them or says why
                 pass
             return fallback(data, topic, log_time_ns)
         return decode
@@ -284,7 +288,7 @@ def fast_decoder(store, encoding: str, msgtype: str, fallback: RawDecoder) -> Ra
             out = parse(data, topic, log_time_ns)
             if out is not None:
                 return out
-        except Exception:  # noqa: BLE001 - rosbags decodes it or raises its own error
+        except MALFORMED:  # bytes this parser cannot read: rosbags decodes them or says why
             pass
         return fallback(data, topic, log_time_ns)
     return decode_ros1

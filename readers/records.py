@@ -48,20 +48,6 @@ class LaserScan(Record):
         """Beam angles, float64[N]: angle_min + i * increment."""
         return self.angle_min_rad + self.angle_increment_rad * np.arange(self.n_beams)
 
-    def valid_mask(self) -> np.ndarray:
-        """Beams with a finite return inside [range_min, range_max]."""
-        r = self.ranges_m
-        return np.isfinite(r) & (r >= self.range_min_m) & (r <= self.range_max_m)
-
-    def points_xy(self, *, only_valid: bool = True) -> np.ndarray:
-        """Beam end points in the scan frame, float64[M,2]."""
-        a = self.angles_rad()
-        r = self.ranges_m.astype(np.float64)
-        if only_valid:
-            m = self.valid_mask()
-            a, r = a[m], r[m]
-        return np.column_stack((r * np.cos(a), r * np.sin(a)))
-
 
 @dataclass(frozen=True)
 class PointCloud(Record):

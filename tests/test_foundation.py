@@ -14,6 +14,7 @@ from hypothesis import strategies as st
 from readers.core.config import load_yaml, overlay
 from readers.core import geometry as g
 from readers.core.errors import ConfigError
+from readers.core.scan import hits_xy
 from readers.records import LaserScan
 
 REPO = Path(__file__).resolve().parents[1]
@@ -108,7 +109,7 @@ def test_laserscan_is_immutable_and_projects_points():
         scan.ranges_m[0] = 5.0
     with pytest.raises(dataclasses.FrozenInstanceError):
         scan.frame_id = "x"  # type: ignore[misc]
-    assert np.allclose(scan.points_xy(), [[0.0, -1.0], [0.0, 2.0]], atol=1e-7)
+    assert np.allclose(hits_xy(scan), [[0.0, -1.0], [0.0, 2.0]], atol=1e-7)
 
 
 def _mapmgr(*args):

@@ -124,3 +124,18 @@ def test_icp_from_a_log_at_a_time():
     assert np.linalg.norm(out["translation_m"]) < 2.0 and out["accepted"]
     r = run(icp, [f"{log}@abc", f"{log}@4"])
     assert r.exit_code != 0 and "not a time" in str(r.exception)
+
+
+def test_detect_reads_the_same_params_yaml_as_replay(tmp_path):
+    """One config home: the seed's top-level range_thr (not a detect-only section) decides the
+    segments' configuration, and an unknown key is refused with the replay's suggestion."""
+    log, _ = sample("corridor")
+    params = tmp_path / "params.yaml"
+    params.write_text("range_thr: 0.01\nenvironment_detector:\n  deriv_door_thr: 0.5\n")
+    r = run(detect, [str(log), "--json", "--no-progress", "--config", str(params)])
+    assert r.exit_code == 0, r.output
+    profiles = {s["choices"]["range"]["profile"] for s in json.loads(r.output)["segments"] if s["choices"]["range"]}
+    assert profiles == {"outdoor"}  # every indoor room's ranges exceed a 1 cm threshold
+    params.write_text("range_th: 5.0\n")
+    r = run(detect, [str(log), "--no-progress", "--config", str(params)])
+    assert r.exit_code != 0 and "did you mean 'range_thr'" in str(r.exception)

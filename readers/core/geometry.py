@@ -161,6 +161,19 @@ def segments_cross(p1, p2, q1, q2) -> np.ndarray:
     return (d1 * d2 < 0) & (d3 * d4 < 0)
 
 
+def segment_crossing(p0, p1, a, b) -> float | None:
+    """Where segment p0-p1 meets segment a-b, as the fraction along p0-p1 (ends included), or
+    None when they do not meet or are parallel."""
+    p0, p1, a, b = (np.asarray(v, dtype=np.float64) for v in (p0, p1, a, b))
+    d, e = p1 - p0, b - a
+    den = float(cross2(d, e))
+    if abs(den) < 1e-12:
+        return None
+    w = a - p0
+    f, s = float(cross2(w, e)) / den, float(cross2(w, d)) / den
+    return f if (0.0 <= f <= 1.0 and 0.0 <= s <= 1.0) else None
+
+
 def segment_hits(p0, p1, a, b, eps: float = 1e-9) -> np.ndarray:
     """bool[M]: does segment p0-p1 meet segments a[M]-b[M], end points within ``eps`` (of the
     segment parameter) included; parallel segments never meet. The stricter test for walls

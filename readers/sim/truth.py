@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from readers.core.geometry import cross2
+from readers.core.geometry import segment_crossing
 from readers.sim.route import DRIVE
 
 TRUTH_VERSION = 1
@@ -24,7 +24,7 @@ def door_crossings(world) -> list[dict]:
             continue
         p0, p1 = np.array(ph.p0), np.array(ph.p1)
         for door in world.doors:
-            f = _crossing_fraction(p0, p1, door.jambs[0], door.jambs[1])
+            f = segment_crossing(p0, p1, door.jambs[0], door.jambs[1])
             if f is None:
                 continue
             forward = float(np.dot(p1 - p0, door.normal)) > 0
@@ -36,17 +36,6 @@ def door_crossings(world) -> list[dict]:
                         "speed_mps": float(np.linalg.norm(p1 - p0) / (ph.t1_s - ph.t0_s)),
                         "approach_angle_deg": _approach_angle(p1 - p0, door.normal)})
     return sorted(out, key=lambda c: c["t_s"])
-
-
-def _crossing_fraction(p0, p1, a, b) -> float | None:
-    d, e = p1 - p0, b - a
-    den = float(cross2(d, e))
-    if abs(den) < 1e-12:
-        return None
-    w = a - p0
-    f = float(cross2(w, e)) / den
-    s = float(cross2(w, d)) / den
-    return f if (0.0 <= f <= 1.0 and 0.0 <= s <= 1.0) else None
 
 
 def _approach_angle(d, normal) -> float:
