@@ -83,6 +83,8 @@ def test_unknown_option_and_kind_are_errors():
         generate_world(1, kind="outdoor")
     with pytest.raises(WorldError, match="non-negative integer"):
         generate_world(-1)
+    with pytest.raises(WorldError, match="rooms_per_side must be at least 2"):
+        generate_world(1, rooms_per_side=(1, 3))
 
 
 # --- both sets ---------------------------------------------------------------------------------

@@ -86,7 +86,13 @@ def options_from(values: dict) -> GenOptions:
     for key in values:
         if key not in names:
             raise WorldError(f"generate_world: unknown option '{key}'{suggest(key, names)}")
-    return GenOptions(**{k: tuple(v) if isinstance(v, list) else v for k, v in values.items()})
+    o = GenOptions(**{k: tuple(v) if isinstance(v, list) else v for k, v in values.items()})
+    if o.rooms_per_side[0] < 2:  # three rooms carry the perpendicular, glass and closed doors
+        raise WorldError(f"generate_world: rooms_per_side must be at least 2, got {o.rooms_per_side}")
+    if o.side_rooms * o.room_width_m[1] > o.hall_size_m[0] - 4.0:
+        raise WorldError(f"generate_world: {o.side_rooms} side rooms up to {o.room_width_m[1]:g} m "
+                         f"wide do not fit along a hall of {o.hall_size_m[0]:g} m; fewer side_rooms")
+    return o
 
 
 def generate_world(seed: int, *, kind: str = "indoor_outdoor", **options) -> dict:
