@@ -83,6 +83,12 @@ def test_unknown_option_and_kind_are_errors():
         generate_world(1, kind="outdoor")
     with pytest.raises(WorldError, match="non-negative integer"):
         generate_world(-1)
+    with pytest.raises(WorldError, match=r"option yard_depth_m: expected a pair \[min, max\]"):
+        generate_world(1, yard_depth_m=(30.0, 20.0))
+    with pytest.raises(WorldError, match="option people: expected an integer"):
+        generate_world(1, people=2.5)
+    with pytest.raises(WorldError, match="option rooms_per_side: expected a pair .* integers"):
+        generate_world(1, rooms_per_side=(2.0, 3.5))
     with pytest.raises(WorldError, match="rooms_per_side must be at least 2"):
         generate_world(1, rooms_per_side=(1, 3))
 

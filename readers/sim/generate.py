@@ -87,12 +87,35 @@ def options_from(values: dict) -> GenOptions:
         if key not in names:
             raise WorldError(f"generate_world: unknown option '{key}'{suggest(key, names)}")
     o = GenOptions(**{k: tuple(v) if isinstance(v, list) else v for k, v in values.items()})
+    for f in dataclasses.fields(GenOptions):
+        _check_option(f.name, getattr(o, f.name), f.default)
     if o.rooms_per_side[0] < 2:  # three rooms carry the perpendicular, glass and closed doors
         raise WorldError(f"generate_world: rooms_per_side must be at least 2, got {o.rooms_per_side}")
     if o.side_rooms * o.room_width_m[1] > o.hall_size_m[0] - 4.0:
         raise WorldError(f"generate_world: {o.side_rooms} side rooms up to {o.room_width_m[1]:g} m "
                          f"wide do not fit along a hall of {o.hall_size_m[0]:g} m; fewer side_rooms")
     return o
+
+
+def _is_number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and v >= 0
+
+
+def _check_option(name: str, value, default) -> None:
+    """Types as in ``GenOptions``' defaults: counts integers, ranges ordered pairs."""
+    if isinstance(default, tuple):
+        whole = isinstance(default[0], int)
+        ok = (isinstance(value, tuple) and len(value) == 2 and all(map(_is_number, value))
+              and value[0] <= value[1] and (not whole or all(isinstance(v, int) for v in value)))
+        want = f"a pair [min, max] of {'integers' if whole else 'numbers'} >= 0"
+    elif default is None:
+        ok, want = value is None or isinstance(value, dict), "a mapping like a world's sensors"
+    elif isinstance(default, int):
+        ok, want = _is_number(value) and isinstance(value, int), "an integer >= 0"
+    else:
+        ok, want = _is_number(value), "a number >= 0"
+    if not ok:
+        raise WorldError(f"generate_world: option {name}: expected {want}, got {value!r}")
 
 
 def generate_world(seed: int, *, kind: str = "indoor_outdoor", **options) -> dict:
