@@ -76,6 +76,17 @@ def test_options_set_sizes():
     assert len(generate_world(3, kind="open_space", side_rooms=3)["doors"]) >= 3
 
 
+def test_densities_set_how_many_trees_and_people(tmp_path):
+    def trees(d):
+        return sum(o["kind"] == "tree" for o in d["obstacles"])
+
+    sparse = generate_world(3, tree_density_per_100m2=0.0, people=0)
+    usual, dense = generate_world(3), generate_world(3, tree_density_per_100m2=1.0)
+    assert trees(sparse) == 0 and sparse["people"] == []
+    assert trees(dense) > 1.5 * trees(usual) > 0
+    assert load_world(write_world(3, tmp_path / "d.yaml", tree_density_per_100m2=1.0)).spec.obstacles
+
+
 def test_unknown_option_and_kind_are_errors():
     with pytest.raises(WorldError, match="unknown option 'room_per_side'.*rooms_per_side"):
         generate_world(1, room_per_side=(2, 3))
