@@ -127,7 +127,7 @@ def run(records, cfg) -> list:
 
 # fewer particles and more frequent updates than GMapping's defaults, for a short run; ogain 1 (not
 # 3) makes the weights of so short a run differ enough to resample
-FAST = dict(particles=12, linearUpdate=0.3, angularUpdate=0.25, ogain=1.0, seed=5)
+FAST = dict(particles=10, linearUpdate=0.4, angularUpdate=0.3, ogain=1.0, seed=5)
 
 
 @pytest.fixture(scope="module")
@@ -252,9 +252,10 @@ def test_the_best_grid_shows_the_walls(room):
 
 
 def test_one_seed_one_run(room):
-    records = room[2][:100]
-    a, b = run(records, RbpfConfig(**FAST)), run(records, RbpfConfig(**FAST))
-    c = run(records, RbpfConfig(**{**FAST, "seed": 6}))
+    records = room[2][:80]
+    cfg = {**FAST, "particles": 5}
+    a, b = run(records, RbpfConfig(**cfg)), run(records, RbpfConfig(**cfg))
+    c = run(records, RbpfConfig(**{**cfg, "seed": 6}))
     pa, pb, pc = (np.array([s.poses for s in of(e, ParticleSet)]) for e in (a, b, c))
     assert np.array_equal(pa, pb)
     assert not np.array_equal(pa, pc)

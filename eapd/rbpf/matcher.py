@@ -64,20 +64,13 @@ def nearest_hit_d2(maps: TiledMaps, particle: np.ndarray, poses: np.ndarray, bea
     pt = np.empty(ux.shape, np.complex64)
     pt.real, pt.imag = ux - cx, uy - cy
     nx, ny = maps.tables.shape[1:]
-    off = np.arange(-kernel, kernel + 1)[:, None, None]
-    kx = np.clip(cx.astype(np.int64), kernel, nx * TILE - 1 - kernel)[None] + off  # (K, C, B)
-    ky = np.clip(cy.astype(np.int64), kernel, ny * TILE - 1 - kernel)[None] + off
-    row = (particle[:, None] * nx + (kx >> TILE_SHIFT)) * ny
-    shape = (len(off), len(off)) + ux.shape
-    idx = scratch.get("idx", shape, np.int64)
-    np.add(row[:, None], (ky >> TILE_SHIFT)[None, :], out=idx)  # table entries
-    slot = np.take(maps.tables.reshape(-1), idx, out=scratch.get("slot", shape, maps.tables.dtype))
-    np.left_shift(slot, 2 * TILE_SHIFT, out=idx)  # slot -> its first cell
-    idx += ((kx & (TILE - 1)) << TILE_SHIFT)[:, None]
-    idx += (ky & (TILE - 1))[None, :]
+    np.clip(cx, kernel, nx * TILE - 1 - kernel, out=cx)
+    np.clip(cy, kernel, ny * TILE - 1 - kernel, out=cy)
+    idx = _kernel_cells(maps, particle, cx.astype(np.int64), cy.astype(np.int64), kernel, scratch)
+    shape = idx.shape
     z = np.take(maps.means_c, idx, out=scratch.get("z", shape, np.complex64))
     np.subtract(pt, z, out=z)
-    z -= _kernel_offsets(kernel)[:, :, None, None]
+    z -= _kernel_offsets(kernel)[1]
     v = z.view(np.float32)
     v *= v
     v = v.reshape(shape + (2,))
@@ -85,9 +78,46 @@ def nearest_hit_d2(maps: TiledMaps, particle: np.ndarray, poses: np.ndarray, bea
     return d2.reshape(-1, *shape[2:]).min(axis=0)
 
 
-def _kernel_offsets(kernel: int) -> np.ndarray:
-    off = np.arange(-kernel, kernel + 1, dtype=np.float32)
-    return (off[:, None] + 1j * off[None, :]).astype(np.complex64)
+def _kernel_cells(maps: TiledMaps, particle: np.ndarray, cx: np.ndarray, cy: np.ndarray, kernel: int,
+                  scratch: Scratch) -> np.ndarray:
+    """int64[K, K, C, B]: pool indices of the kernel's cells around table cells (cx, cy).
+
+    Most kernels lie inside one tile: those take one table lookup and fixed offsets; only the
+    kernels that straddle a tile border look up each cell's tile."""
+    nx, ny = maps.tables.shape[1:]
+    k = 2 * kernel + 1
+    lx, ly = cx & (TILE - 1), cy & (TILE - 1)
+    slot = maps.tables.reshape(-1)[(particle[:, None] * nx + (cx >> TILE_SHIFT)) * ny + (cy >> TILE_SHIFT)]
+    base = (slot.astype(np.int64) << (2 * TILE_SHIFT)) + (lx << TILE_SHIFT) + ly
+    idx = np.add(base, _kernel_offsets(kernel)[0], out=scratch.get("idx", (k, k) + cx.shape, np.int64))
+    edge = np.flatnonzero((lx < kernel) | (lx >= TILE - kernel) | (ly < kernel) | (ly >= TILE - kernel))
+    if len(edge):
+        off = np.arange(-kernel, kernel + 1)[:, None]
+        p = np.broadcast_to(particle[:, None], cx.shape).reshape(-1)[edge]
+        ex = cx.reshape(-1)[edge] + off  # (K, E)
+        ey = cy.reshape(-1)[edge] + off
+        rows = (p * nx + (ex >> TILE_SHIFT)) * ny
+        slots = maps.tables.reshape(-1)[rows[:, None] + (ey >> TILE_SHIFT)[None, :]].astype(np.int64)
+        cells = (slots << (2 * TILE_SHIFT)) + ((ex & (TILE - 1)) << TILE_SHIFT)[:, None] + (ey & (TILE - 1))[None, :]
+        idx.reshape(k, k, -1)[:, :, edge] = cells
+    return idx
+
+
+def _kernel_offsets(kernel: int) -> tuple[np.ndarray, np.ndarray]:
+    """The kernel's cell offsets inside one tile (int64[K, K, 1, 1]) and as complex cells."""
+    if kernel not in _OFFSETS:
+        _OFFSETS[kernel] = _offsets(kernel)
+    return _OFFSETS[kernel]
+
+
+def _offsets(kernel: int) -> tuple[np.ndarray, np.ndarray]:
+    off = np.arange(-kernel, kernel + 1)
+    cells = ((off[:, None] << TILE_SHIFT) + off[None, :])[:, :, None, None]  # inside one tile
+    f = off.astype(np.float32)
+    return cells, (f[:, None] + 1j * f[None, :]).astype(np.complex64)[:, :, None, None]
+
+
+_OFFSETS = {k: _offsets(k) for k in range(4)}  # kernelSize 0..3; others made on first use
 
 
 def score(d2: np.ndarray, delta_m: float, sigma: float) -> np.ndarray:

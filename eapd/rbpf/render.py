@@ -14,7 +14,7 @@ import numpy as np
 from eapd.rbpf.events import GridMap
 from readers.records import LaserScan
 
-CHUNK_SAMPLES = 4_000_000  # cells counted per bincount
+CHUNK_SAMPLES = 1_000_000  # cells counted per bincount (bounds the temporaries)
 
 
 def _beam_ends(scan: LaserScan, pose: np.ndarray, max_range_m: float, usable_m: float):
@@ -33,8 +33,8 @@ def render_grid(scans: Sequence[LaserScan], poses: np.ndarray, resolution_m: flo
     pts = np.vstack([e for e, _ in ends] + [np.asarray(poses)[:, :2]])
     lo = np.floor(pts.min(axis=0) / resolution_m) * resolution_m - resolution_m
     cols, rows = (np.ceil((pts.max(axis=0) - lo) / resolution_m).astype(int) + 2)
-    visits = np.zeros(rows * cols, np.int64)
-    hits = np.zeros(rows * cols, np.int64)
+    visits = np.zeros(rows * cols, np.int32)
+    hits = np.zeros(rows * cols, np.int32)
     pending: list[np.ndarray] = []
     n_pending = 0
     for (e, is_hit), pose in zip(ends, poses):
@@ -51,9 +51,8 @@ def render_grid(scans: Sequence[LaserScan], poses: np.ndarray, resolution_m: flo
     if pending:
         visits += np.bincount(np.concatenate(pending), minlength=rows * cols)
     occ = np.full(rows * cols, -1, np.int8)
-    seen = visits > 0
-    ratio = np.divide(hits, visits, out=np.zeros(rows * cols), where=seen)
-    occ[seen] = np.where(ratio[seen] > occ_thresh, 100, 0)
+    seen = np.flatnonzero(visits)
+    occ[seen] = np.where(hits[seen] > occ_thresh * visits[seen], 100, 0)
     return GridMap((float(lo[0]), float(lo[1])), float(resolution_m), occ.reshape(rows, cols))
 
 

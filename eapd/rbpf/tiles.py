@@ -172,10 +172,16 @@ class TiledMaps:
     def tiles_of(self, particle: int) -> int:
         return int(np.count_nonzero(self.tables[particle]))
 
+    def bytes_per_tile(self) -> int:
+        return TILE_CELLS * (self.means_c.itemsize + self.hits.itemsize)
+
     def bytes_live(self) -> int:
         """Bytes of the live tiles and the tables."""
-        per_tile = TILE_CELLS * (self.means_c.itemsize + self.hits.itemsize)
-        return self.live_tiles() * per_tile + self.tables.nbytes
+        return self.live_tiles() * self.bytes_per_tile() + self.tables.nbytes
+
+    def bytes_unshared(self) -> int:
+        """What the same maps would take if no tile were shared."""
+        return self.tile_refs() * self.bytes_per_tile() + self.tables.nbytes
 
     def bytes_allocated(self) -> int:
         return self.means_c.nbytes + self.hits.nbytes + self.refs.nbytes + self.tables.nbytes
