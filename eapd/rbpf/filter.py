@@ -65,7 +65,6 @@ class Rbpf2D:
         self._last_scan_ns: int | None = None
         self._laser_count = 0
         self._n_accepted = 0
-        self._last_stamp_ns = 0
 
     # -- stream -----------------------------------------------------------------------------
     def update(self, record) -> list:
@@ -75,7 +74,6 @@ class Rbpf2D:
         elif isinstance(record, self.odometry_type) and self.odometry_topic in (None, record.topic):
             pose = record.pose2d() if isinstance(record, Odometry) else record.as_array()
             self.odom.append(record.stamp_ns, pose)
-        self._last_stamp_ns = max(self._last_stamp_ns, record.stamp_ns)
         return events + self._drain(record.stamp_ns)
 
     def finish(self) -> list:
@@ -137,10 +135,10 @@ class Rbpf2D:
             self._linear_m += float(np.hypot(move[0], move[1]))
             self._angular_rad += abs(float(wrap_angle(move[2])))
         self._odo_last = odom
-        beams = usable_beams(scan, self.ranges_m[1], self.cfg.lskip)
         if not (first or self._due(scan.stamp_ns)):
             self._add_scan(scan, odom)
             return []
+        beams = usable_beams(scan, self.ranges_m[1], self.cfg.lskip)
         if len(beams.match_xy_m) < MIN_BEAMS:
             self._add_scan(scan, odom)
             return [FilterWarning(scan.stamp_ns, "scan_empty",

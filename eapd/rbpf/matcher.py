@@ -5,8 +5,9 @@ looked up in the particle's own map; among the cells of the ``(2 kernelSize + 1)
 around it that hold hits, the one whose hit mean is nearest gives the distance ``d``. The score
 adds ``exp(-d^2 / sigma)`` per beam with a hit found; the log-likelihood adds ``-d^2 / lsigma``,
 or ``-0.5 / lsigma`` when none is. GMapping also asks that the cell "one step back along the beam"
-be free, but it computes that cell as ``world2map`` of a *difference* vector, which lands about
-half a map away, where cells are unknown: the test never rejects, and is left out here.
+be free, but it computes that cell as ``world2map`` of a *difference* vector, which adds the
+map's half size: the cell tested lies about half the map away from the beam, almost always in
+unknown space, so the test does not reject. It is left out here.
 
 The proposal (``ScanMatcher::optimize``): hill climbing from the motion-model sample, trying
 +-``lstep`` in x and y (map frame) and +-``astep`` in yaw, taking the best improving move; when

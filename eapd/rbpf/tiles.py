@@ -142,7 +142,7 @@ class TiledMaps:
 
     def _grow(self, k: int) -> None:
         old = self.capacity
-        cap = max(2 * old, old + k)
+        cap = max(old + old // 4, old + k)  # 1.25x: the pool is most of the filter's memory
         means = np.full(cap * TILE_CELLS, EMPTY_MEAN, np.complex64)
         means[: old * TILE_CELLS] = self.means_c
         hits = np.zeros(cap * TILE_CELLS, np.int32)
