@@ -11,6 +11,13 @@ what the same maps would cost unshared (tiles summed over particles).
 Published figures on this log (translational relations error): GMapping-style RBPF about
 0.049 m (Kuemmerle et al. 2009); the project's own SLAM (bench/bench_slam.py) 0.027 m.
 
+Measured (seed 0; 2 shared cores, load ~7): GMapping defaults 0.0444 +- 0.0361 m, 2.04 deg,
+430 of 1988 scans processed, 49.7 s CPU (8.5x real time; wall 3.2x under the load); peak RSS while
+filtering +92 MB with 30 particles vs +20 MB with 1 (maps 34.0 vs 7.5 MB; 125 MB unshared).
+Every scan processed (linearUpdate=0 angularUpdate=0): 0.0388 m, 0.46 deg, 1.7x real time (CPU).
+Between processed scans the path is filled in with odometry, hence the rotational error at the
+defaults (CSAIL's odometry lags the laser in turns).
+
 Run: .venv/bin/python bench/bench_rbpf.py                    # 30 particles, then 1, GMapping defaults
      .venv/bin/python bench/bench_rbpf.py --particles 30 --only --set linearUpdate=0.25 angularUpdate=0.125
 """
