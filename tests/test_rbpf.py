@@ -16,6 +16,7 @@ from eapd.rbpf.tiles import FOUND_LIMIT, TILE, TiledMaps
 from eapd.rbpf.weights import effective_sample_size, normalized_weights, systematic_resample
 from readers.core.config import overlay
 from readers.core.errors import ConfigError
+from readers.core.scan import hits_xy
 from readers.core.geometry import se2_between, se2_compose, se2_transform_points, wrap_angle
 from readers.records import LaserScan, Odometry, ParticleSet
 
@@ -328,7 +329,7 @@ def test_hill_climbing_finds_the_pose_of_a_scan():
     segs = segments(l_room())
     true = np.array([6.0, 2.5, 0.4])
     scan = make_scan(raycast(segs, true, n_beams=361), 0)
-    pts = scan.points_xy()
+    pts = hits_xy(scan)
     maps = TiledMaps(2, 0.05, (-5, -5), (20, 20))
     world = se2_transform_points(true, pts)
     maps.add_hits(np.stack([world, world]), np.ones((2, len(pts)), bool))
