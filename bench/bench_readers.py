@@ -26,7 +26,7 @@ sys.path.insert(0, str(REPO))
 
 from readers import open_log  # noqa: E402
 from readers.pointcloud import decode_points  # noqa: E402
-from tests import roslogs as rl  # noqa: E402
+from tests.support import roslogs as rl  # noqa: E402
 
 S = 10**9
 T0 = 1_700_000_000 * S

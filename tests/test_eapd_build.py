@@ -19,7 +19,7 @@ from readers.records import Odometry, Pose2D
 from readers.core.geometry import quat_from_yaw
 from readers.core.grid import GridGeometry, OccupancyGrid
 from readers.records import Odometry, Pose2D
-from tests.test_eapd_support import box_walls, cast_scan, l_room_walls
+from tests.support.eapd_world import box_walls, cast_scan, l_room_walls
 
 NS = 1_000_000_000
 

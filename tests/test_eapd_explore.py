@@ -14,7 +14,7 @@ from eapd.explore import PolygonStrategy, run_exploration
 from eapd.grid_explore import GridStrategy
 from eapd.polygons import count_self_intersections
 from readers.core.grid import GridGeometry
-from tests.test_eapd_support import cast_scan, min_wall_distance
+from tests.support.eapd_world import cast_scan, min_wall_distance
 
 # a 6 x 5 room with a 0.9 m door up into a 6 x 3 hall, and a 3 x 5 closet behind a 0.25 m slit
 _W = [

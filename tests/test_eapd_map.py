@@ -13,7 +13,7 @@ from eapd.polymap import PolygonMap
 from eapd.scan_polygon import scan_to_polygon
 from readers.core.geometry import point_segment_distance
 from readers.records import LaserScan
-from tests.test_eapd_support import box_walls, cast_scan, l_room_walls
+from tests.support.eapd_world import box_walls, cast_scan, l_room_walls
 
 CFG = MapConfig()
 

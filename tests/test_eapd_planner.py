@@ -10,8 +10,8 @@ from eapd.frontiers import frontier_goals, select_frontier
 from eapd.polygons import count_self_intersections
 from eapd.polymap import PolygonMap
 from eapd.visgraph import VisibilityGraph
-from tests.test_eapd_support import (box_walls, cast_scan, densify, l_room_walls, min_wall_distance,
-                                     two_rooms_walls)
+from tests.support.eapd_world import (box_walls, cast_scan, densify, l_room_walls, min_wall_distance,
+                                      two_rooms_walls)
 
 R = MapConfig().robot_radius
 

@@ -19,7 +19,7 @@ from readers import open_log
 from readers.decode import BY_NAME
 from readers.fastdecode import FAST, fast_decoder, is_standard, rosbags_path
 from readers.typesys import Definition, build_typestore, deserializer
-from tests import roslogs as rl
+from tests.support import roslogs as rl
 
 SCAN, ODOM, TF = "sensor_msgs/msg/LaserScan", "nav_msgs/msg/Odometry", "tf2_msgs/msg/TFMessage"
 STORES = {1: rl.store_for(1), 2: rl.store_for(2)}

@@ -7,7 +7,7 @@ import pytest
 from mapmgr import graphopt, posecov as pc
 from mapmgr.topology import Candidate, LinkPoint, MapNode, Topology
 from readers.core import geometry as g
-from tests.events_helper import make_event
+from tests.support.events import make_event
 
 
 

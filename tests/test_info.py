@@ -10,8 +10,8 @@ from click.testing import CliRunner
 
 from cli.info import info as info_cmd
 from readers.info import log_info
-from tests import roslogs as rl
-from tests.roslogs import Msg
+from tests.support import roslogs as rl
+from tests.support.roslogs import Msg
 
 S = 10**9
 T0 = 1_600_000_000 * S

@@ -10,8 +10,8 @@ import pytest
 from readers import open_log
 from readers.core.errors import LogFormatError
 from readers.rosbase import EmptyLogError
-from tests import roslogs as rl
-from tests.test_readers_ros import base_msgs, one_tf_type
+from tests.support import roslogs as rl
+from tests.support.roslogs import base_msgs, one_tf_type
 
 REPO = Path(__file__).resolve().parents[1]
 MAPMGR = REPO / ".venv" / "bin" / "mapmgr"

@@ -14,8 +14,8 @@ from readers.base import TopicInfo
 from readers.core.errors import TopicError
 from readers.open import FORMATS, detect_format, make_reader
 from readers.records import Record, Transform
-from tests import roslogs as rl
-from tests.test_readers_ros import base_msgs, one_tf_type
+from tests.support import roslogs as rl
+from tests.support.roslogs import base_msgs, one_tf_type
 
 def _carmen_log(path: Path) -> Path:
     lines = ["# CARMEN test log", "PARAM robot_front_laser_max 30.0 nohost 0.0"]

@@ -14,7 +14,7 @@ from cli.slam import slam
 from exporters.map_server import load_map
 from exporters.trajectory import read_tum
 from mapmgr.slam.database import SlamDatabase
-from tests.test_slam_world import l_room, loop_path, raycast, segments
+from tests.support.slam_world import l_room, loop_path, raycast, segments
 
 
 def _write_carmen(path, truth, n_beams=181):

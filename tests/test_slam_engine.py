@@ -15,7 +15,7 @@ from mapmgr.slam.events import InputWarning, KeyframeAdded, ScanPosed, ScanRefin
 from mapmgr.slam.pipeline import run_slam
 from readers.core.geometry import se2_between, se2_compose
 from readers.records import LaserScan
-from tests.test_slam_world import l_room, loop_path, make_odom, make_scan, raycast, segments
+from tests.support.slam_world import l_room, loop_path, make_odom, make_scan, raycast, segments
 
 SEGS = segments(l_room())
 DT_NS = 200_000_000

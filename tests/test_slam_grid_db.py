@@ -9,7 +9,7 @@ from mapmgr.slam.database import SlamDatabase
 from mapmgr.slam.errors import SlamDatabaseError
 from mapmgr.slam.grid import render_grid
 from mapmgr.slam.pipeline import run_slam
-from tests.test_slam_world import l_room, loop_path, make_odom, make_scan, raycast, segments
+from tests.support.slam_world import l_room, loop_path, make_odom, make_scan, raycast, segments
 
 SEGS = segments(l_room())
 

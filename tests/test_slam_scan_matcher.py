@@ -10,7 +10,7 @@ from mapmgr.slam.scan_matcher import SearchLevels, correlative_search, refine
 from mapmgr.slam.scan_points import densify_polyline, voxel_downsample
 from readers.core.geometry import se2_transform_points
 from readers.core.scan import hits_xy
-from tests.test_slam_world import l_room, make_scan, raycast, segments
+from tests.support.slam_world import l_room, make_scan, raycast, segments
 
 SEGS = segments(l_room())
 FILT = ScanFilterConfig()

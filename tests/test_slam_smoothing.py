@@ -8,7 +8,7 @@ from mapmgr.slam.scan_points import deskew_xy, voxel_downsample
 from readers.core.scan import hits_xy
 from mapmgr.slam.smoothing import ScanChain
 from readers.core.geometry import se2_between, se2_compose
-from tests.test_slam_world import l_room, make_scan, raycast, segments
+from tests.support.slam_world import l_room, make_scan, raycast, segments
 
 SEGS = segments(l_room())
 FILT = ScanFilterConfig()

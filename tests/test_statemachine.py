@@ -10,7 +10,7 @@ from mapmgr.statemachine import (AUTOMATED_TABLE, MANUAL_TABLE, Action, State, S
                                  menu_choice_after)
 from readers.commands import read_commands
 from readers.records import Command
-from tests.events_helper import make_event
+from tests.support.events import make_event
 
 SEC = 10**9
 

@@ -237,3 +237,29 @@ def write_any(kind: str, path: Path, msgs: list[Msg]) -> Path:
 
 
 KINDS = ["ros1", "ros1-bz2", "ros1-lz4", "ros2-sqlite3", "ros2-mcap", "mcap-cdr", "mcap-ros1"]
+
+
+# ------------------------------------------------------------- a small log of every kind
+S = 10**9
+T0 = 1_700_000_000 * S
+
+
+def base_msgs(n: int = 20) -> list[Msg]:
+    """Scans, odometry, TF in both message types on /tf, and one /tf_static."""
+    msgs = [Msg("/tf_static", "tf2_msgs/msg/TFMessage", T0, lambda s: tf_message(
+        s, [transform_stamped(s, T0, "/base_link", "laser", (0.2, 0.0, 0.3))]))]
+    for i in range(n):
+        t = T0 + i * S // 10
+        msgs.append(Msg("/scan", "sensor_msgs/msg/LaserScan", t + 1, lambda s, i=i, t=t:
+                        laser_scan(s, t, "/laser", np.arange(5) + i, [1, 2, 3, 4, 5])))
+        msgs.append(Msg("/odom", "nav_msgs/msg/Odometry", t + 2, lambda s, i=i, t=t:
+                        odometry(s, t, (i, 2.0 * i, 0.5), (0, 0, 0.6, 0.8))))
+        mtype = "tf/msg/tfMessage" if i % 2 else "tf2_msgs/msg/TFMessage"
+        msgs.append(Msg("/tf", mtype, t + 3, lambda s, i=i, t=t, m=mtype: tf_message(
+            s, [transform_stamped(s, t, "/odom", "/base_link", (i, 0, 0))], m)))
+    return msgs
+
+
+def one_tf_type(msgs):
+    """ROS2 writers need one type per topic: keep tf2 messages only."""
+    return [m for m in msgs if m.msgtype != "tf/msg/tfMessage"]

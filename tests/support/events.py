@@ -1,4 +1,4 @@
-"""Test helper: perception events with only the fields a test cares about."""
+"""Perception events for the tests with only the fields a test cares about."""
 from __future__ import annotations
 
 import dataclasses

@@ -1,4 +1,4 @@
-"""Synthetic laser scans for the SLAM tests (helpers, no tests): ray-cast a polygon world with numpy."""
+"""Synthetic laser scans for the SLAM tests: ray-cast a polygon world with numpy."""
 from __future__ import annotations
 
 import numpy as np
