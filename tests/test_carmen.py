@@ -294,15 +294,12 @@ def test_guards_and_unknown_topics(tiny):
 
 # ------------------------------------------------------------------------------------- real logs
 @pytest.fixture(scope="module")
-def real(request):
-    from tests.conftest import SHARED_DATA
-    if not SHARED_DATA.is_dir():
-        pytest.skip(f"{SHARED_DATA} is absent")
+def real(shared_data):
     cache = {}
 
     def load(name):
         if name not in cache:
-            with CarmenReader(SHARED_DATA / "carmen" / name) as r:
+            with CarmenReader(shared_data / "carmen" / name) as r:
                 cache[name] = (list(r.iter_records()), {t.name: t for t in r.topics()},
                                r.warnings(), r.params())
         return cache[name]

@@ -14,13 +14,12 @@ from cli.graph import graph
 from cli.replay import replay as replay_cmd
 from cli.workspace import linkpoints, maps
 from mapmgr.store import Workspace
-from tests.test_replay import replayed_small, small_log
 
 
 @pytest.fixture()
-def ws(tmp_path_factory, tmp_path):
+def ws(replayed_small, tmp_path):
     dst = tmp_path / "ws"
-    shutil.copytree(replayed_small(tmp_path_factory), dst)
+    shutil.copytree(replayed_small, dst)
     return dst
 
 
@@ -107,15 +106,14 @@ def test_export_mcap_holds_the_rviz_view(ws, tmp_path):
     assert run(export_mcap, [ws, "-o", out_path]).exit_code != 0  # never overwritten
 
 
-def test_replay_command_prints_the_summary(tmp_path_factory, tmp_path):
-    log = small_log(tmp_path_factory)
-    out = run(replay_cmd, [log, "-w", tmp_path / "w", "--no-progress"])
+def test_replay_command_prints_the_summary(small_log, tmp_path):
+    out = run(replay_cmd, [small_log, "-w", tmp_path / "w", "--no-progress"])
     assert out.exit_code == 0, out.output
     text = out.output
     assert "maps:            2 (map 0 indoor, map 1 outdoor)" in text
     assert "link points:     1" in text and "loop closures:   0" in text and "configuration:   map 1 outdoor" in text
     assert str(tmp_path / "w" / "map_1.db") in text
-    js = run(replay_cmd, [log, "-w", tmp_path / "w", "--no-progress", "--json", "--force"])
+    js = run(replay_cmd, [small_log, "-w", tmp_path / "w", "--no-progress", "--json", "--force"])
     assert json.loads(js.output)["link_points"] == 1
-    again = run(replay_cmd, [log, "-w", tmp_path / "w", "--no-progress"])
+    again = run(replay_cmd, [small_log, "-w", tmp_path / "w", "--no-progress"])
     assert again.exit_code != 0 and "--force" in str(again.exception)

@@ -14,65 +14,6 @@ from mapmgr.replay import ReplayInputError, ReplayOptions, TopicChoice, replay
 from mapmgr.store import OverwriteError, SchemaError, Workspace, WorkspaceLockedError
 from readers.core.errors import TopicError
 
-SMALL_WORLD = """\
-name: small
-seed: 5
-start_time_s: 1700000000.0
-areas:
-  - {id: room, kind: indoor, wall_height_m: 3.0, polygon: [[0, 0], [7, 0], [7, 6], [0, 6], [0, 0]]}
-  - {id: yard, kind: outdoor, wall_height_m: 10.0, open_edges: [0],
-     polygon: [[-12, -20], [20, -20], [20, 0], [-12, 0], [-12, -20]]}
-doors:
-  - {id: d_ry, between: [room, yard], center: [4, 0], width_m: 1.0}
-obstacles:
-  - {id: tree_1, kind: tree, center: [8.0, -7.0], radius_m: 0.25, height_m: 7}
-  - {id: desk, kind: box, height_m: 0.75, polygon: [[1.0, 4.0], [2.5, 4.0], [2.5, 5.0], [1.0, 5.0], [1.0, 4.0]]}
-route:
-  start: [2.0, 3.0]
-  start_yaw_deg: 0
-  speed_mps: 1.0
-  door_speed_mps: 0.4
-  turn_rate_radps: 0.9
-  approach_m: 1.2
-  waypoints:
-    - {door: d_ry, stand_s: 2.5}
-    - [9.0, -5.0]
-sensors:
-  lidar: {rate_hz: 2.0, columns: 240}
-  laser: {enabled: true, rate_hz: 10.0, intensities: false}
-  front_camera: {rate_hz: 2.0, jpeg_quality: 75}
-  rear_camera: {rate_hz: 2.0, jpeg_quality: 75}
-  depth_camera: {rate_hz: 1.0}
-  odometry: {rate_hz: 20.0}
-  ground_truth: {rate_hz: 20.0}
-"""
-ROOM_WALLS = [((0, 0), (7, 0)), ((7, 0), (7, 6)), ((7, 6), (0, 6)), ((0, 6), (0, 0))]
-
-
-def small_log(tmp_path_factory) -> Path:
-    """The small world simulated once per test session (shared by the replay test modules)."""
-    folder = tmp_path_factory.getbasetemp() / "small_log"
-    log = folder / "small.mcap"
-    if not log.exists():
-        from exporters.simlog import write_simulated_log
-        folder.mkdir(exist_ok=True)
-        (folder / "world.yaml").write_text(SMALL_WORLD)
-        tmp = folder / "small.partial.mcap"
-        write_simulated_log(folder / "world.yaml", tmp, "mcap")
-        (folder / "small.partial.truth.json").rename(folder / "small.truth.json")
-        tmp.rename(log)
-    return log
-
-
-def replayed_small(tmp_path_factory) -> Path:
-    """A workspace of the small log replayed once per session (read it, copy it before writing)."""
-    ws = tmp_path_factory.getbasetemp() / "small_ws"
-    if not (ws / "mapmanager.db").exists():
-        replay([small_log(tmp_path_factory)], ws.with_name("small_ws_partial"))
-        ws.with_name("small_ws_partial").rename(ws)
-    return ws
-
-
 def filtered_log(src: Path, out: Path, drop: tuple[str, ...]) -> Path:
     from exporters.logwriter import write_log
     from readers.open import open_log
@@ -86,15 +27,9 @@ def sha(p: Path) -> str:
     return hashlib.sha256(p.read_bytes()).hexdigest()
 
 
-@pytest.fixture(scope="module")
-def log(tmp_path_factory):
-    return small_log(tmp_path_factory)
-
-
-def test_one_map_per_area_and_one_link_point_at_the_door(tmp_path_factory, log):
+def test_one_map_per_area_and_one_link_point_at_the_door(replayed_small, small_log):
     from mapmgr.evaluation.simtruth import evaluate
-    ws = replayed_small(tmp_path_factory)
-    rep = evaluate(ws, [log], log.with_name("small.truth.json"))
+    rep = evaluate(replayed_small, [small_log], small_log.with_name("small.truth.json"))
     assert [(m["area"], m["profile"]) for m in rep.maps] == [("room", "indoor"), ("yard", "outdoor")]
     assert rep.maps_ok
     assert [r["door"] for r in rep.link_points] == ["d_ry"] and rep.link_points_ok
@@ -102,9 +37,8 @@ def test_one_map_per_area_and_one_link_point_at_the_door(tmp_path_factory, log):
     assert rep.tracker_samples >= 10 and rep.tracker_inside_3sigma >= 0.95
 
 
-def test_workspace_content_of_the_small_replay(tmp_path_factory):
-    ws_path = replayed_small(tmp_path_factory)
-    with Workspace.open(ws_path, writable=False) as ws:
+def test_workspace_content_of_the_small_replay(replayed_small):
+    with Workspace.open(replayed_small, writable=False) as ws:
         (lp,) = ws.link_points()
         assert (lp.map_a, lp.map_b) == (0, 1)
         cands = ws.candidates()
@@ -120,65 +54,65 @@ def test_workspace_content_of_the_small_replay(tmp_path_factory):
         assert mmconfig.loads(run.config_yaml, "runs.config_yaml") == mmconfig.load_config()
         assert mmconfig.loads(ws.meta("effective_config")) == mmconfig.load_config()
     for m in (0, 1):
-        assert (ws_path / f"map_{m}.db").stat().st_size > 0
+        assert (replayed_small / f"map_{m}.db").stat().st_size > 0
 
 
-def test_result_summary_and_stage_times(tmp_path, log):
-    r = replay([log], tmp_path / "ws")
+def test_result_summary_and_stage_times(tmp_path, small_log):
+    r = replay([small_log], tmp_path / "ws")
     assert [m["profile"] for m in r.maps] == ["indoor", "outdoor"]
     assert r.link_points == 1 and r.loop_closures == 0 and r.candidates_open == 1
     assert [c["profile"] for c in r.configurations] == ["indoor", "outdoor"]
     assert r.configurations[1]["value"] > r.configurations[1]["threshold"] > r.configurations[0]["value"]
     import json
-    truth = json.loads(log.with_name("small.truth.json").read_text())
+    truth = json.loads(small_log.with_name("small.truth.json").read_text())
     assert abs(r.log_duration_s - truth["duration_s"]) < 0.2
     assert r.stage_s["slam"] > 0 and r.stage_s["detector"] > 0 and r.stage_s["read"] > 0
     assert Path(r.outputs["map_1_db"]).is_file()
 
 
-def test_missing_camera_is_refused_before_any_work(tmp_path, log):
-    no_cam = filtered_log(log, tmp_path / "nocam.mcap", ("/front_camera/image_raw/compressed",
+def test_missing_camera_is_refused_before_any_work(tmp_path, small_log):
+    no_cam = filtered_log(small_log, tmp_path / "nocam.mcap", ("/front_camera/image_raw/compressed",
                                                          "/rear_camera/image_raw/compressed"))
     with pytest.raises(ReplayInputError, match="front camera.*--front-camera-topic"):
         replay([no_cam], tmp_path / "ws")
     assert not (tmp_path / "ws").exists()
 
 
-def test_missing_cloud_with_record_imgs_and_pc_names_the_option(tmp_path, log):
-    no_cloud = filtered_log(log, tmp_path / "nocloud.mcap", ("/velodyne_points",))
+def test_missing_cloud_with_record_imgs_and_pc_names_the_option(tmp_path, small_log):
+    no_cloud = filtered_log(small_log, tmp_path / "nocloud.mcap", ("/velodyne_points",))
     with pytest.raises(ReplayInputError, match="record_imgs_and_pc.*--cloud-topic"):
         replay([no_cloud], tmp_path / "ws")
     assert not (tmp_path / "ws").exists()
 
 
-def test_explicit_topic_that_is_not_in_the_log_is_named(tmp_path, log):
+def test_explicit_topic_that_is_not_in_the_log_is_named(tmp_path, small_log):
     with pytest.raises(TopicError, match="'/nope'.*--scan-topic"):
-        replay([log], tmp_path / "ws", options=ReplayOptions(topics=TopicChoice(scan="/nope")))
+        replay([small_log], tmp_path / "ws", options=ReplayOptions(topics=TopicChoice(scan="/nope")))
     assert not (tmp_path / "ws").exists()
 
 
-def test_existing_workspace_is_not_replaced_without_force(tmp_path_factory, tmp_path):
+def test_existing_workspace_is_not_replaced_without_force(small_log, replayed_small, tmp_path):
     import shutil
     ws = tmp_path / "ws"
-    shutil.copytree(replayed_small(tmp_path_factory), ws)
+    shutil.copytree(replayed_small, ws)
     before = sha(ws / "mapmanager.db")
     with pytest.raises(OverwriteError, match="--force"):
-        replay([small_log(tmp_path_factory)], ws)
+        replay([small_log], ws)
     assert sha(ws / "mapmanager.db") == before
 
 
-def test_newer_schema_is_refused_and_nothing_changes(tmp_path_factory, tmp_path):
+def test_newer_schema_is_refused_and_nothing_changes(small_log, replayed_small, tmp_path):
     import shutil
     ws = tmp_path / "ws"
-    shutil.copytree(replayed_small(tmp_path_factory), ws)
+    shutil.copytree(replayed_small, ws)
     con = sqlite3.connect(ws / "mapmanager.db")
     con.execute("PRAGMA user_version=99")
     con.close()
     before = {p.name: sha(p) for p in ws.iterdir() if p.is_file()}
     with pytest.raises(SchemaError, match="newer"):
-        replay([small_log(tmp_path_factory)], ws, options=ReplayOptions(resume=True))
+        replay([small_log], ws, options=ReplayOptions(resume=True))
     with pytest.raises(SchemaError, match="newer"):
-        replay([small_log(tmp_path_factory)], ws, options=ReplayOptions(on_map=0))
+        replay([small_log], ws, options=ReplayOptions(on_map=0))
     after = {p.name: sha(p) for p in ws.iterdir() if p.is_file()}
     for name in ("mapmanager.db", "map_0.db", "map_1.db"):
         assert after[name] == before[name]
@@ -187,23 +121,23 @@ def test_newer_schema_is_refused_and_nothing_changes(tmp_path_factory, tmp_path)
     assert not wal.exists() or wal.stat().st_size == 0
 
 
-def test_corrupt_workspace_is_refused_and_nothing_changes(tmp_path_factory, tmp_path):
+def test_corrupt_workspace_is_refused_and_nothing_changes(small_log, tmp_path):
     ws = tmp_path / "ws"
     ws.mkdir()
     (ws / "mapmanager.db").write_bytes(b"SQLite format 3\x00" + b"\x13" * 3000)
     before = sha(ws / "mapmanager.db")
     with pytest.raises(SchemaError):
-        replay([small_log(tmp_path_factory)], ws, options=ReplayOptions(resume=True))
+        replay([small_log], ws, options=ReplayOptions(resume=True))
     assert sha(ws / "mapmanager.db") == before
 
 
-def test_second_writer_is_refused(tmp_path_factory, tmp_path):
+def test_second_writer_is_refused(small_log, replayed_small, tmp_path):
     import shutil
     ws = tmp_path / "ws"
-    shutil.copytree(replayed_small(tmp_path_factory), ws)
+    shutil.copytree(replayed_small, ws)
     with Workspace.open(ws):
         with pytest.raises(WorkspaceLockedError, match="in use"):
-            replay([small_log(tmp_path_factory)], ws, options=ReplayOptions(force=True))
+            replay([small_log], ws, options=ReplayOptions(force=True))
 
 
 def test_config_keys_of_the_seed_reach_the_stages(tmp_path):
@@ -224,7 +158,7 @@ def test_config_keys_of_the_seed_reach_the_stages(tmp_path):
         load_config(f)
 
 
-def test_a_high_range_threshold_makes_the_yard_indoor(tmp_path, log):
+def test_a_high_range_threshold_makes_the_yard_indoor(tmp_path, small_log):
     """The configuration follows range_thr (the seed's parameter), not a fixed answer."""
-    r = replay([log], tmp_path / "ws", config=load_config(values={"range_thr": 40.0}))
+    r = replay([small_log], tmp_path / "ws", config=load_config(values={"range_thr": 40.0}))
     assert [c["profile"] for c in r.configurations] == ["indoor", "indoor"]

@@ -6,16 +6,14 @@ import pytest
 from mapmgr.replay import ReplayOptions, replay
 from mapmgr.statemachine import StateMachineError
 from mapmgr.store import Workspace
-from tests.test_replay import small_log
 
 
-def test_commands_set_a_candidate_and_a_link_point(tmp_path_factory, tmp_path):
-    log = small_log(tmp_path_factory)
+def test_commands_set_a_candidate_and_a_link_point(small_log, tmp_path):
     cmds = tmp_path / "cmds.csv"
     # standing before the door 4.9..7.4 s, the crossing at about 8.9 s (see the world's route)
     cmds.write_text("log_time_s,action\n1700000006.0,set_linkpoint_candidate\n"
                     "1700000006.5,save_linkpoint_rear_img\n1700000011.0,set_linkpoint\n")
-    r = replay([log], tmp_path / "ws", options=ReplayOptions(mode="manual", commands_file=cmds))
+    r = replay([small_log], tmp_path / "ws", options=ReplayOptions(mode="manual", commands_file=cmds))
     assert [m["profile"] for m in r.maps] == ["indoor", "outdoor"]
     assert r.link_points == 1 and r.candidates_open == 1
     with Workspace.open(tmp_path / "ws", writable=False) as ws:
@@ -28,22 +26,21 @@ def test_commands_set_a_candidate_and_a_link_point(tmp_path_factory, tmp_path):
         assert ws.images("link_point", lp.lp_id, "rear")[0].stamp_ns < 1700000007_000000000
 
 
-def test_a_command_outside_mapping_names_its_line(tmp_path_factory, tmp_path):
+def test_a_command_outside_mapping_names_its_line(small_log, tmp_path):
     cmds = tmp_path / "cmds.yaml"
     cmds.write_text("- {log_time_s: 1700000000.5, action: set_linkpoint}\n")
     with pytest.raises(StateMachineError, match="cmds.yaml:1"):
-        replay([small_log(tmp_path_factory)], tmp_path / "ws", options=ReplayOptions(mode="manual", commands_file=cmds))
+        replay([small_log], tmp_path / "ws", options=ReplayOptions(mode="manual", commands_file=cmds))
 
 
-def test_mapping_on_an_old_map_continues_it(tmp_path_factory, tmp_path):
+def test_mapping_on_an_old_map_continues_it(small_log, replayed_small, tmp_path):
     """--on-map: a second log continues map 0 (its SLAM database grows; no map is started for it)."""
     import shutil
     import sqlite3
-    from tests.test_replay import replayed_small
     ws = tmp_path / "ws"
-    shutil.copytree(replayed_small(tmp_path_factory), ws)
+    shutil.copytree(replayed_small, ws)
     nodes_before = sqlite3.connect(ws / "map_0.db").execute("SELECT COUNT(*) FROM nodes").fetchone()[0]
-    r = replay([small_log(tmp_path_factory)], ws, options=ReplayOptions(on_map=0))
+    r = replay([small_log], ws, options=ReplayOptions(on_map=0))
     assert r.run_id == 2 and all(c["map_id"] >= 2 for c in r.configurations)  # map 0 is not started anew
     with Workspace.open(ws, writable=False) as w:
         run2 = w.runs()[1]
@@ -54,4 +51,4 @@ def test_mapping_on_an_old_map_continues_it(tmp_path_factory, tmp_path):
     assert nodes_after > nodes_before
     from mapmgr.replay import ReplayError
     with pytest.raises(ReplayError, match="no such map"):
-        replay([small_log(tmp_path_factory)], ws, options=ReplayOptions(on_map=9))
+        replay([small_log], ws, options=ReplayOptions(on_map=9))

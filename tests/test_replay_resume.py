@@ -14,7 +14,6 @@ import pytest
 
 from mapmgr.config import load_config
 from mapmgr.replay import ReplayError, ReplayOptions, replay
-from tests.test_replay import replayed_small, small_log
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -57,13 +56,11 @@ def start_cli_replay(log: Path, ws: Path) -> subprocess.Popen:
 
 
 @pytest.mark.parametrize("fraction", [0.3, 0.7])  # in the first map; after the door (a map db written)
-def test_sigkill_mid_replay_then_resume_equals_an_uninterrupted_run(tmp_path_factory, tmp_path, fraction):
-    log = small_log(tmp_path_factory)
-    reference = replayed_small(tmp_path_factory)
-    total = n_events(reference / "mapmanager.db")
+def test_sigkill_mid_replay_then_resume_equals_an_uninterrupted_run(small_log, replayed_small, tmp_path, fraction):
+    total = n_events(replayed_small / "mapmanager.db")
     target = max(2, int(total * fraction))
     ws = tmp_path / "ws"
-    proc = start_cli_replay(log, ws)
+    proc = start_cli_replay(small_log, ws)
     deadline = time.monotonic() + 120
     while n_events(ws / "mapmanager.db") < target and proc.poll() is None and time.monotonic() < deadline:
         time.sleep(0.02)
@@ -72,28 +69,28 @@ def test_sigkill_mid_replay_then_resume_equals_an_uninterrupted_run(tmp_path_fac
     proc.wait()
     killed_at = n_events(ws / "mapmanager.db")
     assert 0 < killed_at < total
-    r = replay([log], ws, options=ReplayOptions(resume=True))
+    r = replay([small_log], ws, options=ReplayOptions(resume=True))
     assert r.events_skipped == killed_at
     assert r.events_written == total - killed_at
-    assert workspace_dump(ws) == workspace_dump(reference)
+    assert workspace_dump(ws) == workspace_dump(replayed_small)
 
 
-def test_resume_with_another_configuration_is_refused(tmp_path_factory, tmp_path):
+def test_resume_with_another_configuration_is_refused(small_log, replayed_small, tmp_path):
     import shutil
     ws = tmp_path / "ws"
-    shutil.copytree(replayed_small(tmp_path_factory), ws)
+    shutil.copytree(replayed_small, ws)
     con = sqlite3.connect(ws / "mapmanager.db")  # make it look interrupted: drop the final event
     con.execute("DELETE FROM events WHERE kind='EndOfLog'")
     con.commit()
     con.close()
     with pytest.raises(ReplayError, match="another configuration or log"):
-        replay([small_log(tmp_path_factory)], ws, config=load_config(values={"range_thr": 12.0}),
+        replay([small_log], ws, config=load_config(values={"range_thr": 12.0}),
                options=ReplayOptions(resume=True))
 
 
-def test_resume_of_a_finished_run_is_refused(tmp_path_factory, tmp_path):
+def test_resume_of_a_finished_run_is_refused(small_log, replayed_small, tmp_path):
     import shutil
     ws = tmp_path / "ws"
-    shutil.copytree(replayed_small(tmp_path_factory), ws)
+    shutil.copytree(replayed_small, ws)
     with pytest.raises(ReplayError, match="complete"):
-        replay([small_log(tmp_path_factory)], ws, options=ReplayOptions(resume=True))
+        replay([small_log], ws, options=ReplayOptions(resume=True))

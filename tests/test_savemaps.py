@@ -15,13 +15,13 @@ from mapmgr.evaluation.simtruth import _ground_truth, _truth_series
 from mapmgr.savemaps import SaveMapsError, save_maps
 from mapmgr.store import Workspace
 from readers.core.geometry import se2_compose
-from tests.test_replay import ROOM_WALLS, replayed_small, small_log
+from tests.support.small_world import ROOM_WALLS
 
 
 @pytest.fixture()
-def ws(tmp_path_factory, tmp_path):
+def ws(replayed_small, tmp_path):
     dst = tmp_path / "ws"
-    shutil.copytree(replayed_small(tmp_path_factory), dst)
+    shutil.copytree(replayed_small, dst)
     return dst
 
 
@@ -58,7 +58,7 @@ def test_nav2_profile_and_no_silent_overwrite(ws):
         save_maps(ws, save_map, map_profile="ros2")
 
 
-def test_the_rooms_walls_are_where_the_world_has_them(tmp_path_factory, ws):
+def test_the_rooms_walls_are_where_the_world_has_them(small_log, ws):
     """Occupied cells of map 0 (the room), taken to the world by the true pose of the map's
     origin, lie on the room's walls (the desk and the yard seen through the door excepted)."""
     save_maps(ws, save_map)
@@ -67,7 +67,7 @@ def test_the_rooms_walls_are_where_the_world_has_them(tmp_path_factory, ws):
     xy = np.column_stack(((cols + 0.5) * m.resolution_m + m.origin[0], (rows + 0.5) * m.resolution_m + m.origin[1]))
     with Workspace.open(ws, writable=False) as w:
         t0 = w.maps()[0].created_log_time_ns
-    stamps, poses, mounts = _ground_truth([small_log(tmp_path_factory)])
+    stamps, poses, mounts = _ground_truth([small_log])
     T = se2_compose(_truth_series(stamps, poses).at(t0), mounts["laser"])  # the laser at map 0's first scan
     c, s = np.cos(T[2]), np.sin(T[2])
     world = xy @ np.array([[c, s], [-s, c]]) + T[:2]

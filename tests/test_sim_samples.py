@@ -11,7 +11,7 @@ import yaml
 from mcap.reader import make_reader
 
 from readers.sim import load_world
-from tests.conftest import REPO, SAMPLE_LOGS
+from tests.support.paths import REPO
 
 EXPECTED_CROSSINGS = {  # from the route comments in the world files, written by hand
     "campus": [("d_hs", "hall_a", "yard_south"), ("d_sl", "yard_south", "lab_b"),
@@ -27,8 +27,8 @@ TOPIC_OF = {"lidar": "/velodyne_points", "laser": "/scan", "front_camera": "/fro
             "ground_truth": "/ground_truth/odom"}
 
 
-def test_sample_logs_stay_under_40_mb():
-    files = [p for p in SAMPLE_LOGS.rglob("*") if p.is_file() and "__pycache__" not in p.parts]
+def test_sample_logs_stay_under_40_mb(sample_logs):
+    files = [p for p in sample_logs.rglob("*") if p.is_file() and "__pycache__" not in p.parts]
     assert sum(p.stat().st_size for p in files) < 40_000_000
 
 
@@ -43,9 +43,9 @@ def _channels(path):
 
 
 @pytest.mark.parametrize("name", ["campus", "corridor"])
-def test_every_sensor_topic_at_the_rate_the_world_declares(name):
-    declared = yaml.safe_load((SAMPLE_LOGS / f"{name}.yaml").read_text())["sensors"]
-    summary, times = _channels(SAMPLE_LOGS / f"{name}.mcap")
+def test_every_sensor_topic_at_the_rate_the_world_declares(name, sample_logs):
+    declared = yaml.safe_load((sample_logs / f"{name}.yaml").read_text())["sensors"]
+    summary, times = _channels(sample_logs / f"{name}.mcap")
     assert set(times) == set(TOPIC_OF.values()) | {"/tf", "/tf_static"}
     for sensor, topic in TOPIC_OF.items():
         t = np.array(times[topic]) * 1e-9
@@ -55,15 +55,15 @@ def test_every_sensor_topic_at_the_rate_the_world_declares(name):
 
 
 @pytest.mark.parametrize("name", ["campus", "corridor"])
-def test_truth_holds_every_door_crossing_at_the_true_pose(name):
-    doc = json.loads((SAMPLE_LOGS / f"{name}.truth.json").read_text())
+def test_truth_holds_every_door_crossing_at_the_true_pose(name, sample_logs):
+    doc = json.loads((sample_logs / f"{name}.truth.json").read_text())
     got = [(c["door"], c["from_area"], c["to_area"]) for c in doc["door_crossings"]]
     assert got == EXPECTED_CROSSINGS[name]
     from rosbags.highlevel import AnyReader
     from rosbags.typesys import Stores, get_typestore
 
     xy, ts = [], []
-    with AnyReader([SAMPLE_LOGS / f"{name}.mcap"], default_typestore=get_typestore(Stores.ROS2_HUMBLE)) as r:
+    with AnyReader([sample_logs / f"{name}.mcap"], default_typestore=get_typestore(Stores.ROS2_HUMBLE)) as r:
         conns = [c for c in r.connections if c.topic == "/ground_truth/odom"]
         for c, t, raw in r.messages(connections=conns):
             m = r.deserialize(raw, c.msgtype)
@@ -83,8 +83,8 @@ def test_truth_holds_every_door_crossing_at_the_true_pose(name):
         x[2] for x in EXPECTED_CROSSINGS[name]]
 
 
-def test_campus_truth_has_the_fig1_loop_and_the_revisit():
-    doc = json.loads((SAMPLE_LOGS / "campus.truth.json").read_text())
+def test_campus_truth_has_the_fig1_loop_and_the_revisit(sample_logs):
+    doc = json.loads((sample_logs / "campus.truth.json").read_text())
     assert [(r["area"], r["door"], r["kind"]) for r in doc["revisits"]] == [
         ("hall_a", "d_nh", "loop"), ("yard_south", "d_hs", "same_door")]
     assert {a: v["kind"] for a, v in doc["areas"].items()} == {
@@ -93,29 +93,29 @@ def test_campus_truth_has_the_fig1_loop_and_the_revisit():
     assert ("d_nh", False) in stands and ("d_ln", True) in stands
 
 
-def test_corridor_world_has_the_hard_doors_and_people():
-    w = load_world(SAMPLE_LOGS / "corridor.yaml")
+def test_corridor_world_has_the_hard_doors_and_people(sample_logs):
+    w = load_world(sample_logs / "corridor.yaml")
     kinds = {d.id: (d.kind, d.state) for d in w.doors}
     assert kinds["d_meet"] == ("glass", "open") and kinds["d_o2"] == ("perpendicular_wall", "open")
     assert ("ordinary", "closed") in kinds.values() and len(w.spec.people) >= 2
 
 
 @pytest.mark.slow
-def test_regeneration_reproduces_the_committed_logs():
-    proc = subprocess.run([sys.executable, str(SAMPLE_LOGS / "regenerate.py"), "--check"],
+def test_regeneration_reproduces_the_committed_logs(sample_logs):
+    proc = subprocess.run([sys.executable, str(sample_logs / "regenerate.py"), "--check"],
                           cwd=REPO, capture_output=True, text=True, timeout=900)
     assert proc.returncode == 0, proc.stderr
 
 
 @pytest.mark.parametrize("name", ["campus", "corridor"])
-def test_readme_info_command_lists_every_sensor_topic(name, capsys):
+def test_readme_info_command_lists_every_sensor_topic(name, capsys, sample_logs):
     from cli.main import main
 
     try:
-        main(["info", str(SAMPLE_LOGS / f"{name}.mcap")])
+        main(["info", str(sample_logs / f"{name}.mcap")])
     except SystemExit as e:
         assert e.code in (0, None)
     out = capsys.readouterr().out
     for topic in [*TOPIC_OF.values(), "/tf", "/tf_static"]:
         assert topic in out
-    assert f"sample_logs/{name}.mcap" in (SAMPLE_LOGS / "README.md").read_text()
+    assert f"sample_logs/{name}.mcap" in (sample_logs / "README.md").read_text()

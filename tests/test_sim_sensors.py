@@ -14,7 +14,6 @@ from readers.sim.config import CameraConfig
 from readers.sim.examples import box_room, two_rooms, write_world
 from readers.sim.sensors import render_image
 from readers.sim.textures import TextureBank
-from tests.conftest import SAMPLE_LOGS
 
 
 def _box_distances(x0, y0, angles, w, h):
@@ -138,8 +137,8 @@ def _render(world, bank, pose, seed, t_s=0.0):
 
 
 @pytest.fixture(scope="module")
-def campus():
-    w = load_world(SAMPLE_LOGS / "campus.yaml")
+def campus(sample_logs):
+    w = load_world(sample_logs / "campus.yaml")
     return w, TextureBank(w.seed, w.textures)
 
 
@@ -171,8 +170,8 @@ def test_one_place_on_two_visits_matches_far_better_than_two_places(campus):
     assert same > 5 * _good_matches(first, other_wall)
 
 
-def test_glass_sidelights_partly_return_and_partly_pass():
-    w = load_world(SAMPLE_LOGS / "corridor.yaml")
+def test_glass_sidelights_partly_return_and_partly_pass(sample_logs):
+    w = load_world(sample_logs / "corridor.yaml")
     cfg = LaserConfig(range_noise_m=0.0, dropout_prob=0.0, fov_deg=120.0, increment_deg=0.1)
     pose = np.array([24.0, 1.2, -np.pi / 2])  # in front of the glass door, facing it
     angles = pose[2] + np.deg2rad(-60 + 0.1 * np.arange(1201))

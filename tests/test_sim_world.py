@@ -11,7 +11,6 @@ from cli.main import main
 from readers.core.errors import MapmgrError
 from readers.sim import World, WorldError, load_world, sniff
 from readers.sim.examples import box_room, two_rooms, write_world
-from tests.conftest import SAMPLE_LOGS
 
 
 def _world(d):
@@ -139,7 +138,7 @@ def test_load_world_bad_yaml_and_missing_file(tmp_path):
         load_world(tmp_path / "missing.yaml")
 
 
-def test_sniff_looks_at_content_not_name(tmp_path):
+def test_sniff_looks_at_content_not_name(tmp_path, sample_logs):
     w = write_world(two_rooms(), tmp_path / "world.txt")
     assert sniff(w)
     other = tmp_path / "config.yaml"
@@ -148,7 +147,7 @@ def test_sniff_looks_at_content_not_name(tmp_path):
     binary = tmp_path / "x.yaml"
     binary.write_bytes(b"\x00\x01areas route")
     assert not sniff(binary)
-    assert sniff(SAMPLE_LOGS / "campus.yaml")
+    assert sniff(sample_logs / "campus.yaml")
 
 
 def test_world_api_areas_doors_outlines():
@@ -173,8 +172,8 @@ def test_free_space_polygons_hold_obstacles_as_holes():
     assert centres == [(1.5, 4.5), (7.0, 4.0)]
 
 
-def test_campus_sample_world_has_the_fig1_structure():
-    w = load_world(SAMPLE_LOGS / "campus.yaml")
+def test_campus_sample_world_has_the_fig1_structure(sample_logs):
+    w = load_world(sample_logs / "campus.yaml")
     kinds = sorted(a.kind for a in w.areas)
     assert kinds == ["indoor", "indoor", "outdoor", "outdoor"]
     assert len(w.doors) == 4
