@@ -1,0 +1,20 @@
+# The project's own CI suite: SLAM over the two committed sample logs, measured against the
+# simulator's /ground_truth/odom.  Run: mapmgr eval suite sample_logs/suite.yaml --workers 2
+name: sample-logs
+cases:
+  - name: corridor-slam
+    log: corridor.mcap
+    pipeline: slam
+    truth: {topic: /ground_truth/odom}
+    metrics:
+      ape: {alignment: se2, max: {translation_m.rmse: 0.4}}
+      rpe: {delta: 1, delta_unit: m, max: {translation_m.rmse: 0.25, rotation_rad.rmse: 0.1}}
+      slam: {min: {posed: 500}}
+  - name: campus-slam
+    log: campus.mcap
+    pipeline: slam
+    truth: {topic: /ground_truth/odom}
+    metrics:
+      ape: {alignment: se2, max: {translation_m.rmse: 0.4}}
+      rpe: {delta: 1, delta_unit: m, max: {translation_m.rmse: 0.25, rotation_rad.rmse: 0.1}}
+      slam: {min: {posed: 500}}
