@@ -9,7 +9,7 @@ import click
 
 from exporters.eval_report import refuse_overwrite, write_json, write_junit
 from exporters.trajectory import read_tum
-from mapmgr.evaluation.suite import CaseResult, load_suite, run_suite
+from mapmgr.evaluation.suite import CaseResult, load_suite, run_suite, run_suite_on_dask
 from mapmgr.evaluation.relations import evaluate_relations, load_relations
 from mapmgr.evaluation.trajectory import Trajectory2D
 
@@ -69,10 +69,13 @@ def _case_line(c: CaseResult) -> str:
 @click.argument("suite_file", type=click.Path(dir_okay=False))
 @click.option("--workers", type=click.IntRange(min=1), default=1, show_default=True,
               help="Cases run in parallel on this many local processes.")
+@click.option("--scheduler", metavar="ADDRESS",
+              help="Run the cases on this existing Dask distributed scheduler (e.g. tcp://host:8786) "
+                   "instead of local processes; its workers must see the suite's files at the same paths.")
 @click.option("--json", "json_path", type=click.Path(dir_okay=False), help="Write every figure here (JSON).")
 @click.option("--junit", "junit_path", type=click.Path(dir_okay=False),
               help="Write JUnit XML here: one test case per case and threshold.")
-def suite(suite_file, workers, json_path, junit_path):
+def suite(suite_file, workers, scheduler, json_path, junit_path):
     """Run the evaluation suite SUITE_FILE (YAML; see mapmgr.evaluation.suite): every case's
     pipeline, its metrics against its truth, its thresholds. Exit 1 when a threshold fails or a
     case crashes, 2 on bad input (checked before anything runs).
@@ -80,13 +83,20 @@ def suite(suite_file, workers, json_path, junit_path):
     \b
     Example:
       mapmgr eval suite sample_logs/suite.yaml --workers 2 --json eval.json --junit eval.xml
+      mapmgr eval suite sample_logs/suite.yaml --scheduler tcp://10.0.0.5:8786 --junit eval.xml
     """
     s = load_suite(suite_file)
     for p in (json_path, junit_path):
         if p is not None:
             refuse_overwrite(Path(p))
-    click.echo(f"suite {s.name}: {len(s.cases)} cases on {workers} worker(s)", err=True)
-    result = run_suite(s, workers, on_result=lambda c: click.echo(_case_line(c), err=True))
+
+    def progress(c: CaseResult) -> None:
+        click.echo(_case_line(c), err=True)
+
+    click.echo(f"suite {s.name}: {len(s.cases)} cases on "
+               f"{'Dask scheduler ' + scheduler if scheduler else str(workers) + ' worker(s)'}", err=True)
+    result = (run_suite_on_dask(s, scheduler, on_result=progress) if scheduler else
+              run_suite(s, workers, on_result=progress))
     click.echo(f"{'status':7s} {'case':28s} {'time':>9s}  thresholds")
     for c in result.cases:
         click.echo(_case_line(c))

@@ -171,3 +171,24 @@ def test_sample_suite_passes_through_the_command(tmp_path):
         assert 0 < c["figures"]["ape"]["translation_m.rmse"] < 0.4
     ts = ET.parse(tmp_path / "s.xml").getroot().find("testsuite")
     assert ts.get("tests") == "8" and ts.get("failures") == "0" and ts.get("errors") == "0"
+
+
+def test_dask_local_cluster_gives_the_local_pool_figures(fast_runs, tmp_path):
+    """A real Dask LocalCluster on loopback (two worker processes) runs the suite through
+    ``--scheduler``'s library call, with the figures of the local process pool."""
+    distributed = pytest.importorskip("distributed")
+    from mapmgr.evaluation.suite import run_suite_on_dask
+    suite, local, _ = fast_runs
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                  dashboard_address=None) as cluster:
+        r = run_suite_on_dask(suite, cluster.scheduler_address)
+    assert r.workers == 2
+    assert [(c.name, c.status, c.figures) for c in r.cases] == [(c.name, c.status, c.figures) for c in local.cases]
+
+
+def test_unreachable_scheduler_is_bad_input(tmp_path):
+    pytest.importorskip("distributed")
+    from mapmgr.evaluation.suite import run_suite_on_dask
+    suite = load_suite(_write(tmp_path, FAST_SUITE))
+    with pytest.raises(SuiteError, match=r"cannot reach the Dask scheduler at tcp://127.0.0.1:9 within 2 s"):
+        run_suite_on_dask(suite, "tcp://127.0.0.1:9", timeout_s=2)

@@ -33,7 +33,9 @@ below ``min``):
 
 ``load_suite`` checks the whole file before anything runs (unknown keys name the valid ones,
 every missing file is listed at once); ``run_suite`` runs the cases on a process pool and gives
-the same figures whatever the number of workers (timing is kept apart, in ``wall_s``).
+the same figures whatever the number of workers (timing is kept apart, in ``wall_s``);
+``run_suite_on_dask`` runs them on an existing Dask distributed cluster (PyPI ``distributed``),
+whose workers must be able to import mapmgr and read the suite's files at the same paths.
 """
 from __future__ import annotations
 
@@ -339,3 +341,23 @@ def run_suite(suite: Suite, workers: int = 1, *, on_result: Callable[[CaseResult
             pool.shutdown(wait=not interrupted, cancel_futures=True)
     cases = tuple(done[c.name] for c in suite.cases if c.name in done)
     return SuiteResult(suite, cases, workers, time.perf_counter() - t0, interrupted)
+
+
+def run_suite_on_dask(suite: Suite, address: str, *, timeout_s: float = 10.0,
+                      on_result: Callable[[CaseResult], None] | None = None) -> SuiteResult:
+    """``run_suite`` on the Dask scheduler at ``address`` (e.g. tcp://127.0.0.1:8786): each case
+    one task (never merged: ``pure=False``); ``workers`` in the result is the cluster's count."""
+    try:
+        from distributed import Client
+    except ImportError:
+        raise SuiteError("a Dask scheduler needs PyPI 'distributed' (pip install distributed)") from None
+    try:
+        client = Client(address, timeout=timeout_s, set_as_default=False)
+    except (OSError, TimeoutError, ValueError) as e:
+        raise SuiteError(f"cannot reach the Dask scheduler at {address} within {timeout_s:g} s "
+                         f"({type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}); "
+                         "check the address and that the scheduler runs") from None
+    with client:
+        n = max(1, len(client.scheduler_info().get("workers", {})))
+        r = run_suite(suite, n, on_result=on_result, executor=client.get_executor(pure=False))
+    return dataclasses.replace(r, workers=n)
