@@ -128,6 +128,8 @@ def test_json_and_junit_reports(fast_runs, tmp_path):
     ("cases:\n  - name: a\n    log: {log}\n    metrics: {{ape: {{}}}}\n", r"ape and rpe need a 'truth'"),
     ("cases:\n  - name: a\n    log: {log}\n  - name: a\n    log: {log}\n", r"repeated: a"),
     ("cases: []\n", r"'cases' must be a non-empty list"),
+    ("cases:\n  - name: a\n    log: {log}\n    pose_source: odm\n", r"case 'a'.pose_source: 'odm'; did you mean 'odom'\?"),
+    ("cases:\n  - name: a\n    log: {log}\n    pipeline: replai\n", r"case 'a'.pipeline: 'replai'; known: slam"),
     ("nmae: x\ncases: []\n", r"unknown key 'nmae'; did you mean 'name'\?"),
 ])
 def test_bad_suites_name_the_bad_key(tmp_path, text, match):

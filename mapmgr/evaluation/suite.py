@@ -54,6 +54,7 @@ from mapmgr.evaluation.errors import EvaluationError
 from mapmgr.evaluation.relations import ErrorStats, evaluate_relations, load_relations
 from mapmgr.evaluation.trajectory import Trajectory2D
 from mapmgr.slam.config import SlamConfig, profile_config
+from mapmgr.slam.pipeline import POSE_SOURCES
 from mapmgr.slam.slamlog import slam_log
 from readers.core.config import ConfigError, load_yaml, overlay, suggest
 from readers.open import open_log
@@ -213,6 +214,9 @@ def _case(spec, i: int, base: Path, missing: list[str]) -> Case:
     pipeline = spec.get("pipeline", "slam")
     if pipeline not in PIPELINES:
         raise SuiteError(f"{where}.pipeline: {pipeline!r}{suggest(pipeline, PIPELINES, 'known')}")
+    pose_source = str(spec.get("pose_source", "slam"))
+    if pose_source not in POSE_SOURCES[:3] and not (pose_source.startswith("tf:") and len(pose_source) > 3):
+        raise SuiteError(f"{where}.pose_source: {pose_source!r}{suggest(pose_source, POSE_SOURCES, 'known')}")
     try:
         cfg = overlay(profile_config(str(spec.get("profile", "indoor"))), spec.get("config"), f"{where}.config")
     except ConfigError as e:
@@ -224,7 +228,7 @@ def _case(spec, i: int, base: Path, missing: list[str]) -> Case:
     metrics, thresholds = _metrics(spec.get("metrics", {}), f"{where}.metrics", base, missing)
     if not truth and ({"ape", "rpe"} & set(metrics)):
         raise SuiteError(f"{where}: ape and rpe need a 'truth' (topic or tum)")
-    return Case(name, log, spec.get("seed"), pipeline, str(spec.get("pose_source", "slam")), cfg,
+    return Case(name, log, spec.get("seed"), pipeline, pose_source, cfg,
                 truth.get("topic"), tum, metrics, tuple(thresholds))
 
 
