@@ -18,3 +18,9 @@ cases:
       ape: {alignment: se2, max: {translation_m.rmse: 0.4}}
       rpe: {delta: 1, delta_unit: m, max: {translation_m.rmse: 0.25, rotation_rad.rmse: 0.1}}
       slam: {min: {posed: 500}}
+  - name: corridor-replay
+    log: corridor.mcap
+    pipeline: replay
+    truth: {simulator: corridor.truth.json}
+    metrics:
+      replay_truth: {min: {maps_ok: 1, link_points_ok: 1, lp_error_ok: 1, tracker_inside_3sigma: 0.9}}

@@ -129,7 +129,13 @@ def test_json_and_junit_reports(fast_runs, tmp_path):
     ("cases:\n  - name: a\n    log: {log}\n  - name: a\n    log: {log}\n", r"repeated: a"),
     ("cases: []\n", r"'cases' must be a non-empty list"),
     ("cases:\n  - name: a\n    log: {log}\n    pose_source: odm\n", r"case 'a'.pose_source: 'odm'; did you mean 'odom'\?"),
-    ("cases:\n  - name: a\n    log: {log}\n    pipeline: replai\n", r"case 'a'.pipeline: 'replai'; known: slam"),
+    ("cases:\n  - name: a\n    log: {log}\n    pipeline: replai\n", r"case 'a'.pipeline: 'replai'; did you mean 'replay'\?"),
+    ("cases:\n  - name: a\n    log: {log}\n    pipeline: replay\n    metrics: {{ape: {{}}}}\n",
+     r"metric\(s\) ape not measured by pipeline 'replay'; it measures replay_truth"),
+    ("cases:\n  - name: a\n    log: {log}\n    pipeline: replay\n    metrics: {{replay_truth: {{}}}}\n",
+     r"replay_truth needs 'truth: \{simulator: NAME.truth.json\}'"),
+    ("cases:\n  - name: a\n    log: {log}\n    pipeline: replay\n    config: {{detectr: {{}}}}\n",
+     r"case 'a'.config: .*unknown key 'detectr'"),
     ("nmae: x\ncases: []\n", r"unknown key 'nmae'; did you mean 'name'\?"),
 ])
 def test_bad_suites_name_the_bad_key(tmp_path, text, match):
@@ -167,12 +173,16 @@ def test_sample_suite_passes_through_the_command(tmp_path):
                 "--junit", tmp_path / "s.xml")
     assert r.returncode == 0, r.stdout + r.stderr
     d = json.loads((tmp_path / "s.json").read_text())
-    assert [c["name"] for c in d["cases"]] == ["corridor-slam", "campus-slam"]
-    for c in d["cases"]:
-        assert c["status"] == "passed" and c["figures"]["slam"]["loop_closures"] >= 1
+    assert [c["name"] for c in d["cases"]] == ["corridor-slam", "campus-slam", "corridor-replay"]
+    assert all(c["status"] == "passed" for c in d["cases"]), d["cases"]
+    for c in d["cases"][:2]:
+        assert c["figures"]["slam"]["loop_closures"] >= 1
         assert 0 < c["figures"]["ape"]["translation_m.rmse"] < 0.4
+    # the corridor's truth: one map per area driven through, a link point per door crossed
+    rt = d["cases"][2]["figures"]["replay_truth"]
+    assert rt["maps"] >= 2 and rt["link_points"] >= 1 and rt["maps_ok"] == rt["link_points_ok"] == 1
     ts = ET.parse(tmp_path / "s.xml").getroot().find("testsuite")
-    assert ts.get("tests") == "8" and ts.get("failures") == "0" and ts.get("errors") == "0"
+    assert ts.get("tests") == "12" and ts.get("failures") == "0" and ts.get("errors") == "0"
 
 
 def test_dask_local_cluster_gives_the_local_pool_figures(fast_runs, tmp_path):

@@ -8,11 +8,18 @@ A suite file (YAML; paths relative to the file)::
         log: corridor.mcap       # a log file, or
         # world: corridor.yaml   # a simulator world file, with
         # seed: 7                #   the seed it is simulated with (optional)
-        pipeline: slam           # the only pipeline so far
-        pose_source: slam        # slam (default), odom, log, tf:PARENT -- as ``mapmgr slam``
-        profile: indoor          # the SLAM profile the overrides apply to (default indoor)
-        config: {matcher: {max_iterations: 20}}   # SlamConfig overrides (typed; unknown keys fail)
+        pipeline: slam           # slam (default) or replay
+        pose_source: slam        # slam only: slam (default), odom, log, tf:PARENT, as ``mapmgr slam``
+        profile: indoor          # slam only: the SLAM profile the overrides apply to (default indoor)
+        config: {matcher: {max_iterations: 20}}   # overrides of the pipeline's typed config
         truth: {topic: /ground_truth/odom}        # or {tum: truth.tum}: the reference trajectory
+      - name: campus-replay
+        log: campus.mcap
+        pipeline: replay         # the Map Manager into a temporary workspace (mapmgr.replay)
+        config: {}               # overrides of mapmgr's effective config (as ``mapmgr replay``)
+        truth: {simulator: campus.truth.json}     # the simulator's truth file
+        metrics:
+          replay_truth: {min: {maps_ok: 1, link_points_ok: 1}}
         metrics:
           ape: {alignment: se2, max: {translation_m.rmse: 0.5}}
           rpe: {delta: 1, delta_unit: m, max: {translation_m.rmse: 0.2, rotation_rad.max: 0.3}}
@@ -28,8 +35,12 @@ below ``min``):
 * ``rpe``: as ``ape`` (default alignment none) plus ``delta`` (1) and ``delta_unit`` (frames, m).
 * ``relations``: ``file`` (required), ``offset_s``, ``tolerance_s``: the Kuemmerle relations
   metric; figures ``n_relations``, ``n_used``, ``metric_evaluator.F`` and ``cartographer.F``.
-* ``slam``: figures of the SLAM run: scans, posed, keyframes, loop_closures,
+* ``slam`` (slam pipeline): figures of the SLAM run: scans, posed, keyframes, loop_closures,
   loop_closures_rejected, warnings.
+* ``replay_truth`` (replay pipeline, ``truth: {simulator: ...}``): ``mapmgr.replay_truth.evaluate``
+  of the workspace against the log's /ground_truth/odom and the truth file; figures maps,
+  link_points, maps_ok, link_points_ok, loop_recognised, maps_after_loop, lp_error_max_m,
+  lp_error_ok, tracker_samples, tracker_inside_3sigma, tracker_ok (booleans as 1 / 0).
 
 ``load_suite`` checks the whole file before anything runs (unknown keys name the valid ones,
 every missing file is listed at once); ``run_suite`` runs the cases on a process pool and gives
@@ -40,6 +51,7 @@ whose workers must be able to import mapmgr and read the suite's files at the sa
 from __future__ import annotations
 
 import dataclasses
+import tempfile
 import time
 import traceback
 from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
@@ -49,12 +61,15 @@ from typing import Any, Callable
 
 import numpy as np
 
+from mapmgr.config import load_config
 from mapmgr.evaluation import ape_rpe
 from mapmgr.evaluation.errors import EvaluationError
 from mapmgr.evaluation.relations import ErrorStats, evaluate_relations, load_relations
 from mapmgr.evaluation.trajectory import Trajectory2D
-from mapmgr.slam.config import SlamConfig, profile_config
+from mapmgr.slam.config import profile_config
 from mapmgr.slam.pipeline import POSE_SOURCES
+from mapmgr.replay import replay
+from mapmgr.replay_truth import evaluate as evaluate_replay
 from mapmgr.slam.slamlog import slam_log
 from readers.core.config import ConfigError, load_yaml, overlay, suggest
 from readers.open import open_log
@@ -62,13 +77,15 @@ from readers.records import Odometry
 
 SUITE_KEYS = ("name", "cases")
 CASE_KEYS = ("name", "log", "world", "seed", "pipeline", "pose_source", "profile", "config", "truth", "metrics")
-PIPELINES = ("slam",)
-TRUTH_KEYS = ("topic", "tum")
+PIPELINES = ("slam", "replay")
+TRUTH_KEYS = ("topic", "tum", "simulator")
 _PE_FIGURES = tuple(f"{part}.{s}" for part in ("translation_m", "rotation_rad")
                     for s in ("n", "rmse", "mean", "median", "std", "min", "max", "sse"))
 _REL_FIGURES = ("n_relations", "n_used") + tuple(
     f"{v}.{f.name}" for v in ("metric_evaluator", "cartographer") for f in dataclasses.fields(ErrorStats))
 SLAM_FIGURES = ("scans", "posed", "keyframes", "loop_closures", "loop_closures_rejected", "warnings")
+REPLAY_FIGURES = ("maps", "link_points", "maps_ok", "link_points_ok", "loop_recognised", "maps_after_loop",
+                  "lp_error_max_m", "lp_error_ok", "tracker_samples", "tracker_inside_3sigma", "tracker_ok")
 # metric -> (options with their defaults, figures); None: a required option
 METRICS: dict[str, tuple[dict[str, Any], tuple[str, ...]]] = {
     "ape": ({"alignment": "se2", "max_diff_s": 0.01, "offset_s": 0.0}, _PE_FIGURES),
@@ -76,7 +93,9 @@ METRICS: dict[str, tuple[dict[str, Any], tuple[str, ...]]] = {
             _PE_FIGURES),
     "relations": ({"file": None, "offset_s": 0.0, "tolerance_s": 0.01}, _REL_FIGURES),
     "slam": ({}, SLAM_FIGURES),
+    "replay_truth": ({}, REPLAY_FIGURES),
 }
+PIPELINE_METRICS = {"slam": ("ape", "rpe", "relations", "slam"), "replay": ("replay_truth",)}
 
 
 class SuiteError(EvaluationError):
@@ -105,9 +124,10 @@ class Case:
     seed: int | None
     pipeline: str
     pose_source: str
-    config: SlamConfig
+    config: Any  # SlamConfig (slam) or mapmgr.config.EffectiveConfig (replay)
     truth_topic: str | None
     truth_tum: Path | None
+    truth_simulator: Path | None
     metrics: dict[str, dict[str, Any]]  # metric -> options (defaults filled in)
     thresholds: tuple[Threshold, ...]
 
@@ -217,19 +237,35 @@ def _case(spec, i: int, base: Path, missing: list[str]) -> Case:
     pose_source = str(spec.get("pose_source", "slam"))
     if pose_source not in POSE_SOURCES[:3] and not (pose_source.startswith("tf:") and len(pose_source) > 3):
         raise SuiteError(f"{where}.pose_source: {pose_source!r}{suggest(pose_source, POSE_SOURCES, 'known')}")
-    try:
-        cfg = overlay(profile_config(str(spec.get("profile", "indoor"))), spec.get("config"), f"{where}.config")
-    except ConfigError as e:
-        raise SuiteError(str(e)) from None
+    cfg = _config(pipeline, spec, where)
     truth = _mapping(spec.get("truth", {}), f"{where}.truth", TRUTH_KEYS)
     if len(truth) > 1:
         raise SuiteError(f"{where}.truth: give one of {', '.join(TRUTH_KEYS)}")
-    tum = _path(base, truth["tum"], f"{where}.truth.tum", missing) if "tum" in truth else None
+    tum, sim = (_path(base, truth[k], f"{where}.truth.{k}", missing) if k in truth else None
+                for k in ("tum", "simulator"))
     metrics, thresholds = _metrics(spec.get("metrics", {}), f"{where}.metrics", base, missing)
-    if not truth and ({"ape", "rpe"} & set(metrics)):
+    wrong = sorted(set(metrics) - set(PIPELINE_METRICS[pipeline]))
+    if wrong:
+        raise SuiteError(f"{where}: metric(s) {', '.join(wrong)} not measured by pipeline '{pipeline}'; "
+                         f"it measures {', '.join(PIPELINE_METRICS[pipeline])}")
+    if ({"ape", "rpe"} & set(metrics)) and not ({"topic", "tum"} & set(truth)):
         raise SuiteError(f"{where}: ape and rpe need a 'truth' (topic or tum)")
+    if "replay_truth" in metrics and sim is None:
+        raise SuiteError(f"{where}: replay_truth needs 'truth: {{simulator: NAME.truth.json}}'")
     return Case(name, log, spec.get("seed"), pipeline, pose_source, cfg,
-                truth.get("topic"), tum, metrics, tuple(thresholds))
+                truth.get("topic"), tum, sim, metrics, tuple(thresholds))
+
+
+def _config(pipeline: str, spec: dict, where: str):
+    """The typed config of the case's pipeline with its overrides (unknown keys fail here)."""
+    try:
+        if pipeline == "replay":
+            if "profile" in spec or "pose_source" in spec:
+                raise SuiteError(f"{where}: 'profile' and 'pose_source' belong to the slam pipeline")
+            return load_config(values=spec.get("config") or {})
+        return overlay(profile_config(str(spec.get("profile", "indoor"))), spec.get("config"), f"{where}.config")
+    except ConfigError as e:
+        raise SuiteError(f"{where}.config: {e}") from None
 
 
 def load_suite(path: str | Path) -> Suite:
@@ -278,7 +314,20 @@ def _flat(d: dict, prefix: str = "") -> dict[str, float]:
     return out
 
 
+def _replay_figures(case: Case) -> dict[str, dict[str, float]]:
+    with tempfile.TemporaryDirectory(prefix="mapmgr-eval-") as tmp:
+        ws = Path(tmp) / "ws"
+        replay([case.log], ws, config=case.config)
+        if "replay_truth" not in case.metrics:
+            return {}
+        rep = evaluate_replay(ws, [case.log], case.truth_simulator).to_dict()
+    figs = {k: float(len(rep[k])) if k in ("maps", "link_points") else float(rep[k]) for k in REPLAY_FIGURES}
+    return {"replay_truth": figs}
+
+
 def _figures(case: Case) -> dict[str, dict[str, float]]:
+    if case.pipeline == "replay":
+        return _replay_figures(case)
     with open_log(case.log, seed=case.seed) as source:
         run = slam_log(source, case.config, pose_source=case.pose_source)
     res = run.result
