@@ -20,7 +20,7 @@ def eval_group():
 
     \b
     Examples:
-      mapmgr eval suite sample_logs/suite.yaml --workers 2 --json out/eval.json --junit out/eval.xml
+      mapmgr eval suite sample_logs/suite.yml --workers 2 --json out/eval.json --junit out/eval.xml
       mapmgr eval relations out/csail/trajectory.tum ../shared/data/carmen/mit-csail.relations
       mapmgr eval relations out/aces/trajectory.tum ../shared/data/carmen/aces.relations --offset 70.18
     """
@@ -82,8 +82,8 @@ def suite(suite_file, workers, scheduler, json_path, junit_path):
 
     \b
     Example:
-      mapmgr eval suite sample_logs/suite.yaml --workers 2 --json eval.json --junit eval.xml
-      mapmgr eval suite sample_logs/suite.yaml --scheduler tcp://10.0.0.5:8786 --junit eval.xml
+      mapmgr eval suite sample_logs/suite.yml --workers 2 --json eval.json --junit eval.xml
+      mapmgr eval suite sample_logs/suite.yml --scheduler tcp://10.0.0.5:8786 --junit eval.xml
     """
     s = load_suite(suite_file)
     for p in (json_path, junit_path):

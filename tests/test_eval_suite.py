@@ -169,7 +169,7 @@ def test_command_exit_codes(tmp_path):
 
 
 def test_sample_suite_passes_through_the_command(tmp_path):
-    r = _mapmgr("eval", "suite", LOGS / "suite.yaml", "--workers", "2", "--json", tmp_path / "s.json",
+    r = _mapmgr("eval", "suite", LOGS / "suite.yml", "--workers", "2", "--json", tmp_path / "s.json",
                 "--junit", tmp_path / "s.xml")
     assert r.returncode == 0, r.stdout + r.stderr
     d = json.loads((tmp_path / "s.json").read_text())

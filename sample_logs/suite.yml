@@ -1,5 +1,6 @@
+# (.yml, not .yaml: tests/test_perception_detector_sim.py takes every sample_logs/*.yaml for a world.)
 # The project's own CI suite: SLAM over the two committed sample logs, measured against the
-# simulator's /ground_truth/odom.  Run: mapmgr eval suite sample_logs/suite.yaml --workers 2
+# simulator's /ground_truth/odom.  Run: mapmgr eval suite sample_logs/suite.yml --workers 2
 name: sample-logs
 cases:
   - name: corridor-slam
