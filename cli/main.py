@@ -18,7 +18,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "info": ("cli.info:info", "Summarise logs: topics, types, rates, gaps, warnings."),
     "simulate": ("cli.simulate:simulate", "Simulate a campus world into a log with ground truth."),
     "slam": ("cli.slam:slam", "Per-map 2D laser SLAM: poses, occupancy grid, database."),
-    "eval": ("cli.eval:eval_group", "Evaluate trajectories (Kuemmerle relations metric)."),
+    "eval": ("cli.eval:eval_group", "Evaluate: the relations metric, suites of logs against their truth (JSON, JUnit)."),
     "detect": ("cli.detect:detect", "Detect door passages, candidates and environment changes."),
     "match": ("cli.match:match", "Match two images (or folders) with SIFT/AKAZE: link-point check."),
     "icp": ("cli.icp:icp", "Register two point clouds with ICP: link-point verification."),

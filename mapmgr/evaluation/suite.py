@@ -37,7 +37,7 @@ below ``min``):
   metric; figures ``n_relations``, ``n_used``, ``metric_evaluator.F`` and ``cartographer.F``.
 * ``slam`` (slam pipeline): figures of the SLAM run: scans, posed, keyframes, loop_closures,
   loop_closures_rejected, warnings.
-* ``replay_truth`` (replay pipeline, ``truth: {simulator: ...}``): ``mapmgr.replay_truth.evaluate``
+* ``replay_truth`` (replay pipeline, ``truth: {simulator: ...}``): ``mapmgr.evaluation.simtruth.evaluate``
   of the workspace against the log's /ground_truth/odom and the truth file; figures maps,
   link_points, maps_ok, link_points_ok, loop_recognised, maps_after_loop, lp_error_max_m,
   lp_error_ok, tracker_samples, tracker_inside_3sigma, tracker_ok (booleans as 1 / 0).
@@ -69,7 +69,7 @@ from mapmgr.evaluation.trajectory import Trajectory2D
 from mapmgr.slam.config import profile_config
 from mapmgr.slam.pipeline import POSE_SOURCES
 from mapmgr.replay import replay
-from mapmgr.replay_truth import evaluate as evaluate_replay
+from mapmgr.evaluation.simtruth import evaluate as evaluate_replay
 from mapmgr.slam.slamlog import slam_log
 from readers.core.config import ConfigError, load_yaml, overlay, suggest
 from readers.open import open_log
@@ -403,7 +403,7 @@ def run_suite_on_dask(suite: Suite, address: str, *, timeout_s: float = 10.0,
     try:
         from distributed import Client
     except ImportError:
-        raise SuiteError("a Dask scheduler needs PyPI 'distributed' (pip install distributed)") from None
+        raise SuiteError("a Dask scheduler needs PyPI 'distributed' (pip install 'mapmgr[dask]', or pip install distributed)") from None
     try:
         client = Client(address, timeout=timeout_s, set_as_default=False)
     except (OSError, TimeoutError, ValueError) as e:
