@@ -7,6 +7,7 @@ import sys
 
 import click
 
+from cli.progress import progress as progress_bar
 from mapmgr.config import choice_config, load_config
 from mapmgr.events import event_to_dict
 from mapmgr.perception.detectlog import DetectResult, detect_log, pick_sources
@@ -102,11 +103,8 @@ def detect(logs, scan_topic, odom_topic, depth_topic, camera_topic, criteria, cn
         src = pick_sources(log, scan_topic=scan_topic, odom_topic=odom_topic,
                            depth_topic=depth_topic, camera_topic=camera_topic)
         n = next((t.count for t in log.topics() if t.name == src.scan_topic), None)
-        if show:
-            with click.progressbar(length=n, label="detecting", file=sys.stderr) as bar:
-                res = detect_log(log, det_cfg, choice_cfgs, sources=src, progress=bar.update)
-        else:
-            res = detect_log(log, det_cfg, choice_cfgs, sources=src)
+        with progress_bar(n, "detecting", show) as update:
+            res = detect_log(log, det_cfg, choice_cfgs, sources=src, progress=update)
     t0 = res.segments[0].start_ns if res.segments else 0
     d = to_dict(res, t0)
     click.echo(json.dumps(d, indent=2) if as_json else render_text(d))

@@ -6,6 +6,8 @@ import sys
 import time
 
 import click
+
+from cli.progress import progress
 import numpy as np
 
 from eapd.buildlog import PoseChoice, build_log_map
@@ -111,8 +113,8 @@ def build(log, poses, scan_topic, output, config_path, laser_offset, as_json):
     with open_log(list(log)) as source:
         scan_topic = choose_topic(source, LaserScan, scan_topic)
         total = next((t.count for t in source.topics() if t.name == scan_topic), 0)
-        with click.progressbar(length=total, label="scans", file=sys.stderr) as bar:
-            tick = lambda: bar.update(1)  # noqa: E731
+        with progress(total, "scans") as update:
+            tick = lambda: update(1)  # noqa: E731
             result = build_log_map(source, cfg, poses=choice, scan_topic=scan_topic, T_base_laser=offset,
                                    place_scans=_slam_places_scans(tick) if choice.kind == "slam" else None,
                                    progress=tick)

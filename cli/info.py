@@ -7,6 +7,7 @@ from datetime import datetime, timezone
 
 import click
 
+from cli.progress import progress
 from readers.info import LogInfo, log_info
 
 
@@ -42,8 +43,8 @@ def render_text(info: LogInfo) -> str:
 def _read(path: str, show_progress: bool) -> LogInfo:
     if not show_progress:
         return log_info(path)
-    with click.progressbar(length=None, label=f"reading {path}", file=sys.stderr) as bar:
-        return log_info(path, progress=bar.update)
+    with progress(None, f"reading {path}", True) as update:
+        return log_info(path, progress=update)
 
 
 @click.command("info")

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import click
 
+from cli.progress import progress as progress_bar
 from mapmgr.config import load_config
 from mapmgr.replay import ReplayOptions, ReplayResult, TopicChoice, replay as run_replay, select_topics
 from readers.core.errors import MapmgrError
@@ -87,11 +88,9 @@ def replay(logs, workspace, config_path, manual, resume, force, on_map, scan_top
                             TopicChoice(scan_topic, cloud_topic, odom_topic, front_camera_topic,
                                         rear_camera_topic, depth_topic))
     show = sys.stderr.isatty() if progress is None else progress
-    if show:
-        with click.progressbar(length=_total_records(logs, cfg, options), label="replaying", file=sys.stderr) as bar:
-            result = run_replay(logs, workspace, config=cfg, options=options, progress=lambda r: bar.update(1))
-    else:
-        result = run_replay(logs, workspace, config=cfg, options=options)
+    total = _total_records(logs, cfg, options) if show else None
+    with progress_bar(total, "replaying", show) as update:
+        result = run_replay(logs, workspace, config=cfg, options=options, progress=lambda r: update(1))
     if as_json:
         click.echo(json.dumps(result.to_dict(), indent=2, default=str))
     else:

@@ -7,6 +7,8 @@ import sys
 from pathlib import Path
 
 import click
+
+from cli.progress import progress
 import yaml
 
 from exporters.logwriter import FORMATS
@@ -89,8 +91,8 @@ def simulate(world: Path | None, gen_seed: int | None, kind: str, pairs: tuple[s
         raise click.UsageError("--set only goes with --generate")
     with SimReader(world, seed=seed) as probe:
         total = probe.record_count()
-    with click.progressbar(length=total, label=f"simulating {world.name}", file=sys.stderr) as bar:
-        result = write_simulated_log(world, out, fmt, seed, progress=lambda r: bar.update(1))
+    with progress(total, f"simulating {world.name}") as update:
+        result = write_simulated_log(world, out, fmt, seed, progress=lambda r: update(1))
     if as_json:
         click.echo(json.dumps({**result.to_dict(), "world": str(world)}, indent=1))
     else:

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import click
 
+from cli.progress import progress as progress_bar
 from exporters.slam_outputs import DATABASE, OUTPUTS, check_output_folder, write_slam_outputs
 from mapmgr.slam.config import PROFILES, load_slam_config
 from mapmgr.slam.database import SlamDatabase
@@ -55,9 +56,9 @@ def slam(log, outdir, config_path, profile, pose_source, scan_topic, odom, map_p
     show = sys.stderr.isatty() if progress is None else progress
     with open_log(list(log)) as source:
         total = sum(t.count for t in source.topics())
-        with click.progressbar(length=total, label="slam", file=sys.stderr, hidden=not show) as bar:
+        with progress_bar(total, "slam", show) as update:
             run = slam_log(source, cfg, pose_source=pose_source, scan_topic=scan_topic, odom=odom,
-                           progress=lambda rec: bar.update(1), clock=time.perf_counter)
+                           progress=lambda rec: update(1), clock=time.perf_counter)
     outputs = write_slam_outputs(outdir, run, map_profile=map_profile)
     with SlamDatabase.create(Path(outdir) / DATABASE) as db:
         db.write_result(run.result)

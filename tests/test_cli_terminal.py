@@ -1,0 +1,62 @@
+"""Commands run as a user runs them: in a terminal (a pseudo-terminal, so stderr is a TTY and
+the progress bars are drawn), the README's demo steps included; and piped, with no bar."""
+from __future__ import annotations
+
+import json
+import os
+import pty
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+CAMPUS = REPO / "sample_logs" / "campus.mcap"
+
+
+def _in_terminal(args: list[str], cwd: Path) -> tuple[int, str]:
+    """Run ``mapmgr ARGS`` with stdin/stdout/stderr on a pseudo-terminal; (exit code, screen)."""
+    main, sub = pty.openpty()
+    p = subprocess.Popen([sys.executable, "-m", "cli.main", *args], stdin=sub, stdout=sub, stderr=sub,
+                         cwd=cwd, env={**os.environ, "COLUMNS": "100"}, close_fds=True)
+    os.close(sub)
+    out = bytearray()
+    while True:
+        try:
+            chunk = os.read(main, 65536)
+        except OSError:  # the child closed the terminal
+            break
+        if not chunk:
+            break
+        out += chunk
+    os.close(main)
+    return p.wait(timeout=600), out.decode(errors="replace")
+
+
+@pytest.mark.parametrize("args", [
+    ["info", str(CAMPUS)],
+    ["info", str(CAMPUS), "--progress"],
+    ["detect", str(CAMPUS)],
+])
+def test_a_command_in_a_terminal_draws_no_traceback(args, tmp_path):
+    rc, screen = _in_terminal(args, tmp_path)
+    assert rc == 0, screen[-3000:]
+    assert "Traceback" not in screen
+
+
+def test_the_readme_demo_steps_in_a_terminal(tmp_path):
+    ws = tmp_path / "ws"
+    for args in (["info", str(CAMPUS)], ["replay", str(CAMPUS), "-w", str(ws), "--force"],
+                 ["save-maps", str(ws), "--force"], ["graph", str(ws), "--plot", str(ws / "graph.png")]):
+        rc, screen = _in_terminal(args, tmp_path)
+        assert rc == 0 and "Traceback" not in screen, (args, screen[-3000:])
+    assert (ws / "graph.png").stat().st_size > 0
+
+
+def test_info_piped_with_progress_requested_keeps_stdout_clean(tmp_path):
+    r = subprocess.run([sys.executable, "-m", "cli.main", "info", str(CAMPUS), "--progress", "--json"],
+                       capture_output=True, text=True, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert json.loads(r.stdout)[0]["path"] == str(CAMPUS)  # the counter went to stderr only
+    assert "Traceback" not in r.stderr and "done" in r.stderr
