@@ -429,6 +429,7 @@ class CarmenReader:
     """A CARMEN log as a ``LogReader``: ``with CarmenReader(path) as r: r.iter_records()``."""
 
     format_name = "carmen"
+    count_source = "the reader's first pass"
 
     def __init__(self, path, *, max_range_m: float | None = None) -> None:
         self.path = Path(path)

@@ -10,6 +10,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Callable, Iterable
 
+from readers.base import TopicInfo
 from readers.carmen import CarmenReader
 from readers.decode import is_static_topic
 from readers.open import make_reader
@@ -121,6 +122,19 @@ def warnings_for(stats: list[TopicStats], extra: Iterable[str] = (), *,
     return out
 
 
+def count_warnings(declared: Iterable[TopicInfo], stats: dict[str, TopicStats],
+                   source: str) -> list[str]:
+    """One warning per topic whose streamed message count differs from what the log declares
+    (its index, summary or metadata, named by ``source``): silent loss made loud."""
+    out = []
+    for t in declared:
+        read = stats[t.name].count if t.name in stats else 0
+        if read != t.count:
+            out.append(f"topic {t.name}: {source} says {t.count} messages but reading the log "
+                       f"yielded {read}")
+    return out
+
+
 def log_info(path: str | Path, *, progress: Callable[[int], None] | None = None,
              progress_every: int = 1000) -> LogInfo:
     """Stream one log and summarise it. ``progress(n)`` is called every ``progress_every``
@@ -140,7 +154,8 @@ def log_info(path: str | Path, *, progress: Callable[[int], None] | None = None,
                 progress(progress_every)
         if progress is not None:
             progress(n % progress_every)
-        extra = [f"channel {c} uses a message encoding mapmgr does not decode"
+        extra = count_warnings(topics, stats, getattr(reader, "count_source", "the topic list"))
+        extra += [f"channel {c} uses a message encoding mapmgr does not decode"
                  for c in getattr(reader, "unsupported", [])]
         if isinstance(reader, CarmenReader):  # lines the reader skipped, with counts
             extra += [f"{path}: skipped {w}" for w in reader.warnings()]

@@ -43,6 +43,7 @@ def _truncated(path: Path, exc: Exception) -> LogFormatError:
 
 class McapLogReader(RosReaderBase):
     format_name = "MCAP"
+    count_source = "the MCAP summary"
 
     def _open(self) -> None:
         self._file = self.path.open("rb")

@@ -104,6 +104,7 @@ class StreamingBag(Bag1Reader):
 
 class Ros1Reader(RosReaderBase):
     format_name = "ROS1 bag"
+    count_source = "the bag's chunk index"
 
     def _open(self) -> None:
         try:

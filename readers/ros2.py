@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Iterator
 
 import yaml
+import zstandard
 from rosbags.rosbag2 import Reader as Bag2Reader
 from rosbags.rosbag2.storage_sqlite3 import Sqlite3Reader
 
@@ -62,10 +63,16 @@ def _explain(path: Path, exc: Exception) -> str:
     return f"{path}: cannot open ROS2 bag: {type(exc).__name__}: {text}"
 
 
-def _relabel(messages, keys: dict) -> Iterator[tuple[object, int, bytes]]:
-    """(storage connection, t, data) → (our channel key, t, data)."""
+def _relabel(messages, keys: dict, unpack=None) -> Iterator[tuple[object, int, bytes]]:
+    """(storage connection, t, data) → (our channel key, t, data); each payload goes through
+    ``unpack`` when the bag compresses messages one by one."""
     for conn, t, data in messages:
-        yield keys[conn.id], t, data
+        yield keys[conn.id], t, data if unpack is None else unpack(data)
+
+
+def _zstd_message(data: bytes) -> bytes:
+    """One payload of a bag with ``compression_mode: message`` (one zstd frame each)."""
+    return zstandard.ZstdDecompressor().decompressobj().decompress(data)
 
 
 class Ros2Reader(RosReaderBase):
@@ -109,6 +116,8 @@ class Ros2Reader(RosReaderBase):
         mode, fmt = meta.compression_mode, meta.compression_format
         self.compression = f"{fmt} ({mode})" if mode else "none"
         self.storage_id = self._storage_id()
+        self.count_source = "metadata.yaml" if isinstance(bag, Bag2Reader) else \
+            "the storage file's message table"
 
     def _storage_id(self) -> str:
         storages = getattr(self._bag.storage, "storages", None) if isinstance(
@@ -122,23 +131,26 @@ class Ros2Reader(RosReaderBase):
             bag.close()
 
     def _storage_streams(self, keys: set) -> list[Iterator]:
-        """One ordered (key, t, data) stream per storage file of a directory bag."""
+        """One ordered (key, t, data) stream per storage file.
+
+        Connections are matched by (topic, type) only. rosbags' own ``Reader.messages`` also
+        compares the QoS profiles of metadata.yaml with those stored in each file; older
+        rosbag2 versions wrote different ones there, so it silently yielded nothing for such
+        bags (rosbag2's mcap_talker and sqlite3_talker: 0 of 20 messages)."""
         bag = self._bag
         if not isinstance(bag, Bag2Reader):
             conns = [c for c in bag.connections if c.id in keys]
             return [((c.id, t, d) for c, t, d in bag.messages(conns))]
-        storages = getattr(bag.storage, "storages", None)
-        if storages is None or bag.compression_mode == "message" or len(storages) < 2:
-            conns = [c for c in bag.connections if c.id in keys]
-            return [((c.id, t, d) for c, t, d in bag.messages(conns))]
+        meta = bag.storage.metadata
+        unpack = _zstd_message if meta.compression_mode == "message" else None
         wanted = {(c.topic, c.msgtype): c.id for c in bag.connections if c.id in keys}
         streams = []
-        for storage in storages:
+        for storage in bag.storage.storages:
             local = {s.id: wanted[(s.topic, s.msgtype)] for s in storage.connections
                      if (s.topic, s.msgtype) in wanted}
             if local:
                 conns = [s for s in storage.connections if s.id in local]
-                streams.append(_relabel(storage.messages(conns), local))
+                streams.append(_relabel(storage.messages(conns), local, unpack))
         return streams
 
     def _raw(self, keys: set) -> Iterator[tuple[object, int, bytes]]:

@@ -8,7 +8,9 @@ here once.
 """
 from __future__ import annotations
 
+import logging
 import struct
+from collections import Counter
 from pathlib import Path
 from typing import Iterator, Sequence
 
@@ -19,6 +21,7 @@ from readers.fastdecode import fast_decoder, rosbags_path
 from readers.records import Record
 from readers.typesys import deserializer
 
+log = logging.getLogger(__name__)
 HEADER_TYPE = "std_msgs/msg/Header"
 _U32X2 = struct.Struct("<II")
 _I32U32 = struct.Struct("<iI")
@@ -66,6 +69,7 @@ def first_transform_stamp(encoding: str, data) -> int | None:
 
 class RosReaderBase:
     format_name = "ROS log"
+    count_source = "the log's index"  # where the per-topic message counts come from
 
     def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
@@ -166,7 +170,21 @@ class RosReaderBase:
                  for k, c in chosen.items()}
         fast = {k: fast_decoder(self.stores[c.encoding], c.encoding, c.msgtype,
                                 rosbags_path(deser[k], c.decode)) for k, c in chosen.items()}
-        return iter_channel_records(self._raw(set(chosen)), chosen, deser, str(self.path), fast)
+        raw = self._counted(self._raw(set(chosen)), chosen)
+        return iter_channel_records(raw, chosen, deser, str(self.path), fast)
+
+    def _counted(self, raw: Iterator, chosen: dict[object, Channel]) -> Iterator:
+        """``raw`` unchanged; once it is exhausted, a logged warning for each channel that
+        yielded a different number of messages than the log declares (silent loss made loud;
+        ``mapmgr info`` reports the same per topic)."""
+        seen: Counter = Counter()
+        for item in raw:
+            seen[item[0]] += 1
+            yield item
+        for key, ch in chosen.items():
+            if seen[key] != ch.count:
+                log.warning("%s: topic %s: %s says %d messages but reading the log yielded %d",
+                            self.path, ch.topic, self.count_source, ch.count, seen[key])
 
     def iter_stamps(self) -> Iterator[tuple[Channel, int, int | None]]:
         """(channel, log_time_ns, header stamp_ns or None) of every message, without decoding."""
