@@ -161,6 +161,7 @@ class _Ros1:
         self.factory = MessageFactory(self.store, ros1=True)
         self.w = Writer(path)
         self.w.set_compression(Writer.CompressionFormat.LZ4)
+        self.w.compressor = roslz4_frame  # rosbags' own lz4 frames are unreadable for ROS
         self.w.chunk_threshold = chunk_size
         self.w.open()
         self.conns: dict[str, object] = {}
@@ -198,6 +199,19 @@ class _Ros2Sqlite:
 
     def close(self) -> None:
         self.w.close()
+
+
+def roslz4_frame(data: bytes) -> bytes:
+    """One ROS1 bag chunk as the LZ4 frame ROS's ``roslz4`` decodes.
+
+    roslz4 (ros_comm ``utilities/roslz4/src/lz4s.c``, ``processHeader``) accepts only frames
+    with independent blocks, a content checksum, no content size and no block checksums. The
+    lz4 package's defaults (what rosbags' writer uses) link blocks and store the content size,
+    so ROS's ``rosbag`` failed on every chunk with "malformed data to decompress"."""
+    import lz4.frame
+
+    return lz4.frame.compress(data, compression_level=0, block_linked=False,
+                              content_checksum=True, block_checksum=False, store_size=False)
 
 
 def _register_ros1_tf(store) -> None:
