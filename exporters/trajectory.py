@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
+from readers.core.config import not_text
 from readers.core.errors import MapmgrError
 from readers.core.geometry import quat_from_yaw, yaw_from_quat
 
@@ -31,9 +32,12 @@ def read_tum(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
     """Times in seconds (float64[N]) and (x, y, yaw) poses (float64[N,3])."""
     p = Path(path)
     try:
-        text = p.read_text()
+        text = p.read_text(encoding="utf-8")
     except OSError as e:
         raise TrajectoryFileError(f"{p}: cannot read trajectory ({e.strerror})") from None
+    except UnicodeDecodeError as e:
+        raise TrajectoryFileError(not_text(p, e, "a TUM trajectory (text lines "
+                                              "'t x y z qx qy qz qw')")) from None
     t, poses = [], []
     for n, line in enumerate(text.splitlines(), 1):
         f = line.split()

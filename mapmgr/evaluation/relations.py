@@ -20,6 +20,7 @@ import numpy as np
 
 from mapmgr.evaluation.errors import EvaluationError
 from mapmgr.evaluation.trajectory import Trajectory2D
+from readers.core.config import not_text
 from readers.core.geometry import se2_between, se2_compose, se2_inverse, wrap_angle
 
 
@@ -57,9 +58,12 @@ class RelationsResult:
 def load_relations(path: str | Path) -> Relations:
     p = Path(path)
     try:
-        lines = p.read_text().splitlines()
+        lines = p.read_text(encoding="utf-8").splitlines()
     except OSError as e:
         raise EvaluationError(f"{p}: cannot read relations file ({e.strerror})") from None
+    except UnicodeDecodeError as e:
+        raise EvaluationError(not_text(p, e, "a relations file (text lines 't1 t2 x y z roll "
+                                             "pitch yaw')")) from None
     rows = []
     for n, line in enumerate(lines, 1):
         t = line.split()

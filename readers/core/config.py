@@ -77,16 +77,28 @@ def _coerce(value: Any, hint: Any, where: str) -> Any:
     return value
 
 
+def not_text(p: Path, e: UnicodeDecodeError, expected: str) -> str:
+    """The message for a file that is not UTF-8 text: which byte, where, and what was wanted."""
+    return (f"{p}: not a text file (byte {e.object[e.start]:#04x} at offset {e.start} is not "
+            f"UTF-8); expected {expected}")
+
+
 def load_yaml(path: str | Path) -> dict[str, Any]:
+    """The top-level mapping of a YAML config file; every way the file can be bad (unreadable,
+    binary, not YAML, nested too deeply, not a mapping) is one ``ConfigError`` naming it."""
     p = Path(path)
     try:
-        text = p.read_text()
+        text = p.read_text(encoding="utf-8")
     except OSError as e:
         raise ConfigError(f"{p}: cannot read config file ({e.strerror})") from None
+    except UnicodeDecodeError as e:
+        raise ConfigError(not_text(p, e, "a YAML config file")) from None
     try:
         data = yaml.safe_load(text)
     except yaml.YAMLError as e:
-        raise ConfigError(f"{p}: not valid YAML ({str(e).splitlines()[0]})") from None
+        raise ConfigError(f"{p}: not valid YAML ({(str(e).splitlines() or ['?'])[0]})") from None
+    except RecursionError:
+        raise ConfigError(f"{p}: YAML nested too deeply to be a config file") from None
     if data is None:
         return {}
     if not isinstance(data, dict):
