@@ -283,15 +283,25 @@ def read_commands(path: str | Path) -> list[Command]:
     return sorted(cmds, key=lambda c: c.log_time_ns)
 
 
+def _yaml_error(p: Path, e: yaml.YAMLError) -> CommandsFileError:
+    mark = getattr(e, "problem_mark", None)
+    at = f":{mark.line + 1}" if mark is not None else ""
+    why = getattr(e, "problem", None) or getattr(e, "reason", None) or " ".join(str(e).split())
+    return CommandsFileError(f"{p}{at}: not valid YAML ({why})")
+
+
 def _yaml_items(p: Path, text: str) -> list[tuple[int, Any]]:
-    loader = yaml.SafeLoader(text)
+    try:
+        loader = yaml.SafeLoader(text)  # rejects control characters already (found by fuzzing)
+    except yaml.YAMLError as e:
+        raise _yaml_error(p, e) from None
     try:
         node = loader.get_single_node()
         data = loader.construct_document(node) if node is not None else None
     except yaml.YAMLError as e:
-        mark = getattr(e, "problem_mark", None)
-        at = f":{mark.line + 1}" if mark is not None else ""
-        raise CommandsFileError(f"{p}{at}: not valid YAML ({getattr(e, 'problem', None) or e})") from None
+        raise _yaml_error(p, e) from None
+    except RecursionError:
+        raise CommandsFileError(f"{p}: YAML nested too deeply to be a commands file") from None
     finally:
         loader.dispose()
     if isinstance(data, dict) and set(data) == {"commands"}:

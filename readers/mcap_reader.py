@@ -22,7 +22,7 @@ from rosbags.typesys.msg import normalize_msgtype
 
 from readers.decode import make_channel
 from readers.core.errors import LogFormatError
-from readers.rosbase import EmptyLogError, RosReaderBase, starts_with
+from readers.rosbase import EmptyLogError, RosReaderBase, one_line, starts_with
 from readers.typesys import Definition, build_typestore
 
 MAGIC = b"\x89MCAP0\r\n"
@@ -35,9 +35,12 @@ def sniff(path: str | Path) -> bool:
 
 
 def _truncated(path: Path, exc: Exception) -> LogFormatError:
+    size = path.stat().st_size
+    if size == 0:
+        return LogFormatError(f"{path}: empty file (0 bytes)")
     return LogFormatError(
-        f"{path}: MCAP file is truncated or damaged ({path.stat().st_size} bytes, "
-        f"{type(exc).__name__}: {exc or 'no footer'}); salvage its messages with "
+        f"{path}: MCAP file is truncated or damaged ({size} bytes, "
+        f"{type(exc).__name__}: {one_line(exc) or 'no footer'}); salvage its messages with "
         f"`mcap recover {path.name} -o recovered.mcap`")
 
 
@@ -48,12 +51,18 @@ class McapLogReader(RosReaderBase):
     def _open(self) -> None:
         self._file = self.path.open("rb")
         try:
-            self._reader = make_reader(self._file)
+            self._reader = self._make_reader()
             self._summary = self._read_summary()
             self._load()
         except BaseException:
             self._close()
             raise
+
+    def _make_reader(self):
+        try:
+            return make_reader(self._file)
+        except Exception as exc:  # EndOfFile, InvalidMagic on an empty or foreign file
+            raise _truncated(self.path, exc) from None
 
     def _read_summary(self):
         try:

@@ -22,7 +22,7 @@ from rosbags.rosbag1.reader import Header, RecordType, decompressors, read_bytes
 
 from readers.decode import make_channel
 from readers.core.errors import LogFormatError
-from readers.rosbase import EmptyLogError, RosReaderBase, starts_with
+from readers.rosbase import EmptyLogError, RosReaderBase, one_line, starts_with
 from readers.typesys import Definition, build_typestore
 
 MAGIC = b"#ROSBAG V"
@@ -33,7 +33,7 @@ def sniff(path: str | Path) -> bool:
 
 
 def _explain(path: Path, exc: Exception) -> str:
-    text = str(exc)
+    text = one_line(exc)
     size = path.stat().st_size
     if "not indexed" in text:
         return (f"{path}: ROS1 bag has no index (recording interrupted?); rebuild it with "

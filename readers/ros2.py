@@ -19,7 +19,7 @@ from rosbags.rosbag2.storage_sqlite3 import Sqlite3Reader
 
 from readers.decode import make_channel
 from readers.core.errors import LogFormatError
-from readers.rosbase import EmptyLogError, RosReaderBase, starts_with
+from readers.rosbase import EmptyLogError, RosReaderBase, one_line, starts_with
 from readers.typesys import Definition, build_typestore
 
 SQLITE_MAGIC = b"SQLite format 3\x00"
@@ -54,7 +54,7 @@ def _serialization_formats(path: Path) -> dict[str, str]:
 
 
 def _explain(path: Path, exc: Exception) -> str:
-    text = str(exc)
+    text = one_line(exc)
     if "Serialization format" in text and path.is_dir():
         bad = {t: f for t, f in _serialization_formats(path).items() if f != "cdr"}
         listed = ", ".join(f"{t} ({f!r})" for t, f in sorted(bad.items()))
@@ -73,6 +73,21 @@ def _relabel(messages, keys: dict, unpack=None) -> Iterator[tuple[object, int, b
 def _zstd_message(data: bytes) -> bytes:
     """One payload of a bag with ``compression_mode: message`` (one zstd frame each)."""
     return zstandard.ZstdDecompressor().decompressobj().decompress(data)
+
+
+def _text(value) -> str:
+    """A definition as text: SQLite stores whatever type was written, a BLOB included."""
+    return value.decode("utf-8", "replace") if isinstance(value, (bytes, bytearray)) else value
+
+
+def _check_text(path: Path, conns) -> None:
+    """Topic names and types are text (an SQLite column can hold numbers or BLOBs)."""
+    for c in conns:
+        if not (isinstance(c.topic, str) and isinstance(c.msgtype, str) and
+                isinstance(_text(c.msgdef.data), str)):
+            raise LogFormatError(f"{path}: the bag's topics table holds a name, type or "
+                                 f"definition that is not text ({c.topic!r}, {c.msgtype!r}); "
+                                 f"the bag is damaged")
 
 
 class Ros2Reader(RosReaderBase):
@@ -98,6 +113,7 @@ class Ros2Reader(RosReaderBase):
     def _load(self) -> None:
         bag, meta = self._bag, self._meta()
         conns = bag.connections
+        _check_text(self.path, conns)
         bad = sorted({f"{c.topic} ({c.ext.serialization_format!r})" for c in conns
                       if c.ext.serialization_format != "cdr"})
         if bad:
@@ -107,8 +123,8 @@ class Ros2Reader(RosReaderBase):
             raise EmptyLogError(f"{self.path}: ROS2 bag declares {len(conns)} topic(s) "
                                 f"({', '.join(sorted(c.topic for c in conns)) or 'none'}) but "
                                 f"holds 0 messages")
-        defs = [Definition(c.msgtype, FORMATS.get(c.msgdef.format.name, ""), c.msgdef.data)
-                for c in conns]
+        defs = [Definition(c.msgtype, FORMATS.get(c.msgdef.format.name, ""),
+                           _text(c.msgdef.data)) for c in conns]
         store = build_typestore(defs, ros_version=2, where=str(self.path))
         self.stores = {"cdr": store}
         self.channels = {c.id: make_channel(store, c.id, c.topic, c.msgtype, "cdr", c.msgcount)

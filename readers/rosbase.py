@@ -39,6 +39,13 @@ class EmptyLogError(LogFormatError):
 TF_TYPES = ("tf2_msgs/msg/TFMessage", "tf/msg/tfMessage")
 
 
+def one_line(exc: BaseException, limit: int = 300) -> str:
+    """A library's exception text as one line (YAML and parser errors span several), shortened:
+    the project's errors are one line each."""
+    text = " ".join(str(exc).split())
+    return text if len(text) <= limit else text[:limit - 3] + "..."
+
+
 def starts_with(path: str | Path, magic: bytes) -> bool:
     """A file (not a folder) whose first bytes are ``magic``: how the ROS formats sniff."""
     p = Path(path)
@@ -110,10 +117,17 @@ class RosReaderBase:
         """Image topics decode to Image or DepthImage depending on their encoding: peek once."""
         for ch in self.channels.values():
             if ch.msgtype in IMAGE_TYPES and ch.decode is not None and ch.count:
-                for key, _, data in self._raw({ch.key}):
-                    des = self._deserializer(ch.encoding)
-                    ch.record_type = image_kind(ch.msgtype, des(data, ch.msgtype))
-                    break
+                try:
+                    for key, _, data in self._raw({ch.key}):
+                        des = self._deserializer(ch.encoding)
+                        ch.record_type = image_kind(ch.msgtype, des(data, ch.msgtype))
+                        break
+                except MapmgrError:
+                    raise
+                except Exception as exc:  # a damaged chunk or payload (found by fuzzing)
+                    raise LogFormatError(f"{self.path}: topic {ch.topic}: cannot read its first "
+                                         f"message: {type(exc).__name__}: {one_line(exc)}"
+                                         ) from None
 
     def _deserializer(self, encoding: str):
         store = self.stores[encoding]
@@ -201,7 +215,7 @@ class RosReaderBase:
         except Exception as exc:
             where = f" topic {ch.topic}:" if ch else ""
             raise LogFormatError(f"{self.path}:{where} cannot read: {type(exc).__name__}: "
-                                 f"{exc}") from None
+                                 f"{one_line(exc)}") from None
 
     def _stamp_reader(self, ch: Channel):
         """How to read a channel's header stamp from its payload (None: it has no header)."""

@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Iterable
 
+from rosbags.interfaces import Nodetype
 from rosbags.typesys import Stores, get_typestore, get_types_from_idl, get_types_from_msg
 from rosbags.typesys.store import Typestore
 
@@ -105,16 +106,53 @@ def _build(defs: list[Definition], ros_version: int, where: str) -> Typestore:
         except Exception as exc:  # rosbags raises several parser error types
             raise LogFormatError(
                 f"{where}: cannot parse the message definition of {defn.msgtype!r} carried by "
-                f"the log ({type(exc).__name__}: {exc})") from None
+                f"the log ({type(exc).__name__}: {' '.join(str(exc).split())[:300]})") from None
     base = base_store(ros_version)
     typs = _complete(typs, base, [d.msgtype for d in defs])
+    _check_closed(typs, where)
     store = get_typestore(Stores.EMPTY)
     try:
         store.register(typs)
     except Exception as exc:
         raise LogFormatError(f"{where}: message definitions carried by the log are "
-                             f"inconsistent ({exc})") from None
+                             f"inconsistent ({' '.join(str(exc).split())[:300]})") from None
     return store
+
+
+def _field_types(desc) -> Iterable[str]:
+    """The message types a rosbags field description refers to (arrays and sequences too)."""
+    kind, rest = desc
+    if kind == Nodetype.NAME:
+        yield rest
+    elif kind in (Nodetype.ARRAY, Nodetype.SEQUENCE):
+        yield from _field_types(rest[0])
+
+
+def _check_closed(typs: dict, where: str) -> None:
+    """Every type a definition uses is defined, and none contains itself: rosbags would fail
+    later, on the first message, with a KeyError or a RecursionError (found by fuzzing)."""
+    uses = {name: {t for _, desc in fields for t in _field_types(desc)}
+            for name, (_, fields) in typs.items()}
+    for name, used in sorted(uses.items()):
+        missing = sorted(used - uses.keys())
+        if missing:
+            raise LogFormatError(f"{where}: the message definition of {name!r} uses "
+                                 f"{', '.join(map(repr, missing))}, which the log does not "
+                                 f"define")
+    done: set[str] = set()
+    for name in sorted(uses):
+        _visit(name, uses, (), done, where)
+
+
+def _visit(name: str, uses: dict, path: tuple, done: set, where: str) -> None:
+    if name in path:
+        raise LogFormatError(f"{where}: the message definition of {path[0]!r} contains itself "
+                             f"({' -> '.join(path + (name,))}); ROS messages cannot nest so")
+    if name in done:
+        return
+    for used in sorted(uses[name]):
+        _visit(used, uses, path + (name,), done, where)
+    done.add(name)
 
 
 def field_names(store: Typestore, msgtype: str) -> list[str]:

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from readers.core.config import not_text
 from readers.sim.config import sensors_from_dict
 from readers.sim.errors import WorldError
 from readers.sim.geom2d import points_in_polygon
@@ -156,9 +157,11 @@ def load_world(path: str | Path) -> World:
     """Read, validate and build a world file; ``WorldError`` names what is wrong."""
     p = Path(path)
     try:
-        data = yaml.safe_load(p.read_text())
+        data = yaml.safe_load(p.read_text(encoding="utf-8"))
     except OSError as e:
         raise WorldError(f"{p}: cannot read world file ({e.strerror})") from None
+    except UnicodeDecodeError as e:
+        raise WorldError(not_text(p, e, "a YAML world file")) from None
     except yaml.YAMLError as e:
         raise WorldError(f"{p}: not valid YAML ({str(e).splitlines()[0]})") from None
     if not isinstance(data, dict):
