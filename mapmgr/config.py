@@ -115,7 +115,7 @@ def compose_config(values: Mapping[str, Any] | None = None, where: str = "config
         elif key in own:
             mm_values[key] = value
         else:
-            raise ConfigError(f"{where}: unknown key '{key}'{suggest(key, sorted(own | set(sections)))}")
+            raise ConfigError(f"{where}: unknown key {key!r}{suggest(key, sorted(own | set(sections)))}")
     mm = validate(overlay(MapManagerConfig(), mm_values, where), where)
     return EffectiveConfig(mm, out_sections)
 

@@ -337,7 +337,7 @@ def _command(p: Path, line: int, item: Any) -> Command:
         raise CommandsFileError(f"{where}: expected a mapping with log_time_s and action, got {item!r}")
     for key in item:
         if key not in _ITEM_KEYS:
-            raise CommandsFileError(f"{where}: unknown key '{key}'{suggest(key, _ITEM_KEYS)}")
+            raise CommandsFileError(f"{where}: unknown key {key!r}{suggest(key, _ITEM_KEYS)}")
     t_ns = _time_ns(where, item)
     action = item.get("action")
     if action not in COMMAND_ACTIONS:

@@ -91,11 +91,13 @@ class McapLogReader(RosReaderBase):
         if s is None:
             return self._scan()
         if s.statistics is not None:
-            counts = dict(s.statistics.channel_message_counts)
-        else:
-            counts = {}
+            return s.schemas, s.channels, dict(s.statistics.channel_message_counts)
+        counts: dict[int, int] = {}
+        try:
             for _, channel, _ in self._reader.iter_messages(log_time_order=False):
                 counts[channel.id] = counts.get(channel.id, 0) + 1
+        except Exception as exc:  # a damaged record past the summary (found by fuzzing)
+            raise _truncated(self.path, exc) from None
         return s.schemas, s.channels, counts
 
     def _load(self) -> None:

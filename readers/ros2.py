@@ -80,14 +80,26 @@ def _text(value) -> str:
     return value.decode("utf-8", "replace") if isinstance(value, (bytes, bytearray)) else value
 
 
-def _check_text(path: Path, conns) -> None:
-    """Topic names and types are text (an SQLite column can hold numbers or BLOBs)."""
+def _check_types(path: Path, conns, meta) -> None:
+    """Names and types are text and counts and times integers: an SQLite column can hold any
+    type, and rosbags takes metadata.yaml's values as they come (both found by fuzzing)."""
     for c in conns:
         if not (isinstance(c.topic, str) and isinstance(c.msgtype, str) and
                 isinstance(_text(c.msgdef.data), str)):
             raise LogFormatError(f"{path}: the bag's topics table holds a name, type or "
                                  f"definition that is not text ({c.topic!r}, {c.msgtype!r}); "
                                  f"the bag is damaged")
+        if not _is_count(c.msgcount):
+            raise LogFormatError(f"{path}: topic {c.topic}: message_count {c.msgcount!r} is not "
+                                 f"a count; expected an integer >= 0")
+    for name in ("start_time", "end_time", "duration", "message_count"):
+        if not _is_count(getattr(meta, name)):
+            raise LogFormatError(f"{path}: metadata {name} {getattr(meta, name)!r} is not an "
+                                 f"integer >= 0")
+
+
+def _is_count(value) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool) and value >= 0
 
 
 class Ros2Reader(RosReaderBase):
@@ -113,7 +125,7 @@ class Ros2Reader(RosReaderBase):
     def _load(self) -> None:
         bag, meta = self._bag, self._meta()
         conns = bag.connections
-        _check_text(self.path, conns)
+        _check_types(self.path, conns, meta)
         bad = sorted({f"{c.topic} ({c.ext.serialization_format!r})" for c in conns
                       if c.ext.serialization_format != "cdr"})
         if bad:

@@ -32,8 +32,13 @@ EXPECTED = {
     "ros2_metadata/yaml-error-spans-lines.yaml": "LogFormatError",  # was a 4-line message
     "mcap/empty.mcap": "LogFormatError",  # was mcap's EndOfFile
     "mcap/corrupt-image-chunk.mcap": "LogFormatError",  # was ZstdError from topics()
+    "mcap/no-statistics-bad-chunk-compression.mcap": "LogFormatError",  # UnicodeDecodeError
+    "ros2_metadata/message-count-is-text.yaml": "LogFormatError",  # was TypeError in sum()
     "world/not-utf8.yaml": "WorldError",  # was UnicodeDecodeError
     "commands/control-character.yaml": "CommandsFileError",  # was yaml ReaderError
+    "commands/key-with-newline.yaml": "CommandsFileError",  # message spanned two lines
+    "config/key-with-newline.yaml": "ConfigError",  # the same in the config overlay
+    "world/key-with-newline.yaml": "WorldError",  # and in the world schema
 }
 
 

@@ -38,7 +38,7 @@ def overlay(base: T, values: dict[str, Any] | None, where: str = "config") -> T:
     changes: dict[str, Any] = {}
     for key, value in values.items():
         if key not in fields:
-            raise ConfigError(f"{where}: unknown key '{key}'{suggest(key, sorted(fields))}")
+            raise ConfigError(f"{where}: unknown key {key!r}{suggest(key, sorted(fields))}")
         current = getattr(base, key)
         if dataclasses.is_dataclass(current):
             changes[key] = overlay(current, value, f"{where}.{key}")

@@ -112,10 +112,10 @@ def check_keys(d: Any, allowed: tuple[str, ...], required: tuple[str, ...], wher
         raise WorldError(f"{where}: expected a mapping, got {type(d).__name__}")
     for key in d:
         if key not in allowed:
-            raise WorldError(f"{where}: unknown key '{key}'{suggest(key, allowed)}")
+            raise WorldError(f"{where}: unknown key {key!r}{suggest(key, allowed)}")
     for key in required:
         if key not in d:
-            raise WorldError(f"{where}: missing required key '{key}'")
+            raise WorldError(f"{where}: missing required key {key!r}")
     return d
 
 
