@@ -16,7 +16,7 @@ FUZZ_PY ?= $(if $(wildcard .venv/bin/python),.venv/bin/python,python3)
 fuzz:
 	@mkdir -p fuzz-findings; status=0; for t in $(FUZZ_TARGETS); do \
 	  PYTHONPATH=$(CURDIR) $(FUZZ_PY) -m tests.fuzz.run $$t --seconds $(FUZZ_SECONDS) \
-	    --artifacts fuzz-findings/$$t --work fuzz-findings/$$t.work \
+	    --deep --artifacts fuzz-findings/$$t --work fuzz-findings/$$t.work \
 	    > fuzz-findings/$$t.log 2>&1; rc=$$?; \
 	  echo "fuzz $$t: exit $$rc, $$(grep -a -o 'executed_units: [0-9]*' fuzz-findings/$$t.log)"; \
 	  [ $$rc = 0 ] || status=1; \

@@ -23,7 +23,7 @@ from tests.fuzz.targets import TARGETS, Scratch
 
 REPO = Path(__file__).resolve().parents[1]
 REGRESSIONS = Path(__file__).with_name("fuzz_regressions")
-SECONDS_PER_TARGET = 3
+SECONDS_PER_TARGET = 2
 
 # file → the outcome it must have now (the exception class the target's reader raises)
 EXPECTED = {

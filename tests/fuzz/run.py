@@ -12,6 +12,7 @@ code. libFuzzer's final statistics (``stat::number_of_executed_units: N``) end t
 from __future__ import annotations
 
 import argparse
+import importlib
 import logging
 import sys
 import tempfile
@@ -19,9 +20,9 @@ from pathlib import Path
 
 import atheris
 
-# Python packages whose code is instrumented for coverage: ours and the parsers we build on.
-INSTRUMENTED = ["readers", "exporters", "mapmgr.config", "mapmgr.statemachine", "rosbags",
-                "mcap", "yaml"]
+# Instrumented for coverage: our packages; with --deep also the target's parser libraries
+# (several seconds more to start: rosbags alone triples it).
+OURS = ["readers", "mapmgr.config", "mapmgr.statemachine"]
 
 
 def _args(argv: list[str]) -> tuple[argparse.Namespace, list[str]]:
@@ -35,24 +36,37 @@ def _args(argv: list[str]) -> tuple[argparse.Namespace, list[str]]:
                         "libFuzzer exits without cleaning up; default: a new temporary folder)")
     parser.add_argument("--timeout", type=int, default=20, help="seconds one input may take")
     parser.add_argument("--max-len", type=int, default=128 * 1024)
+    parser.add_argument("--deep", action="store_true",
+                        help="instrument the parser libraries under the reader too")
     cut = argv.index("--") if "--" in argv else len(argv)
     return parser.parse_args(argv[:cut]), argv[cut + 1:]
 
 
+def _instrumented_import(modules: tuple[str, ...], include: list[str]) -> None:
+    """Import the target's modules with coverage instrumentation of ``include``."""
+    with atheris.instrument_imports(include=include):
+        for name in modules:
+            try:
+                importlib.import_module(name)
+            except ModuleNotFoundError as e:
+                if e.name != name:  # a missing dependency, not a missing candidate module
+                    raise
+
+
 def main(argv: list[str]) -> None:
     args, flags = _args(argv)
-    with atheris.instrument_imports(include=INSTRUMENTED):
-        from tests.fuzz.seeds import build_seeds
-        from tests.fuzz.targets import TARGETS, Scratch
-        import mapmgr.config  # noqa: F401  (the config target's overlay)
-        import readers.carmen, readers.mcap_reader, readers.pcd  # noqa: E401,F401
-        import readers.ros1, readers.ros2, readers.sim  # noqa: E401,F401
+    with atheris.instrument_imports(include=OURS):
+        from tests.fuzz.targets import TARGETS
     if args.target not in TARGETS:
         sys.exit(f"unknown target {args.target!r}; targets: {', '.join(TARGETS)}")
+    target = TARGETS[args.target]
+    _instrumented_import(target.modules, OURS + list(target.parsers if args.deep else ()))
+    from tests.fuzz.seeds import build_seeds
+    from tests.fuzz.targets import Scratch
     logging.disable(logging.WARNING)  # the count guard's warnings, once per fuzzed input
     work = args.work or Path(tempfile.mkdtemp(prefix=f"mapmgr-fuzz-{args.target}-"))
     work.mkdir(parents=True, exist_ok=True)
-    scratch = Scratch(TARGETS[args.target], root=work)
+    scratch = Scratch(target, root=work)
     seeds = args.seeds or work / "seeds"
     if args.seeds is None:
         build_seeds(args.target, seeds)

@@ -45,7 +45,9 @@ ROS1_BAGS = ["bags/rosbag.js/example.bag", "bags/rosbag.js/example-bz2.bag",
 
 def ros1_excerpt(path: Path, out: Path) -> bytes:
     """The first messages of every connection of a ROS1 bag, in a bag of the same chunk
-    compression (lz4 in the frame ROS itself writes)."""
+    compression (lz4 in the frame ROS itself writes). Made once per ``out``."""
+    if out.exists():
+        return out.read_bytes()
     from rosbags.rosbag1 import Reader, Writer
     from rosbags.rosbag1.reader import decompressors
 
@@ -96,6 +98,8 @@ def mcap_excerpt(path: Path) -> bytes:
     with path.open("rb") as f:
         reader = make_reader(f)
         header = reader.get_header()
+        summary = reader.get_summary()
+        n_channels = len(summary.channels) if summary else -1
         w = Writer(buf, compression=CompressionType.ZSTD, chunk_size=8 * 1024)
         w.start(profile=header.profile, library=header.library)
         schemas, channels, kept = {}, {}, {}
@@ -111,6 +115,8 @@ def mcap_excerpt(path: Path) -> bytes:
             w.add_message(channels[channel.id], msg.log_time, msg.data, msg.publish_time,
                           msg.sequence)
             kept[channel.id] = kept.get(channel.id, 0) + 1
+            if len(kept) == n_channels and min(kept.values()) >= PER_CONNECTION:
+                break
         w.finish()
     return buf.getvalue()
 

@@ -35,6 +35,8 @@ class Target:
     name: str
     file_name: str  # what the bytes are written as, in the target's scratch folder
     read: Callable[[Path], int]  # reads everything; returns the number of items seen
+    modules: tuple[str, ...]  # what ``read`` imports: instrumented for coverage by the runner
+    parsers: tuple[str, ...] = ()  # the libraries underneath, instrumented too with --deep
     setup: Callable[[Path], None] | None = None  # fills the scratch folder once (fixed files)
 
 
@@ -132,15 +134,17 @@ def read_config(path: Path) -> int:
 
 
 TARGETS: dict[str, Target] = {t.name: t for t in [
-    Target("ros1", "x.bag", read_ros1),
-    Target("ros2_sqlite3", "x.db3", read_ros2),
-    Target("ros2_metadata", "metadata.yaml", read_ros2_dir, setup_ros2_dir),
-    Target("mcap", "x.mcap", read_mcap),
-    Target("carmen", "x.log", read_carmen),
-    Target("cloud", "x.pcd", read_cloud_file),
-    Target("world", "world.yaml", read_world),
-    Target("commands", "commands.txt", read_commands_file),
-    Target("config", "config.yaml", read_config),
+    Target("ros1", "x.bag", read_ros1, ("readers.ros1",), ("rosbags.rosbag1",)),
+    Target("ros2_sqlite3", "x.db3", read_ros2, ("readers.ros2",), ("rosbags.rosbag2",)),
+    Target("ros2_metadata", "metadata.yaml", read_ros2_dir, ("readers.ros2",),
+           ("rosbags.rosbag2", "ruamel.yaml"), setup_ros2_dir),
+    Target("mcap", "x.mcap", read_mcap, ("readers.mcap_reader",), ("mcap",)),
+    Target("carmen", "x.log", read_carmen, ("readers.carmen",)),
+    Target("cloud", "x.pcd", read_cloud_file, ("readers.pcd",)),
+    Target("world", "world.yaml", read_world, ("readers.sim",), ("yaml",)),
+    Target("commands", "commands.txt", read_commands_file, COMMANDS_READERS, ("yaml", "csv")),
+    Target("config", "config.yaml", read_config, ("mapmgr.config", "readers.core.config"),
+           ("yaml",)),
 ]}
 
 
