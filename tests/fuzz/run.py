@@ -44,13 +44,12 @@ def _args(argv: list[str]) -> tuple[argparse.Namespace, list[str]]:
 
 def _instrumented_import(modules: tuple[str, ...], include: list[str]) -> None:
     """Import the target's modules with coverage instrumentation of ``include``."""
+    from tests.fuzz.targets import in_checkout
+
     with atheris.instrument_imports(include=include):
         for name in modules:
-            try:
+            if in_checkout(name):  # the commands reader lives in one of two places
                 importlib.import_module(name)
-            except ModuleNotFoundError as e:
-                if e.name != name:  # a missing dependency, not a missing candidate module
-                    raise
 
 
 def main(argv: list[str]) -> None:

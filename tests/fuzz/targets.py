@@ -111,14 +111,19 @@ def read_world(path: Path) -> int:
         return n
 
 
+def in_checkout(module: str) -> bool:
+    """Whether this checkout holds ``module`` (a module file or a package)."""
+    base = REPO / module.replace(".", "/")
+    return base.with_suffix(".py").is_file() or (base / "__init__.py").is_file()
+
+
 def commands_reader() -> Callable[[Path], list]:
+    """``read_commands`` from the first of ``COMMANDS_READERS`` this checkout has (asked by
+    file: an editable install of another checkout would answer the import instead)."""
     for name in COMMANDS_READERS:
-        try:
+        if in_checkout(name):
             return importlib.import_module(name).read_commands
-        except ModuleNotFoundError as e:
-            if e.name != name:
-                raise
-    raise ImportError(f"none of {', '.join(COMMANDS_READERS)} exists")
+    raise ImportError(f"none of {', '.join(COMMANDS_READERS)} is in {REPO}")
 
 
 def read_commands_file(path: Path) -> int:
