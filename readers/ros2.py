@@ -13,12 +13,13 @@ from pathlib import Path
 from typing import Iterator
 
 import yaml
+import zstandard
 from rosbags.rosbag2 import Reader as Bag2Reader
 from rosbags.rosbag2.storage_sqlite3 import Sqlite3Reader
 
 from readers.decode import make_channel
 from readers.core.errors import LogFormatError
-from readers.rosbase import EmptyLogError, RosReaderBase, starts_with
+from readers.rosbase import EmptyLogError, RosReaderBase, one_line, starts_with
 from readers.typesys import Definition, build_typestore
 
 SQLITE_MAGIC = b"SQLite format 3\x00"
@@ -53,7 +54,7 @@ def _serialization_formats(path: Path) -> dict[str, str]:
 
 
 def _explain(path: Path, exc: Exception) -> str:
-    text = str(exc)
+    text = one_line(exc)
     if "Serialization format" in text and path.is_dir():
         bad = {t: f for t, f in _serialization_formats(path).items() if f != "cdr"}
         listed = ", ".join(f"{t} ({f!r})" for t, f in sorted(bad.items()))
@@ -62,10 +63,43 @@ def _explain(path: Path, exc: Exception) -> str:
     return f"{path}: cannot open ROS2 bag: {type(exc).__name__}: {text}"
 
 
-def _relabel(messages, keys: dict) -> Iterator[tuple[object, int, bytes]]:
-    """(storage connection, t, data) → (our channel key, t, data)."""
+def _relabel(messages, keys: dict, unpack=None) -> Iterator[tuple[object, int, bytes]]:
+    """(storage connection, t, data) → (our channel key, t, data); each payload goes through
+    ``unpack`` when the bag compresses messages one by one."""
     for conn, t, data in messages:
-        yield keys[conn.id], t, data
+        yield keys[conn.id], t, data if unpack is None else unpack(data)
+
+
+def _zstd_message(data: bytes) -> bytes:
+    """One payload of a bag with ``compression_mode: message`` (one zstd frame each)."""
+    return zstandard.ZstdDecompressor().decompressobj().decompress(data)
+
+
+def _text(value) -> str:
+    """A definition as text: SQLite stores whatever type was written, a BLOB included."""
+    return value.decode("utf-8", "replace") if isinstance(value, (bytes, bytearray)) else value
+
+
+def _check_types(path: Path, conns, meta) -> None:
+    """Names and types are text and counts and times integers: an SQLite column can hold any
+    type, and rosbags takes metadata.yaml's values as they come (both found by fuzzing)."""
+    for c in conns:
+        if not (isinstance(c.topic, str) and isinstance(c.msgtype, str) and
+                isinstance(_text(c.msgdef.data), str)):
+            raise LogFormatError(f"{path}: the bag's topics table holds a name, type or "
+                                 f"definition that is not text ({c.topic!r}, {c.msgtype!r}); "
+                                 f"the bag is damaged")
+        if not _is_count(c.msgcount):
+            raise LogFormatError(f"{path}: topic {c.topic}: message_count {c.msgcount!r} is not "
+                                 f"a count; expected an integer >= 0")
+    for name in ("start_time", "end_time", "duration", "message_count"):
+        if not _is_count(getattr(meta, name)):
+            raise LogFormatError(f"{path}: metadata {name} {getattr(meta, name)!r} is not an "
+                                 f"integer >= 0")
+
+
+def _is_count(value) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool) and value >= 0
 
 
 class Ros2Reader(RosReaderBase):
@@ -91,6 +125,7 @@ class Ros2Reader(RosReaderBase):
     def _load(self) -> None:
         bag, meta = self._bag, self._meta()
         conns = bag.connections
+        _check_types(self.path, conns, meta)
         bad = sorted({f"{c.topic} ({c.ext.serialization_format!r})" for c in conns
                       if c.ext.serialization_format != "cdr"})
         if bad:
@@ -100,8 +135,8 @@ class Ros2Reader(RosReaderBase):
             raise EmptyLogError(f"{self.path}: ROS2 bag declares {len(conns)} topic(s) "
                                 f"({', '.join(sorted(c.topic for c in conns)) or 'none'}) but "
                                 f"holds 0 messages")
-        defs = [Definition(c.msgtype, FORMATS.get(c.msgdef.format.name, ""), c.msgdef.data)
-                for c in conns]
+        defs = [Definition(c.msgtype, FORMATS.get(c.msgdef.format.name, ""),
+                           _text(c.msgdef.data)) for c in conns]
         store = build_typestore(defs, ros_version=2, where=str(self.path))
         self.stores = {"cdr": store}
         self.channels = {c.id: make_channel(store, c.id, c.topic, c.msgtype, "cdr", c.msgcount)
@@ -109,6 +144,8 @@ class Ros2Reader(RosReaderBase):
         mode, fmt = meta.compression_mode, meta.compression_format
         self.compression = f"{fmt} ({mode})" if mode else "none"
         self.storage_id = self._storage_id()
+        self.count_source = "metadata.yaml" if isinstance(bag, Bag2Reader) else \
+            "the storage file's message table"
 
     def _storage_id(self) -> str:
         storages = getattr(self._bag.storage, "storages", None) if isinstance(
@@ -122,23 +159,26 @@ class Ros2Reader(RosReaderBase):
             bag.close()
 
     def _storage_streams(self, keys: set) -> list[Iterator]:
-        """One ordered (key, t, data) stream per storage file of a directory bag."""
+        """One ordered (key, t, data) stream per storage file.
+
+        Connections are matched by (topic, type) only. rosbags' own ``Reader.messages`` also
+        compares the QoS profiles of metadata.yaml with those stored in each file; older
+        rosbag2 versions wrote different ones there, so it silently yielded nothing for such
+        bags (rosbag2's mcap_talker and sqlite3_talker: 0 of 20 messages)."""
         bag = self._bag
         if not isinstance(bag, Bag2Reader):
             conns = [c for c in bag.connections if c.id in keys]
             return [((c.id, t, d) for c, t, d in bag.messages(conns))]
-        storages = getattr(bag.storage, "storages", None)
-        if storages is None or bag.compression_mode == "message" or len(storages) < 2:
-            conns = [c for c in bag.connections if c.id in keys]
-            return [((c.id, t, d) for c, t, d in bag.messages(conns))]
+        meta = bag.storage.metadata
+        unpack = _zstd_message if meta.compression_mode == "message" else None
         wanted = {(c.topic, c.msgtype): c.id for c in bag.connections if c.id in keys}
         streams = []
-        for storage in storages:
+        for storage in bag.storage.storages:
             local = {s.id: wanted[(s.topic, s.msgtype)] for s in storage.connections
                      if (s.topic, s.msgtype) in wanted}
             if local:
                 conns = [s for s in storage.connections if s.id in local]
-                streams.append(_relabel(storage.messages(conns), local))
+                streams.append(_relabel(storage.messages(conns), local, unpack))
         return streams
 
     def _raw(self, keys: set) -> Iterator[tuple[object, int, bytes]]:
