@@ -19,24 +19,12 @@ from readers.core.errors import ConfigError
 from readers.core.scan import hits_xy
 from readers.core.geometry import se2_between, se2_compose, se2_transform_points, wrap_angle
 from readers.records import LaserScan, Odometry, ParticleSet
+from tests.support.slam_world import l_room, segments
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "carmen"
 
 
-# -- a ray-cast world (the few lines of tests/test_slam_world.py this file needs) --------------
-def l_room() -> list[np.ndarray]:
-    """An asymmetric L-shaped room (metres) with a few pillars: no rotational symmetry."""
-    outer = np.array([[0, 0], [12, 0], [12, 5], [5, 5], [5, 10], [0, 10], [0, 0]], float)
-    box1 = np.array([[2, 2], [2.6, 2], [2.6, 2.5], [2, 2.5], [2, 2]], float)
-    box2 = np.array([[8, 2], [8.4, 2], [8.4, 3.2], [8, 3.2], [8, 2]], float)
-    box3 = np.array([[1.2, 7], [2.4, 7.4], [2.0, 8.3], [1.2, 7]], float)
-    return [outer, box1, box2, box3]
-
-
-def segments(polys) -> np.ndarray:
-    return np.concatenate([np.hstack((p[:-1], p[1:])) for p in polys])
-
-
+# -- a ray-cast world: the room of tests/support/slam_world.py, this file's own ray caster ------
 def raycast(segs, pose, n_beams=181, fov_rad=np.pi, max_range_m=30.0) -> np.ndarray:
     ang = pose[2] - fov_rad / 2 + fov_rad * np.arange(n_beams) / (n_beams - 1)
     d = np.column_stack((np.cos(ang), np.sin(ang)))
