@@ -130,7 +130,7 @@ def _ascii_vertices(body: bytes, before: list[Element], vertex: Element, header_
 def cast_column(vals: np.ndarray, dtype: np.dtype, where: str) -> np.ndarray:
     """Text values as ``dtype``, refusing what an integer type cannot hold (NaN, out of range,
     which numpy would wrap silently)."""
-    if dtype.kind in "iu":
+    if dtype.kind in "iu" and vals.size:  # (an empty cloud has nothing to check: found by fuzzing)
         info = np.iinfo(dtype)
         rows = vals.reshape(len(vals), -1)
         bad = ~(np.isfinite(rows) & (rows >= info.min) & (rows <= info.max))

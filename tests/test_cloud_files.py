@@ -218,3 +218,12 @@ def test_ragged_ascii_pcd_is_garbage_through_open3d(tmp_path):
     assert theirs.shape == (3, 3)  # three points from two complete rows, and no error
     with pytest.raises(LogFormatError, match=r"r.pcd:11: point 2 has 2 values"):
         read_cloud(p)
+
+
+def test_an_empty_ascii_pcd_with_an_integer_field_is_an_empty_cloud(tmp_path):
+    """Found by fuzzing: 0 points and a ``U`` field raised a numpy reshape error."""
+    p = tmp_path / "e.pcd"
+    p.write_text("VERSION 0.7\nFIELDS x y z ring\nSIZE 4 4 4 2\nTYPE F F F U\nCOUNT 1 1 1 1\n"
+                 "WIDTH 0\nHEIGHT 1\nPOINTS 0\nDATA ascii\n")
+    pc = read_cloud(p)
+    assert pc.n_points == 0 and pc.ring.tolist() == [] and pc.ring.dtype == np.uint16

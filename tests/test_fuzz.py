@@ -34,6 +34,7 @@ EXPECTED = {
     "mcap/corrupt-image-chunk.mcap": "LogFormatError",  # was ZstdError from topics()
     "mcap/no-statistics-bad-chunk-compression.mcap": "LogFormatError",  # UnicodeDecodeError
     "ros2_metadata/message-count-is-text.yaml": "LogFormatError",  # was TypeError in sum()
+    "cloud/zero-points-integer-field.pcd": "LogFormatError",  # ValueError reshaping no rows
     "world/not-utf8.yaml": "WorldError",  # was UnicodeDecodeError
     "commands/control-character.yaml": "CommandsFileError",  # was yaml ReaderError
     "commands/key-with-newline.yaml": "CommandsFileError",  # message spanned two lines
