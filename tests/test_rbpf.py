@@ -19,24 +19,12 @@ from readers.core.errors import ConfigError
 from readers.core.scan import hits_xy
 from readers.core.geometry import se2_between, se2_compose, se2_transform_points, wrap_angle
 from readers.records import LaserScan, Odometry, ParticleSet
-from tests.support.slam_world import l_room, segments
+from tests.support.slam_world import l_room, raycast, segments
 
 DATA = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "carmen"
 
 
-# -- a ray-cast world: the room of tests/support/slam_world.py, this file's own ray caster ------
-def raycast(segs, pose, n_beams=181, fov_rad=np.pi, max_range_m=30.0) -> np.ndarray:
-    ang = pose[2] - fov_rad / 2 + fov_rad * np.arange(n_beams) / (n_beams - 1)
-    d = np.column_stack((np.cos(ang), np.sin(ang)))
-    a, e = segs[:, :2], segs[:, 2:] - segs[:, :2]
-    denom = d[:, None, 0] * e[None, :, 1] - d[:, None, 1] * e[None, :, 0]
-    ap = a[None, :, :] - np.asarray(pose[:2], float)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = (ap[..., 0] * e[None, :, 1] - ap[..., 1] * e[None, :, 0]) / denom
-        u = (ap[..., 0] * d[:, None, 1] - ap[..., 1] * d[:, None, 0]) / denom
-    ok = (np.abs(denom) > 1e-12) & (t > 1e-6) & (u >= 0) & (u <= 1)
-    t = np.where(ok, t, np.inf).min(axis=1)
-    return np.where(t <= max_range_m, t, np.inf).astype(np.float32)
+N_BEAMS = 181  # a 1° laser keeps the filter tests fast
 
 
 def make_scan(ranges_m, stamp_ns: int, fov_rad=np.pi) -> LaserScan:
@@ -89,7 +77,7 @@ def stream(truth: np.ndarray, odom: np.ndarray, polys=None, range_noise_m: float
     out = []
     for k, (p, o) in enumerate(zip(truth, odom)):
         t = 1_000_000_000 + k * 100_000_000
-        r = raycast(segs, p)
+        r = raycast(segs, p, n_beams=N_BEAMS)
         out += [make_odom(o, t), make_scan(r + rng.normal(0, range_noise_m, len(r)).astype(np.float32), t)]
     return out
 
@@ -255,12 +243,12 @@ def test_a_scan_waits_for_its_odometry_and_without_it_is_dropped():
     pose = np.array([3.0, 2.5, 0.3])
     f = Rbpf2D(RbpfConfig(particles=3))
     f.update(make_odom(pose, 1_950_000_000))
-    assert f.update(make_scan(raycast(segs, pose), 2_000_000_000)) == []  # waits
+    assert f.update(make_scan(raycast(segs, pose, n_beams=N_BEAMS), 2_000_000_000)) == []  # waits
     out = f.update(make_odom(pose, 2_050_000_000))
     assert len(of(out, ParticleSet)) == 1 and np.allclose(of(out, ParticleSet)[0].poses, pose)
     g = Rbpf2D(RbpfConfig(particles=3))
     g.update(make_odom(pose, 1_000_000_000))
-    g.update(make_scan(raycast(segs, pose), 3_000_000_000))  # after the last odometry
+    g.update(make_scan(raycast(segs, pose, n_beams=N_BEAMS), 3_000_000_000))  # after the last odometry
     warn = of(g.update(make_odom(pose, 5_000_000_000)), FilterWarning)
     assert [w.code for w in warn] == ["no_odometry"]
 
