@@ -11,6 +11,11 @@ The seed's state-machine parameters sit at the top level under their seed names
 feature matcher, ...): they are composed in as further sections through ``compose_config``'s
 ``sections`` argument, each a frozen dataclass instance whose defaults the perception package
 defines, so that one YAML file configures the whole Map Manager and no parameter is defined twice.
+
+Every value is checked when it is loaded: types and finiteness by ``overlay``, and ranges where a
+field declares one with ``ranged(default, gt=/ge=/lt=/le=)`` (``readers.core.config``). A new
+numeric key declares its range that way, in whichever package owns its dataclass; the message
+("KEY: must be a number > 0, got -1") and the CLI option types follow from the declaration.
 """
 from __future__ import annotations
 
@@ -25,7 +30,7 @@ from mapmgr.perception.configchoice import ConfigChoiceConfig
 from mapmgr.perception.detector import DetectorConfig
 from mapmgr.perception.icp import IcpConfig
 from mapmgr.perception.feature_matcher import FeatureMatchingConfig
-from readers.core.config import load_yaml, overlay, suggest
+from readers.core.config import load_yaml, overlay, ranged, suggest
 from readers.core.errors import ConfigError
 
 _Choice = ConfigChoiceConfig
@@ -39,8 +44,8 @@ PathWeight = Literal["hops", "variance"]
 class TrackerConfig:
     """How the global tracker limits the link-point search (seed: 'search radius')."""
 
-    search_sigma_k: float = 3.0  # radius = k · σ of the major axis of the position covariance
-    search_radius_min_m: float = 2.0  # floor of the radius (a well-known pose still searches nearby)
+    search_sigma_k: float = ranged(3.0, gt=0.0)  # radius = k · σ of the major axis of the position covariance
+    search_radius_min_m: float = ranged(2.0, ge=0.0)  # floor of the radius (a well-known pose still searches nearby)
     path_weight: PathWeight = "hops"  # Dijkstra weight: topological hops or position variance
 
 
@@ -49,8 +54,8 @@ class GraphOptConfig:
     """The topological graph optimisation after a loop closure (gtsam in place of g2o)."""
 
     optimize_on_loop_closure: bool = True
-    max_iterations: int = 100
-    relative_error_tol: float = 1e-10
+    max_iterations: int = ranged(100, ge=1)
+    relative_error_tol: float = ranged(1e-10, gt=0.0)
 
 
 @dataclass(frozen=True)
@@ -58,18 +63,18 @@ class MapManagerConfig:
     """State-machine parameters with the seed's names, plus tracker and optimiser sections."""
 
     mode: MappingMode = "automated"
-    initial_variance_x: float = 0.01  # m²
-    initial_variance_y: float = 0.01  # m²
-    initial_variance_theta: float = 0.0025  # rad²
+    initial_variance_x: float = ranged(0.01, gt=0.0)  # m²
+    initial_variance_y: float = ranged(0.01, gt=0.0)  # m²
+    initial_variance_theta: float = ranged(0.0025, gt=0.0)  # rad²
     use_global_tracker: bool = True
     record_imgs_and_pc: bool = True
     # The configuration-choice keys sit here under the seed's names; their defaults are the ones the
     # chooser defines and measured (mapmgr/perception/configchoice.py), so they exist once.
     config_criterion: ConfigCriterion = _Choice.config_criterion
-    range_thr: float = _Choice.range_thr  # m: beyond this the long-distance (outdoor) config is used
-    ssim_thr: float = _Choice.ssim_thr
-    psnr_thr: float = _Choice.psnr_thr  # dB
-    num_depth_imgs: int = _Choice.num_depth_imgs
+    range_thr: float = ranged(_Choice.range_thr, gt=0.0)  # m: beyond this the long-distance (outdoor) config is used
+    ssim_thr: float = ranged(_Choice.ssim_thr, ge=-1.0, le=1.0)
+    psnr_thr: float = ranged(_Choice.psnr_thr, ge=0.0)  # dB
+    num_depth_imgs: int = ranged(_Choice.num_depth_imgs, ge=1)
     tracker: TrackerConfig = TrackerConfig()
     graph_optimization: GraphOptConfig = GraphOptConfig()
 
@@ -80,22 +85,6 @@ class EffectiveConfig:
 
     map_manager: MapManagerConfig = MapManagerConfig()
     sections: Mapping[str, Any] = field(default_factory=dict)
-
-
-def validate(cfg: MapManagerConfig, where: str = "config") -> MapManagerConfig:
-    """Range checks overlay cannot do; raises ConfigError naming the key."""
-    for key in ("initial_variance_x", "initial_variance_y", "initial_variance_theta"):
-        if not getattr(cfg, key) > 0.0:
-            raise ConfigError(f"{where}.{key}: must be > 0 (a variance), got {getattr(cfg, key)!r}")
-    checks = [("tracker.search_sigma_k", cfg.tracker.search_sigma_k > 0.0),
-              ("tracker.search_radius_min_m", cfg.tracker.search_radius_min_m >= 0.0),
-              ("range_thr", cfg.range_thr > 0.0),
-              ("num_depth_imgs", cfg.num_depth_imgs >= 1),
-              ("graph_optimization.max_iterations", cfg.graph_optimization.max_iterations >= 1)]
-    for key, ok in checks:
-        if not ok:
-            raise ConfigError(f"{where}.{key}: value out of range")
-    return cfg
 
 
 def compose_config(values: Mapping[str, Any] | None = None, where: str = "config", *,
@@ -116,7 +105,7 @@ def compose_config(values: Mapping[str, Any] | None = None, where: str = "config
             mm_values[key] = value
         else:
             raise ConfigError(f"{where}: unknown key {key!r}{suggest(key, sorted(own | set(sections)))}")
-    mm = validate(overlay(MapManagerConfig(), mm_values, where), where)
+    mm = overlay(MapManagerConfig(), mm_values, where)
     return EffectiveConfig(mm, out_sections)
 
 
@@ -127,23 +116,23 @@ SEED_CHOICE_KEYS = ("config_criterion", "range_thr", "psnr_thr", "ssim_thr", "nu
 class ReplayConfig:
     """Settings of the replay loop itself (YAML section ``replay``)."""
 
-    settle_s: float = 1.0  # after a passage, wait this long before measuring for the config
-    global_pose_period_s: float = 1.0  # one stored global-pose sample per this much log time
-    rear_image_lead_s: float = 1.5  # a link point's rear image: this long before the crossing
-    front_image_lag_s: float = 1.0  # a link point's front image: this long after the crossing
-    rear_image_max_age_s: float = 8.0  # an image saved by SAVE_REAR_IMAGE older than this at the
+    settle_s: float = ranged(1.0, ge=0.0)  # after a passage, wait this long before measuring for the config
+    global_pose_period_s: float = ranged(1.0, gt=0.0)  # one stored global-pose sample per this much log time
+    rear_image_lead_s: float = ranged(1.5, ge=0.0)  # a link point's rear image: this long before the crossing
+    front_image_lag_s: float = ranged(1.0, ge=0.0)  # a link point's front image: this long after the crossing
+    rear_image_max_age_s: float = ranged(8.0, gt=0.0)  # an image saved by SAVE_REAR_IMAGE older than this at the
     # crossing belongs to another door (the robot stood at one door and left by another)
     local_covariance: Literal["slam", "initial"] = "slam"  # "slam": SLAM marginal + initial variance;
     # "initial": the seed's constant initial variance
     verify_candidates_by_icp: bool = True
-    icp_near_m: float = 0.4  # ICP as soon as a cloud is this close to the candidate (tracker's guess)
-    icp_moving_away_m: float = 0.3  # ... or once the robot is this much farther than its closest
-    icp_wait_s: float = 8.0  # ... or after this long
-    icp_ground_clearance_m: float = 0.2  # ground returns (up to this above the floor) are left out of
+    icp_near_m: float = ranged(0.4, ge=0.0)  # ICP as soon as a cloud is this close to the candidate (tracker's guess)
+    icp_moving_away_m: float = ranged(0.3, ge=0.0)  # ... or once the robot is this much farther than its closest
+    icp_wait_s: float = ranged(8.0, ge=0.0)  # ... or after this long
+    icp_ground_clearance_m: float = ranged(0.2, ge=0.0)  # ground returns (up to this above the floor) are left out of
     # the ICP: the lidar's ground rings move with the robot and pull the fit (needs the lidar's mount)
-    link_point_margin_m: float = 3.0  # added to the tracker's search-radius floor: a door's link point
+    link_point_margin_m: float = ranged(3.0, ge=0.0)  # added to the tracker's search-radius floor: a door's link point
     # lies where the next map starts, up to this far past the door line (the config choice takes ~3 s)
-    slam_scan_period_s: float = 0.2  # scans closer than this to the last one fed are not mapped
+    slam_scan_period_s: float = ranged(0.2, ge=0.0)  # scans closer than this to the last one fed are not mapped
 
 
 def sections() -> dict[str, Any]:

@@ -235,9 +235,9 @@ def test_config_errors_name_the_key():
 
     with pytest.raises(ConfigError, match="params.yaml: unknown key 'initial_varaince_x'; did you mean 'initial_variance_x'"):
         compose_config({"initial_varaince_x": 1.0}, "params.yaml")
-    with pytest.raises(ConfigError, match=r"params.yaml.initial_variance_theta: must be > 0"):
+    with pytest.raises(ConfigError, match=r"params.yaml.initial_variance_theta: must be a number > 0, got 0.0"):
         compose_config({"initial_variance_theta": 0.0}, "params.yaml")
     with pytest.raises(ConfigError, match=r"config_criterion: expected one of range, psnr, ssim, cnn"):
         compose_config({"config_criterion": "lidar"})
-    with pytest.raises(ConfigError, match=r"tracker.search_sigma_k: value out of range"):
+    with pytest.raises(ConfigError, match=r"tracker.search_sigma_k: must be a number > 0, got -1.0"):
         compose_config({"tracker": {"search_sigma_k": -1}})

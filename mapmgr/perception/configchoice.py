@@ -38,27 +38,28 @@ from mapmgr.events import ConfigChosen
 from mapmgr.perception.errors import ModelFileError, PerceptionError
 from mapmgr.perception.imagequality import depth_noise
 from mapmgr.perception.laserproj import LaserProjConfig, cloud_to_scan
+from readers.core.config import ranged
 from readers.records import DepthImage, Image, LaserScan, PointCloud
 
 
 @dataclass(frozen=True)
 class ConfigChoiceConfig:
     config_criterion: Literal["range", "psnr", "ssim", "cnn"] = "range"
-    range_thr: float = 9.0  # m
-    psnr_thr: float = 17.0  # dB
-    ssim_thr: float = 0.2
-    num_depth_imgs: int = 5
-    num_range_scans: int = 5
-    range_filter_size: int = 5  # beams (the detector's low_pass_filter_size_env)
-    range_window_deg: float = 180.0  # the whole scan
-    range_percentile: float = 50.0
-    range_cap_m: float = 30.0
-    depth_peak_m: float = 10.0
-    median_ksize: int = 5
+    range_thr: float = ranged(9.0, gt=0.0)  # m
+    psnr_thr: float = ranged(17.0, ge=0.0)  # dB
+    ssim_thr: float = ranged(0.2, ge=-1.0, le=1.0)
+    num_depth_imgs: int = ranged(5, ge=1)
+    num_range_scans: int = ranged(5, ge=1)
+    range_filter_size: int = ranged(5, ge=1)  # beams (the detector's low_pass_filter_size_env)
+    range_window_deg: float = ranged(180.0, gt=0.0, le=180.0)  # the whole scan
+    range_percentile: float = ranged(50.0, ge=0.0, le=100.0)
+    range_cap_m: float = ranged(30.0, gt=0.0)
+    depth_peak_m: float = ranged(10.0, gt=0.0)
+    median_ksize: int = ranged(5, ge=1)
     cnn_model_path: str = ""
     cnn_io_labels_path: str = ""
-    cnn_input_size: int = 224
-    cnn_outdoor_thr: float = 0.5
+    cnn_input_size: int = ranged(224, ge=1)
+    cnn_outdoor_thr: float = ranged(0.5, ge=0.0, le=1.0)
 
 
 def range_statistic(scan: LaserScan, cfg: ConfigChoiceConfig) -> float:

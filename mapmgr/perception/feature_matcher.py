@@ -44,6 +44,7 @@ import numpy as np
 
 from mapmgr.events import PlaceRecognised
 from mapmgr.perception.errors import PerceptionError
+from readers.core.config import ranged
 from readers.records import Image
 
 
@@ -51,21 +52,21 @@ from readers.records import Image
 class FeatureMatchingConfig:
     detector: Literal["sift", "akaze"] = "sift"
     # Lowe's ratio; 0.75 is the usual value for SIFT (Lowe 2004 used 0.8, with ~5 % false).
-    NNDR_sift: float = 0.75
+    NNDR_sift: float = ranged(0.75, gt=0.0, le=1.0)
     # AKAZE's binary descriptors separate less; OpenCV's AKAZE tutorial uses 0.8.
-    NNDR_akaze: float = 0.8
+    NNDR_akaze: float = ranged(0.8, gt=0.0, le=1.0)
     # Median score over the window must EXCEED this (inliers when the geometric check is on;
     # chance homographies between different scenes collect at most ~15 inliers, see the note).
-    feature_matching_thr: int = 15
-    num_last_imgs: int = 5  # window of current images whose median score is compared
+    feature_matching_thr: int = ranged(15, ge=0)
+    num_last_imgs: int = ranged(5, ge=1)  # window of current images whose median score is compared
     geometric_check: Literal["homography", "fundamental", "none"] = "homography"
-    ransac_reproj_thr_px: float = 1.0  # MAGSAC threshold, px of the (downscaled) detection image
-    max_image_side_px: int = 1024
-    max_features: int = 2000  # strongest keypoints of the image (0 = all); half per tilted view
+    ransac_reproj_thr_px: float = ranged(1.0, gt=0.0)  # MAGSAC threshold, px of the (downscaled) detection image
+    max_image_side_px: int = ranged(1024, ge=16)
+    max_features: int = ranged(2000, ge=0)  # strongest keypoints of the image (0 = all); half per tilted view
     # ASIFT-style simulated tilts of both images (t = 1/cos(latitude)); () turns them off.
     # One tilt of 2 (60 deg) in 3 directions makes strong viewpoint changes match (see the note).
-    affine_tilts: tuple[float, ...] = (2.0,)
-    affine_rotations: int = 3
+    affine_tilts: tuple[float, ...] = ranged((2.0,), ge=1.0)
+    affine_rotations: int = ranged(3, ge=1)
 
     def nndr(self) -> float:
         return self.NNDR_sift if self.detector == "sift" else self.NNDR_akaze

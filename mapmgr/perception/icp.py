@@ -28,6 +28,7 @@ import numpy as np
 import open3d as o3d
 
 from mapmgr.perception.errors import PerceptionError
+from readers.core.config import ranged
 from readers.records import PointCloud
 
 reg = o3d.pipelines.registration
@@ -40,14 +41,14 @@ class IcpConfig:
     # same scan against its mirror image (another place, same statistics) 0.126; the open3d
     # indoor fragment registered into the lidar scan 0.055; open3d fragments to each other 0.007.
     # The score depends on the sensor's density: tune it per sensor (mapmgr icp A B).
-    icp_fitness_score_thr: float = 0.05
+    icp_fitness_score_thr: float = ranged(0.05, ge=0.0)
     method: Literal["point_to_plane", "point_to_point"] = "point_to_plane"
-    voxel_size_m: float = 0.1  # downsampling of both clouds before ICP
-    max_correspondence_distance_m: float = 1.0  # of the coarsest ICP stage; then /3, /10
-    max_iterations: int = 60  # per stage
+    voxel_size_m: float = ranged(0.1, gt=0.0)  # downsampling of both clouds before ICP
+    max_correspondence_distance_m: float = ranged(1.0, gt=0.0)  # of the coarsest ICP stage; then /3, /10
+    max_iterations: int = ranged(60, ge=1)  # per stage
     prealign: Literal["auto", "fpfh", "none"] = "auto"
-    fitness_max_distance_m: float = 1.0  # PCL getFitnessScore max_range
-    min_overlap: float = 0.3  # fraction of source points within fitness_max_distance_m
+    fitness_max_distance_m: float = ranged(1.0, gt=0.0)  # PCL getFitnessScore max_range
+    min_overlap: float = ranged(0.3, ge=0.0, le=1.0)  # fraction of source points within fitness_max_distance_m
     ransac_seed: int = 1  # open3d's RANSAC is seeded so that results repeat
 
 

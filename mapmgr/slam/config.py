@@ -12,137 +12,137 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
 
-from readers.core.config import load_yaml, overlay
+from readers.core.config import load_yaml, overlay, ranged
 from readers.core.errors import ConfigError
 
 
 @dataclass(frozen=True)
 class ScanFilterConfig:
-    min_range_m: float = 0.1  # closer returns (and zeros) are dropped
-    max_range_m: float = 25.0  # farther returns are "no return" for matching and mapping
-    voxel_m: float = 0.05  # one point per voxel for matching
+    min_range_m: float = ranged(0.1, ge=0.0)  # closer returns (and zeros) are dropped
+    max_range_m: float = ranged(25.0, gt=0.0)  # farther returns are "no return" for matching and mapping
+    voxel_m: float = ranged(0.05, gt=0.0)  # one point per voxel for matching
     # motion correction: time from the first to the last beam, the scan stamped mid-sweep (0: off).
     # 1/75 s: a SICK LMS mirror revolution (CSAIL, measured: 0.338 -> 0.327 deg, 0 / 0.007 / 0.013 /
     # 0.02 / 0.027 s give 0.338 / 0.330 / 0.327 / 0.332 / 0.333 deg)
-    deskew_sweep_s: float = 1.0 / 75.0
+    deskew_sweep_s: float = ranged(1.0 / 75.0, ge=0.0)
 
 
 @dataclass(frozen=True)
 class ScanMatcherConfig:
-    resolution_m: float = 0.05  # submap likelihood grid
-    sigma_m: float = 0.05  # likelihood kernel width
-    search_xy_m: float = 0.15  # correlative window (front end), half width
-    search_yaw_deg: float = 4.0
-    search_xy_per_m: float = 0.2  # window growth with the predicted translation (odometry error)
-    search_yaw_per_rad: float = 0.8  # window growth with the predicted rotation
-    yaw_step_deg: float = 0.5
-    bnb_levels: int = 2  # front-end correlative search: 2 levels of branch and bound
-    max_search_points: int = 400  # the correlative search uses at most this many scan points
-    refine_iterations: int = 12
-    prior_forward_m: float = 0.05  # motion prior of the refinement, around the prediction
-    prior_lateral_m: float = 0.02
-    prior_yaw_rad: float = 0.1
+    resolution_m: float = ranged(0.05, gt=0.0)  # submap likelihood grid
+    sigma_m: float = ranged(0.05, gt=0.0)  # likelihood kernel width
+    search_xy_m: float = ranged(0.15, ge=0.0)  # correlative window (front end), half width
+    search_yaw_deg: float = ranged(4.0, ge=0.0)
+    search_xy_per_m: float = ranged(0.2, ge=0.0)  # window growth with the predicted translation (odometry error)
+    search_yaw_per_rad: float = ranged(0.8, ge=0.0)  # window growth with the predicted rotation
+    yaw_step_deg: float = ranged(0.5, gt=0.0)
+    bnb_levels: int = ranged(2, ge=1)  # front-end correlative search: 2 levels of branch and bound
+    max_search_points: int = ranged(400, ge=1)  # the correlative search uses at most this many scan points
+    refine_iterations: int = ranged(12, ge=1)
+    prior_forward_m: float = ranged(0.05, gt=0.0)  # motion prior of the refinement, around the prediction
+    prior_lateral_m: float = ranged(0.02, gt=0.0)
+    prior_yaw_rad: float = ranged(0.1, gt=0.0)
     use_prior: bool = True
-    refine_max_shift_m: float = 0.08  # refinement alone moving further than this: search instead
-    refine_max_turn_deg: float = 3.0
-    search_prior_forward_m: float = 0.3  # motion prior of the correlative search
-    search_prior_lateral_m: float = 0.15
-    search_prior_yaw_rad: float = 0.5
-    min_score: float = 0.15  # below: the match is not trusted, odometry is kept
-    no_odometry_search_xy_m: float = 0.4  # window when there is no odometry to predict with
-    no_odometry_search_yaw_deg: float = 12.0
-    velocity_disagreement_deg: float = 1.5  # odometry vs constant-velocity yaw beyond this: search
-    search_yaw_per_disagreement: float = 1.0  # ... over a yaw window widened by that much
+    refine_max_shift_m: float = ranged(0.08, ge=0.0)  # refinement alone moving further than this: search instead
+    refine_max_turn_deg: float = ranged(3.0, ge=0.0)
+    search_prior_forward_m: float = ranged(0.3, gt=0.0)  # motion prior of the correlative search
+    search_prior_lateral_m: float = ranged(0.15, gt=0.0)
+    search_prior_yaw_rad: float = ranged(0.5, gt=0.0)
+    min_score: float = ranged(0.15, ge=0.0, le=1.0)  # below: the match is not trusted, odometry is kept
+    no_odometry_search_xy_m: float = ranged(0.4, ge=0.0)  # window when there is no odometry to predict with
+    no_odometry_search_yaw_deg: float = ranged(12.0, ge=0.0)
+    velocity_disagreement_deg: float = ranged(1.5, ge=0.0)  # odometry vs constant-velocity yaw beyond this: search
+    search_yaw_per_disagreement: float = ranged(1.0, ge=0.0)  # ... over a yaw window widened by that much
 
 
 @dataclass(frozen=True)
 class KeyframeConfig:
-    min_translation_m: float = 0.4
-    min_rotation_deg: float = 12.0
-    max_interval_s: float = 10.0
+    min_translation_m: float = ranged(0.4, ge=0.0)
+    min_rotation_deg: float = ranged(12.0, ge=0.0)
+    max_interval_s: float = ranged(10.0, gt=0.0)
 
 
 @dataclass(frozen=True)
 class SubmapConfig:
-    keyframes_per_submap: int = 25  # a new submap every N keyframes; each receives 2N
-    insert_max_range_m: float = 15.0
-    densify_step_m: float = 0.025  # consecutive hits joined into wall lines at this spacing
-    densify_max_gap_m: float = 0.3  # ... when closer than this
+    keyframes_per_submap: int = ranged(25, ge=1)  # a new submap every N keyframes; each receives 2N
+    insert_max_range_m: float = ranged(15.0, gt=0.0)
+    densify_step_m: float = ranged(0.025, gt=0.0)  # consecutive hits joined into wall lines at this spacing
+    densify_max_gap_m: float = ranged(0.3, ge=0.0)  # ... when closer than this
 
 
 @dataclass(frozen=True)
 class LoopClosureConfig:
     enabled: bool = True
-    every_n_keyframes: int = 3
-    min_submap_gap: int = 3  # submaps newer than (active - gap) are not searched
-    max_candidates: int = 2
-    base_window_m: float = 1.5
-    window_per_m: float = 0.03  # window growth per metre travelled since the last closure
-    max_window_m: float = 5.0
-    base_window_yaw_deg: float = 25.0  # a front-end slip of 20 deg happens (CSAIL scan 1892)
-    window_yaw_deg_per_m: float = 0.3
-    max_window_yaw_deg: float = 30.0
-    yaw_step_deg: float = 0.5
-    bnb_levels: int = 4
-    min_score: float = 0.55
-    max_search_points: int = 150  # the correlative search uses at most this many scan points
+    every_n_keyframes: int = ranged(3, ge=1)
+    min_submap_gap: int = ranged(3, ge=0)  # submaps newer than (active - gap) are not searched
+    max_candidates: int = ranged(2, ge=1)
+    base_window_m: float = ranged(1.5, ge=0.0)
+    window_per_m: float = ranged(0.03, ge=0.0)  # window growth per metre travelled since the last closure
+    max_window_m: float = ranged(5.0, ge=0.0)
+    base_window_yaw_deg: float = ranged(25.0, ge=0.0)  # a front-end slip of 20 deg happens (CSAIL scan 1892)
+    window_yaw_deg_per_m: float = ranged(0.3, ge=0.0)
+    max_window_yaw_deg: float = ranged(30.0, ge=0.0)
+    yaw_step_deg: float = ranged(0.5, gt=0.0)
+    bnb_levels: int = ranged(4, ge=1)
+    min_score: float = ranged(0.55, ge=0.0, le=1.0)
+    max_search_points: int = ranged(150, ge=1)  # the correlative search uses at most this many scan points
     robust_kernel: Literal["cauchy", "huber", "dcs", "none"] = "huber"
-    kernel_param: float = 1.345
-    sigma_xy_m: float = 0.05
-    sigma_yaw_deg: float = 1.0
-    max_chi2: float = 100.0  # whitened residual^2 after optimisation above which a closure is removed
+    kernel_param: float = ranged(1.345, gt=0.0)
+    sigma_xy_m: float = ranged(0.05, gt=0.0)
+    sigma_yaw_deg: float = ranged(1.0, gt=0.0)
+    max_chi2: float = ranged(100.0, gt=0.0)  # whitened residual^2 after optimisation above which a closure is removed
 
 
 @dataclass(frozen=True)
 class GraphConfig:
-    sigma_xy_floor_m: float = 0.01
-    sigma_xy_per_m: float = 0.02
-    sigma_yaw_floor_deg: float = 1.0
-    sigma_yaw_per_rad: float = 0.05  # rad of sigma per rad turned
-    isam_relinearize_threshold: float = 0.01
+    sigma_xy_floor_m: float = ranged(0.01, gt=0.0)
+    sigma_xy_per_m: float = ranged(0.02, ge=0.0)
+    sigma_yaw_floor_deg: float = ranged(1.0, gt=0.0)
+    sigma_yaw_per_rad: float = ranged(0.05, ge=0.0)  # rad of sigma per rad turned
+    isam_relinearize_threshold: float = ranged(0.01, ge=0.0)
     final_batch: bool = True
 
 
 @dataclass(frozen=True)
 class OdometryConfig:
     """How the SLAM treats the odometry it reads: jumps, gaps, optional online scale calibration."""
-    max_speed_mps: float = 3.0  # faster motion between two odometry samples is a jump
-    max_turn_radps: float = 4.0
-    max_gap_s: float = 1.0  # no odometry sample this close to a scan = a gap
+    max_speed_mps: float = ranged(3.0, gt=0.0)  # faster motion between two odometry samples is a jump
+    max_turn_radps: float = ranged(4.0, gt=0.0)
+    max_gap_s: float = ranged(1.0, gt=0.0)  # no odometry sample this close to a scan = a gap
     calibrate: bool = False  # estimate odometry translation / rotation scale online from matches
-    calibration_min_rad: float = 0.05  # only steps turning at least this much calibrate rotation
+    calibration_min_rad: float = ranged(0.05, ge=0.0)  # only steps turning at least this much calibrate rotation
 
 
 @dataclass(frozen=True)
 class SmoothingConfig:
     """Scan-chain smoothing of every scan's pose (``mapmgr.slam.smoothing``)."""
     enabled: bool = True
-    resolution_m: float = 0.025  # likelihood field of the previous scan
-    sigma_m: float = 0.03
-    max_range_m: float = 8.0  # the previous scan's hits used for its field
-    densify_step_m: float = 0.025
-    densify_max_gap_m: float = 0.3
-    iterations: int = 6  # Gauss-Newton from the front end's estimate: already close
-    min_score: float = 0.3  # scan-to-scan matches below are not used
-    max_shift_m: float = 0.1  # ... nor those moving further than this from the front end
-    max_turn_deg: float = 3.0
-    max_gap_s: float = 1.0  # no edge across a longer gap between scans
-    anchor_sigma_xy_m: float = 0.03  # prior at each scan's optimised SLAM pose
-    anchor_sigma_yaw_deg: float = 0.5
-    chain_sigma_xy_m: float = 0.01  # scan-to-scan edge
-    chain_sigma_yaw_deg: float = 0.15
-    huber_param: float = 1.345
+    resolution_m: float = ranged(0.025, gt=0.0)  # likelihood field of the previous scan
+    sigma_m: float = ranged(0.03, gt=0.0)
+    max_range_m: float = ranged(8.0, gt=0.0)  # the previous scan's hits used for its field
+    densify_step_m: float = ranged(0.025, gt=0.0)
+    densify_max_gap_m: float = ranged(0.3, ge=0.0)
+    iterations: int = ranged(6, ge=1)  # Gauss-Newton from the front end's estimate: already close
+    min_score: float = ranged(0.3, ge=0.0, le=1.0)  # scan-to-scan matches below are not used
+    max_shift_m: float = ranged(0.1, ge=0.0)  # ... nor those moving further than this from the front end
+    max_turn_deg: float = ranged(3.0, ge=0.0)
+    max_gap_s: float = ranged(1.0, gt=0.0)  # no edge across a longer gap between scans
+    anchor_sigma_xy_m: float = ranged(0.03, gt=0.0)  # prior at each scan's optimised SLAM pose
+    anchor_sigma_yaw_deg: float = ranged(0.5, gt=0.0)
+    chain_sigma_xy_m: float = ranged(0.01, gt=0.0)  # scan-to-scan edge
+    chain_sigma_yaw_deg: float = ranged(0.15, gt=0.0)
+    huber_param: float = ranged(1.345, gt=0.0)
 
 
 @dataclass(frozen=True)
 class GridConfig:
-    resolution_m: float = 0.05
-    l_occ: float = 0.85
-    l_free: float = -0.4
+    resolution_m: float = ranged(0.05, gt=0.0)
+    l_occ: float = ranged(0.85, gt=0.0)
+    l_free: float = ranged(-0.4, lt=0.0)
     l_min: float = -4.0
     l_max: float = 4.0
-    free_max_range_m: float = 10.0  # rays without a return clear free space up to here
-    margin_m: float = 1.0
+    free_max_range_m: float = ranged(10.0, gt=0.0)  # rays without a return clear free space up to here
+    margin_m: float = ranged(1.0, ge=0.0)
 
 
 @dataclass(frozen=True)

@@ -3,11 +3,16 @@
 Each component defines its own frozen dataclass (the seed's parameter names, its defaults).
 ``overlay(cls_instance, mapping, where)`` returns a new instance with the mapping's values,
 rejecting unknown keys with a suggestion and values of the wrong type, naming the key.
+Numbers must be finite, and a field declared with ``ranged(default, gt=..., ge=..., lt=..., le=...)``
+carries its valid range in its metadata: ``overlay`` rejects a value outside it with one line that
+names the key and says the range, and the CLI builds its option types from the same declaration
+(``cli.params.field_type``), so a range is written once.
 """
 from __future__ import annotations
 
 import dataclasses
 import difflib
+import math
 import typing
 from pathlib import Path
 from typing import Any, TypeVar
@@ -17,6 +22,56 @@ import yaml
 from readers.core.errors import ConfigError
 
 T = TypeVar("T")
+
+RANGE = "range"  # the dataclass field metadata key ranged() fills
+
+
+@dataclasses.dataclass(frozen=True)
+class Range:
+    """A closed or open interval of valid numbers; ``None`` ends are unbounded."""
+
+    gt: float | None = None
+    ge: float | None = None
+    lt: float | None = None
+    le: float | None = None
+
+    def contains(self, v: float) -> bool:
+        return ((self.gt is None or v > self.gt) and (self.ge is None or v >= self.ge)
+                and (self.lt is None or v < self.lt) and (self.le is None or v <= self.le))
+
+    def describe(self) -> str:
+        """``> 0``, ``>= 1``, ``in (0, 1]``: the words every range message uses."""
+        lo = (f"({self.gt:g}" if self.gt is not None else f"[{self.ge:g}" if self.ge is not None else None)
+        hi = (f"{self.lt:g})" if self.lt is not None else f"{self.le:g}]" if self.le is not None else None)
+        if lo and hi:
+            return f"in {lo}, {hi}"
+        if lo:
+            return f"{'>' if self.gt is not None else '>='} {lo[1:]}"
+        if hi:
+            return f"{'<' if self.lt is not None else '<='} {hi[:-1]}"
+        return "finite"
+
+
+def ranged(default: Any, *, gt: float | None = None, ge: float | None = None,
+           lt: float | None = None, le: float | None = None) -> Any:
+    """A dataclass field with ``default`` whose valid values lie in the given range."""
+    return dataclasses.field(default=default, metadata={RANGE: Range(gt=gt, ge=ge, lt=lt, le=le)})
+
+
+def field_range(cls_or_obj: Any, name: str) -> Range | None:
+    """The declared range of field ``name`` of a config dataclass (None when it declares none)."""
+    return {f.name: f for f in dataclasses.fields(cls_or_obj)}[name].metadata.get(RANGE)
+
+
+def check_number(value: Any, rng: Range | None, where: str, integer: bool = False) -> Any:
+    """``value`` when it is finite and inside ``rng``; else a ConfigError saying the range."""
+    kind = "an integer" if integer else "a number"
+    bad = not math.isfinite(value) or (rng is not None and not rng.contains(value))
+    if bad:
+        what = (f"{kind} {rng.describe()}" if rng is not None and rng.describe() != "finite"
+                else f"a finite {'integer' if integer else 'number'}")
+        raise ConfigError(f"{where}: must be {what}, got {value!r}")
+    return value
 
 
 def suggest(name: Any, known, label: str = "known keys") -> str:
@@ -43,8 +98,22 @@ def overlay(base: T, values: dict[str, Any] | None, where: str = "config") -> T:
         if dataclasses.is_dataclass(current):
             changes[key] = overlay(current, value, f"{where}.{key}")
         else:
-            changes[key] = _coerce(value, hints.get(key), f"{where}.{key}")
+            changes[key] = _checked(_coerce(value, hints.get(key), f"{where}.{key}"), hints.get(key),
+                                    fields[key].metadata.get(RANGE), f"{where}.{key}")
     return dataclasses.replace(base, **changes)
+
+
+def _checked(value: Any, hint: Any, rng: Range | None, where: str) -> Any:
+    """Numbers finite and in their declared range; other values as coerced."""
+    if hint in (int, float):
+        return check_number(value, rng, where, integer=hint is int)
+    if typing.get_origin(hint) is tuple and all(a in (float, Ellipsis) for a in typing.get_args(hint)):
+        for i, v in enumerate(value):
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                raise ConfigError(f"{where}[{i}]: expected a number, got {v!r}")
+            check_number(v, rng, f"{where}[{i}]")
+        return tuple(float(v) for v in value)
+    return value
 
 
 def _coerce(value: Any, hint: Any, where: str) -> Any:
