@@ -62,7 +62,7 @@ case "$MODE" in
     mapmgr info sample_logs/campus.mcap
     mapmgr replay sample_logs/campus.mcap -w "$WS" --force
     mapmgr save-maps "$WS" --force
-    mapmgr graph "$WS" --plot "$WS/graph.png"
+    mapmgr graph "$WS" --plot "$WS/graph.png" --force
     ;;
   test)
     set +e

@@ -4,9 +4,11 @@ from __future__ import annotations
 import json
 import sys
 import time
+from pathlib import Path
 
 import click
 
+from cli.params import force_option, refuse_existing
 from cli.progress import progress
 import numpy as np
 
@@ -96,7 +98,8 @@ def eapd():
 @click.option("--laser-offset", default="0,0,0", show_default=True,
               help="T_base_laser as X,Y,YAW for --poses odom / tf:FRAME.")
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
-def build(log, poses, scan_topic, output, config_path, laser_offset, as_json):
+@force_option
+def build(log, poses, scan_topic, output, config_path, laser_offset, as_json, force):
     """Build the polygon map of LOG with the chosen pose source.
 
     \b
@@ -105,6 +108,8 @@ def build(log, poses, scan_topic, output, config_path, laser_offset, as_json):
       mapmgr eapd build run.mcap --poses tf:map --laser-offset 0.1,0,0 -o map.geojson --json
     """
     cfg = _map_config(config_path)
+    out = Path(output)  # write_map_files writes the GeoJSON and three files beside it
+    refuse_existing([out] + [out.with_suffix(s) for s in (".eapd", ".svg", ".png")], force, parent_must_exist=False)
     try:
         choice = PoseChoice.parse(poses)
     except EapdError as e:

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import click
 
+from cli.params import number
 from exporters.eval_report import refuse_overwrite, write_json, write_junit
 from exporters.trajectory import read_tum
 from mapmgr.evaluation.suite import CaseResult, load_suite, run_suite, run_suite_on_dask
@@ -29,10 +30,10 @@ def eval_group():
 @eval_group.command("relations")
 @click.argument("traj", type=click.Path(exists=True, dir_okay=False))
 @click.argument("relations", type=click.Path(exists=True, dir_okay=False))
-@click.option("--offset", "offset_s", type=float, default=0.0, show_default=True,
+@click.option("--offset", "offset_s", type=number(), default=0.0, show_default=True,
               help="Seconds added to trajectory times to get relation times (ACES: 70.18).")
-@click.option("--tolerance", "tolerance_s", type=float, default=0.01, show_default=True,
-              help="metricEvaluator variant: max distance of a relation time to a trajectory stamp.")
+@click.option("--tolerance", "tolerance_s", type=number(ge=0.0), default=0.01, show_default=True,
+              help="metricEvaluator variant (>= 0 s): max distance of a relation time to a trajectory stamp.")
 @click.option("--json", "as_json", is_flag=True, help="Print the result as JSON.")
 def relations(traj, relations, offset_s, tolerance_s, as_json):
     """Relations metric of TRAJ (TUM file) against RELATIONS (t1 t2 x y z roll pitch yaw), in the

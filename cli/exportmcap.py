@@ -6,6 +6,7 @@ from pathlib import Path
 
 import click
 
+from cli.params import force_option, refuse_existing
 from mapmgr.graphview import graph_view
 from mapmgr.store import Workspace
 
@@ -13,9 +14,10 @@ from mapmgr.store import Workspace
 @click.command("export-mcap")
 @click.argument("workspace", type=click.Path(exists=True, file_okay=False, path_type=Path))
 @click.option("-o", "--output", "out", required=True, type=click.Path(dir_okay=False, path_type=Path),
-              help="MCAP file to write (refused if it exists).")
+              help="MCAP file to write (refused if it exists, unless --force).")
 @click.option("--json", "as_json", is_flag=True, help="Print the messages written per topic as JSON.")
-def export_mcap(workspace: Path, out: Path, as_json: bool) -> None:
+@force_option
+def export_mcap(workspace: Path, out: Path, as_json: bool, force: bool) -> None:
     """Write WORKSPACE as an MCAP of the seed's Rviz view: an OccupancyGrid per map, link-point
     markers in the current map's frame (/map_manager/local_linkpoints_rviz) and in the world
     frame (/map_manager/global_linkpoints_rviz), /map_manager/cur_map_id over time, the global
@@ -26,6 +28,7 @@ def export_mcap(workspace: Path, out: Path, as_json: bool) -> None:
       mapmgr export-mcap ws/campus -o campus_view.mcap
       foxglove-studio campus_view.mcap
     """
+    refuse_existing(out, force)
     from exporters.viz_mcap import write_viz_mcap
     from mapmgr.savemaps import render_map
     with Workspace.open(workspace, writable=False) as ws:
@@ -38,8 +41,8 @@ def export_mcap(workspace: Path, out: Path, as_json: bool) -> None:
         if p.is_file():
             occ, res, origin, _ = render_map(p)
             grids[m_id] = (occ, res, origin)
-    if out.exists():
-        raise click.ClickException(f"{out} exists; not overwriting (remove it first)")
+    if force:
+        out.unlink(missing_ok=True)
     per_topic = write_viz_mcap(out, view, grids, samples, t0)
     if as_json:
         click.echo(json.dumps({"output": str(out), "messages_per_topic": per_topic}, indent=2))

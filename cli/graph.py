@@ -6,6 +6,7 @@ from pathlib import Path
 
 import click
 
+from cli.params import force_option, refuse_existing
 from mapmgr.graphview import graph_view, optimise_workspace
 from mapmgr.store import Workspace
 
@@ -49,7 +50,8 @@ def render_text(view) -> str:
 @click.option("--plot", "plot_path", type=click.Path(dir_okay=False, path_type=Path),
               help="Write a PNG of all maps in the world frame with link points, candidates, edges, trajectory.")
 @click.option("--json", "as_json", is_flag=True, help="Print the graph as JSON.")
-def graph(workspace: Path, optimize: bool, plot_path: Path | None, as_json: bool) -> None:
+@force_option
+def graph(workspace: Path, optimize: bool, plot_path: Path | None, as_json: bool, force: bool) -> None:
     """The topological graph of WORKSPACE: maps and their origins in the world frame, link
     points and candidates with their global poses and uncertainty, edges between link points.
 
@@ -59,6 +61,7 @@ def graph(workspace: Path, optimize: bool, plot_path: Path | None, as_json: bool
       mapmgr graph ws/campus --optimize --plot graph.png
       mapmgr graph ws/campus --json
     """
+    refuse_existing(plot_path, force)
     if optimize:
         with Workspace.open(workspace) as ws:
             optimise_workspace(ws)

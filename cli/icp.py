@@ -7,6 +7,7 @@ import json
 import click
 import numpy as np
 
+from cli.params import field_type
 from mapmgr.perception.icp import IcpConfig
 from mapmgr.perception.icpfiles import register_cloud_files
 
@@ -29,10 +30,11 @@ def render_text(d: dict) -> str:
 @click.option("--cloud-topic", help="Point-cloud topic when A or B is LOG@SECONDS.")
 @click.option("--method", type=click.Choice(["point_to_plane", "point_to_point"]),
               default="point_to_plane", show_default=True)
-@click.option("--voxel", type=float, help="Downsampling voxel, m (default 0.1).")
+@click.option("--voxel", type=field_type(IcpConfig, "voxel_size_m"), help="Downsampling voxel, m (> 0; default 0.1).")
 @click.option("--prealign", type=click.Choice(["auto", "fpfh", "none"]), default="auto",
               show_default=True, help="FPFH/RANSAC coarse alignment before ICP.")
-@click.option("--threshold", type=float, help="icp_fitness_score_thr, m^2 (default 0.05).")
+@click.option("--threshold", type=field_type(IcpConfig, "icp_fitness_score_thr"),
+              help="icp_fitness_score_thr, m^2 (>= 0; default 0.05).")
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
 def icp(a, b, cloud_topic, method, voxel, prealign, threshold, as_json):
     """Register cloud B (current) to cloud A (stored with the link point): the transform

@@ -64,20 +64,34 @@ def cli():
     """
 
 
+def usage_line(e: click.UsageError) -> str:
+    """click's usage error as one line, with where to read the usage (click prints three)."""
+    where = f"; see '{e.ctx.command_path} --help'" if e.ctx is not None else ""
+    return f"{' '.join(e.format_message().split()).rstrip('.')}{where}"
+
+
+def fail(message: str) -> None:
+    """The one error style: ``mapmgr: error: ...`` on stderr, one line, exit 2 (bad input).
+    Exit 1 is kept for a threshold that failed (``eval suite``, ``check``)."""
+    click.echo(f"mapmgr: error: {message}", err=True)
+    sys.exit(2)
+
+
 def main(argv=None) -> None:
+    """Run the command; every error is ``mapmgr: error: ...`` and exit 2, an interrupt 130."""
     try:
         cli.main(args=argv, prog_name="mapmgr", standalone_mode=False)
     except click.exceptions.Abort:
         click.echo("mapmgr: aborted", err=True)
         sys.exit(130)
+    except click.UsageError as e:
+        fail(usage_line(e))
     except click.ClickException as e:
-        e.show()
-        sys.exit(2 if e.exit_code in (1, 2) else e.exit_code)
+        fail(e.format_message())
     except click.exceptions.Exit as e:
         sys.exit(e.exit_code)
     except MapmgrError as e:
-        click.echo(f"mapmgr: error: {e}", err=True)
-        sys.exit(2)
+        fail(str(e))
     except BrokenPipeError:
         sys.exit(0)
     except KeyboardInterrupt:

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import click
 
+from cli.params import field_type
 from mapmgr.perception.matchfiles import match_image_files
 from mapmgr.perception.feature_matcher import FeatureMatchingConfig
 
@@ -26,9 +27,12 @@ def render_text(r: dict) -> str:
 @click.argument("a", metavar="A", type=click.Path(path_type=Path))
 @click.argument("b", metavar="B", type=click.Path(path_type=Path))
 @click.option("--detector", type=click.Choice(["sift", "akaze"]), default="sift", show_default=True)
-@click.option("--nndr", type=float, help="Ratio-test threshold (default NNDR_sift 0.75 / NNDR_akaze 0.8).")
-@click.option("--threshold", type=int, help="feature_matching_thr (default 15).")
-@click.option("--num-last-imgs", type=int, help="Current images in the median (default 5).")
+@click.option("--nndr", type=field_type(FeatureMatchingConfig, "NNDR_sift"),
+              help="Ratio-test threshold, in (0, 1] (default NNDR_sift 0.75 / NNDR_akaze 0.8).")
+@click.option("--threshold", type=field_type(FeatureMatchingConfig, "feature_matching_thr"),
+              help="feature_matching_thr, >= 0 (default 15).")
+@click.option("--num-last-imgs", type=field_type(FeatureMatchingConfig, "num_last_imgs"),
+              help="Current images in the median, >= 1 (default 5).")
 @click.option("--check", type=click.Choice(["homography", "fundamental", "none"]),
               default="homography", show_default=True, help="RANSAC geometric check.")
 @click.option("--tilts/--no-tilts", default=True, show_default=True,

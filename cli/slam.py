@@ -9,7 +9,8 @@ from pathlib import Path
 import click
 
 from cli.progress import progress as progress_bar
-from exporters.slam_outputs import DATABASE, OUTPUTS, check_output_folder, write_slam_outputs
+from cli.params import force_option
+from exporters.slam_outputs import DATABASE, OUTPUTS, check_output_folder, remove_outputs, write_slam_outputs
 from mapmgr.slam.config import PROFILES, load_slam_config
 from mapmgr.slam.database import SlamDatabase
 from mapmgr.slam.slamlog import ODOMETRY_CHOICES, SlamLogResult, slam_log
@@ -28,7 +29,7 @@ def render_text(summary: dict, run: SlamLogResult) -> str:
 @click.command("slam")
 @click.argument("log", nargs=-1, required=True, type=click.Path(exists=True))
 @click.option("-o", "--output", "outdir", required=True, type=click.Path(file_okay=False),
-              help="Output folder (created; existing outputs are never overwritten).")
+              help="Output folder (created; existing outputs are overwritten only with --force).")
 @click.option("--config", "config_path", type=click.Path(exists=True, dir_okay=False),
               help="YAML overlay on the profile (unknown keys are rejected).")
 @click.option("--profile", type=click.Choice(sorted(PROFILES)), default="indoor", show_default=True)
@@ -40,7 +41,8 @@ def render_text(summary: dict, run: SlamLogResult) -> str:
 @click.option("--map-profile", type=click.Choice(["ros1", "nav2"]), default="ros1", show_default=True)
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
 @click.option("--progress/--no-progress", default=None, help="Progress bar on stderr (default: on a TTY).")
-def slam(log, outdir, config_path, profile, pose_source, scan_topic, odom, map_profile, as_json, progress):
+@force_option
+def slam(log, outdir, config_path, profile, pose_source, scan_topic, odom, map_profile, as_json, progress, force):
     """Run per-map 2D laser SLAM on LOG and write trajectory.tum (TUM: t x y z qx qy qz qw),
     map.pgm/map.yaml (map_server), map.png, map.db (the map database) and config.yaml.
 
@@ -52,13 +54,16 @@ def slam(log, outdir, config_path, profile, pose_source, scan_topic, odom, map_p
       mapmgr slam ../shared/data/carmen/aces-corrected.log.gz -o out/aces --poses log
     """
     cfg = load_slam_config(profile, config_path)
-    check_output_folder(outdir)
+    if not force:
+        check_output_folder(outdir)
     show = sys.stderr.isatty() if progress is None else progress
     with open_log(list(log)) as source:
         total = sum(t.count for t in source.topics())
         with progress_bar(total, "slam", show) as update:
             run = slam_log(source, cfg, pose_source=pose_source, scan_topic=scan_topic, odom=odom,
                            progress=lambda rec: update(1), clock=time.perf_counter)
+    if force:
+        remove_outputs(outdir)
     outputs = write_slam_outputs(outdir, run, map_profile=map_profile)
     with SlamDatabase.create(Path(outdir) / DATABASE) as db:
         db.write_result(run.result)

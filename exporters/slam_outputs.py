@@ -31,7 +31,14 @@ def check_output_folder(outdir: str | Path) -> None:
     out = Path(outdir)
     clash = [n for n in OUTPUTS if (out / n).exists()]
     if clash:
-        raise SlamOutputError(f"{out} already holds {', '.join(clash)}; choose a new output folder")
+        raise SlamOutputError(f"{out} already holds {', '.join(clash)}; choose a new output folder "
+                              f"or pass --force to replace them")
+
+
+def remove_outputs(outdir: str | Path) -> None:
+    """Delete an earlier run's outputs (``mapmgr slam --force``), after the new run succeeded."""
+    for n in OUTPUTS:
+        (Path(outdir) / n).unlink(missing_ok=True)
 
 
 def write_slam_outputs(outdir: str | Path, run, *, map_profile: str = "ros1") -> list[str]:

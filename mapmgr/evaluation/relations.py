@@ -104,16 +104,23 @@ def evaluate_relations(traj: Trajectory2D, rels: Relations, offset_s: float = 0.
     i1, ok3 = traj.interpolate(t1)
     i2, ok4 = traj.interpolate(t2)
     ok_me, ok_ca = ok1 & ok2, ok3 & ok4
-    if not ok_ca.any():
-        raise EvaluationError(f"none of the {len(t1)} relations falls inside the trajectory "
-                              f"({traj.t_s[0]:.3f}..{traj.t_s[-1]:.3f} s after the offset of "
-                              f"{offset_s} s); check --offset")
+    if not ok_ca.any() or not ok_me.any():
+        raise EvaluationError(_no_match(traj, rels, offset_s, tolerance_s, inside=bool(ok_ca.any())))
     E = se2_compose(se2_between(i1[ok_ca], i2[ok_ca]), se2_inverse(rels.rel[ok_ca]))
     ca = _stats(np.hypot(E[:, 0], E[:, 1]), wrap_angle(E[:, 2]))
-    if ok_me.any():
-        d = se2_between(n1[ok_me], n2[ok_me]) - rels.rel[ok_me]
-        me = _stats(np.hypot(d[:, 0], d[:, 1]), wrap_angle(d[:, 2]))
-    else:
-        nan = float("nan")
-        me = ErrorStats(0, nan, nan, nan, nan, nan, nan, nan, nan)
+    d = se2_between(n1[ok_me], n2[ok_me]) - rels.rel[ok_me]
+    me = _stats(np.hypot(d[:, 0], d[:, 1]), wrap_angle(d[:, 2]))
     return RelationsResult(len(t1), int(ok_ca.sum()), me, ca)
+
+
+def _no_match(traj: Trajectory2D, rels: Relations, offset_s: float, tolerance_s: float, inside: bool) -> str:
+    """Why no relation was used: both time ranges (in the relations' time base), and what to try.
+    A table of NaN would look like a result; a different time base is the usual cause (ACES's
+    relations are 70.18 s ahead of its log)."""
+    t_lo, t_hi = traj.t_s[0] + offset_s, traj.t_s[-1] + offset_s
+    r_lo, r_hi = float(min(rels.t1_s.min(), rels.t2_s.min())), float(max(rels.t1_s.max(), rels.t2_s.max()))
+    why = (f"no relation has both stamps within {tolerance_s:g} s of a trajectory stamp" if inside else
+           "no relation falls inside the trajectory")
+    return (f"{why}: none of the {len(rels.t1_s)} relations matched; trajectory {t_lo:.3f}..{t_hi:.3f} s "
+            f"(with --offset {offset_s:g}), relations {r_lo:.3f}..{r_hi:.3f} s; pass --offset (seconds added "
+            f"to trajectory times, e.g. --offset 70.18 for ACES) or a larger --tolerance")
