@@ -146,9 +146,10 @@ def _values_per_point(dtype: np.dtype) -> int:
 
 def _parse_ascii(body: bytes, layout: PcdLayout, p: Path) -> np.ndarray:
     lines = body.decode("ascii", "replace").split("\n")
-    rows = [(k, ln.split()) for k, ln in enumerate(lines) if ln.strip()][:layout.n_points]
-    if len(rows) < layout.n_points:
-        raise LogFormatError(f"{p}: {len(rows)} ascii rows, header says {layout.n_points}")
+    rows = [(k, ln.split()) for k, ln in enumerate(lines) if ln.strip()]
+    if len(rows) != layout.n_points:  # more rows than POINTS: PCL drops them without a word
+        raise LogFormatError(f"{p}: {len(rows)} ascii rows, header says {layout.n_points}"
+                             f"{'; the rows past POINTS would be lost' if len(rows) > layout.n_points else ''}")
     width = _values_per_point(layout.dtype)
     flat = np.empty((layout.n_points, width), dtype=np.float64)
     for i, (k, vals) in enumerate(rows):

@@ -54,6 +54,13 @@ def test_ragged_ascii_pcd_through_the_cli_is_one_line_and_exit_2(tmp_path):
                                   f"FIELDS and COUNT need 5")
 
 
+def test_ascii_pcd_rows_past_points_are_an_error_not_lost(tmp_path):
+    p = _pcd(tmp_path / "r.pcd", "1 2 3 10 0\n1 2 3 10 0\n4 5 6 30 7\n7 8 9 40 1\n")
+    with pytest.raises(LogFormatError) as exc:
+        read_cloud(p)
+    assert str(exc.value) == f"{p}: 4 ascii rows, header says 3; the rows past POINTS would be lost"
+
+
 @pytest.mark.parametrize("body,match", [
     ("1 2 3 10 0\n1 2 x 10 0\n4 5 6 30 7\n", r"r.pcd:12: point 2: not a number"),
     ("1 2 3 10 0\n1 2 3 10 70000\n4 5 6 30 7\n", r"field 'ring': value 70000.0 of row 2 does "
