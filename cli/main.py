@@ -14,6 +14,7 @@ from readers.core.errors import MapmgrError
 
 # name -> (module:attribute, one-line help)
 COMMANDS: dict[str, tuple[str, str]] = {
+    "check": ("cli.check:check", "Check a workspace: redundant or disagreeing link points, cut-off maps, missing data."),
     "config": ("cli.config:config_group", "Dump or check the Map Manager configuration."),
     "info": ("cli.info:info", "Summarise logs: topics, types, rates, gaps, warnings."),
     "simulate": ("cli.simulate:simulate", "Simulate a campus world into a log with ground truth."),
