@@ -13,11 +13,19 @@ from typing import Callable, Iterable
 from readers.base import TopicInfo
 from readers.carmen import CarmenReader
 from readers.decode import is_static_topic
+from readers.frames import frame_warnings
 from readers.open import make_reader
 from readers.rosbase import RosReaderBase
 
 NS = 1e9
 STAMP_OFFSET_WARN_S = 1.0  # header stamp vs record time difference that earns a warning
+# A topic silent at the end of the log for longer than this many of its own periods (and at least
+# STOP_MIN_S) stopped mid-log: a sensor or driver died, and what follows has none of its data.
+STOP_PERIODS = 20
+STOP_MIN_S = 2.0
+STOP_MIN_COUNT = 10  # fewer messages give no rate to judge by (latched, one-off topics)
+STOP_RECORDS = ("LaserScan", "PointCloud", "Image", "DepthImage", "Imu", "Odometry", "Transform")
+# ... of the topics the Map Manager reads: /rosout or a teleop's cmd_vel may well fall silent
 
 
 @dataclass
@@ -104,11 +112,28 @@ def _format_name(reader) -> str:
     return f"{name} ({storage})" if storage else name
 
 
+def stopped_early(t: TopicStats, end_ns: int | None) -> str | None:
+    """The warning for a topic that falls silent long before the log ends, or None."""
+    if (end_ns is None or t.count < STOP_MIN_COUNT or t.rate_hz <= 0 or is_static_topic(t.name)
+            or t.record_type not in STOP_RECORDS):
+        return None
+    silent_s = (end_ns - t.last_log_ns) / NS
+    if silent_s <= max(STOP_MIN_S, STOP_PERIODS / t.rate_hz):
+        return None
+    return (f"topic {t.name} stops {silent_s:.1f} s before the log ends (its last message at "
+            f"{(t.last_log_ns - t.first_log_ns) / NS:.1f} s of {(end_ns - t.first_log_ns) / NS:.1f} s, "
+            f"at {t.rate_hz:.1f} Hz before): nothing after that has its data")
+
+
 def warnings_for(stats: list[TopicStats], extra: Iterable[str] = (), *,
-                 expects_tf: bool = True) -> list[str]:
-    """Warnings for a log's topics; ``expects_tf`` is False for formats without TF (CARMEN)."""
+                 expects_tf: bool = True, end_ns: int | None = None) -> list[str]:
+    """Warnings for a log's topics; ``expects_tf`` is False for formats without TF (CARMEN);
+    ``end_ns``, the log's last record time, finds topics that stop before it."""
     out = list(extra)
     for t in stats:
+        stop = stopped_early(t, end_ns)
+        if stop:
+            out.append(stop)
         if len(t.msgtypes) > 1:
             kinds = ", ".join(f"{k} ({n})" for k, n in sorted(t.msgtypes.items()))
             out.append(f"topic {t.name} carries {len(t.msgtypes)} message types: {kinds}")
@@ -162,9 +187,11 @@ def log_info(path: str | Path, *, progress: Callable[[int], None] | None = None,
         ordered = [stats[k] for k in sorted(stats)]
         expects_tf = isinstance(reader, RosReaderBase) or any(
             t.record_type == "Transform" for t in ordered)
+        if isinstance(reader, RosReaderBase):  # a second, partial pass: TF and one message per sensor
+            extra += frame_warnings(reader)
         return LogInfo(str(path), _format_name(reader), getattr(reader, "compression", "none"),
-                       n, start, end, ordered, warnings_for(ordered, extra,
-                                                            expects_tf=expects_tf))
+                       n, start, end, ordered, warnings_for(ordered, extra, expects_tf=expects_tf,
+                                                            end_ns=end))
 
 
 def logs_info(paths: Iterable[str | Path], **kwargs) -> list[LogInfo]:
