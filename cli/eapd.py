@@ -8,7 +8,7 @@ from pathlib import Path
 
 import click
 
-from cli.params import force_option, refuse_existing
+from cli.params import force_option, number, refuse_existing
 from cli.progress import progress
 import numpy as np
 
@@ -137,7 +137,7 @@ def build(log, poses, scan_topic, output, config_path, laser_offset, as_json, fo
               help="Frontier selection (default: the config's, nearest).")
 @click.option("--baseline/--no-baseline", default=True, show_default=True,
               help="Also run the explore_lite-style grid baseline on the same world.")
-@click.option("--max-time", "max_time_s", type=float, default=None, help="Simulated seconds at most.")
+@click.option("--max-time", "max_time_s", type=number(gt=0.0), default=None, help="Simulated seconds at most (> 0).")
 @click.option("--json", "as_json", is_flag=True, help="Print the comparison as JSON.")
 def explore(world, outdir, config_path, strategy, baseline, max_time_s, as_json):
     """Explore a simulated WORLD with EAPD (and the grid baseline) until no frontier is left.
