@@ -29,6 +29,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "export-mcap": ("cli.exportmcap:export_mcap",
                     "Export a workspace as MCAP (grids, link-point markers) for Foxglove/RViz."),
     "maps": ("cli.workspace:maps", "List, show or delete the maps of a workspace."),
+    "localise": ("cli.localise:localise_cmd", "Find where a log starts in a workspace's stored maps."),
     "linkpoints": ("cli.workspace:linkpoints", "List, show or delete the link points of a workspace."),
 }
 

@@ -1,0 +1,116 @@
+"""Global localisation of a new log in stored maps: where does it start, and how sure is that.
+
+``localise(query, indexes, cfg)`` searches every map (``global_search``), refines the best pose
+with Gauss-Newton on the map's fine field, and then asks how unique it is: the runner-up (the
+best pose of any map outside a neighbourhood of the winner) must score clearly lower. A log is
+localised only when
+
+- the winner's score is at least ``min_score`` (the share of query points that land on the
+  map's walls, kernel-weighted), and
+- the runner-up scores at most ``max_ambiguity`` times the winner (identical rooms or a
+  featureless corridor give a runner-up as good as the winner: refused, not guessed).
+
+Otherwise the answer is "not localised" with both scores, so the caller can start a new map,
+or the user can pass the pose (``--initial-pose``). Nothing is forced onto a map.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from mapmgr.relocalise.mapindex import MapIndex
+from mapmgr.relocalise.query import Query
+from mapmgr.relocalise.search import Hit, global_search, runner_up, yaw_step_for
+from mapmgr.slam.scan_matcher import refine
+
+
+@dataclass(frozen=True)
+class RelocaliseConfig:
+    window_s: float = 6.0  # seconds of the new log stitched into the query
+    min_score: float = 0.45  # winner's mean likelihood (coarse field) to be accepted
+    max_ambiguity: float = 0.85  # runner-up / winner above this: ambiguous, refused
+    exclusion_m: float = 1.5  # the runner-up is at least this far from the winner ...
+    exclusion_yaw_deg: float = 30.0  # ... or turned by at least this much
+    refine_iterations: int = 30
+    max_points: int = 600  # query points for the refinement
+    search_points: int = 250  # of which the global search uses this many
+
+
+@dataclass(frozen=True)
+class MapScore:
+    map_id: int
+    score: float  # best coarse score in this map (0 when nothing reached the floor)
+    pose: tuple[float, float, float] | None
+
+
+@dataclass(frozen=True)
+class Localisation:
+    localised: bool
+    reason: str  # one line: why accepted or refused
+    map_id: int | None
+    pose: tuple[float, float, float] | None  # the query frame (first scan's laser) in the map
+    score: float
+    runner_up_score: float
+    runner_up_map: int | None
+    refined_score: float
+    per_map: list[MapScore] = field(default_factory=list)
+    elapsed_s: float = 0.0
+
+    def to_dict(self) -> dict:
+        return {"localised": self.localised, "reason": self.reason, "map_id": self.map_id,
+                "pose": None if self.pose is None else [round(v, 4) for v in self.pose],
+                "score": round(self.score, 4), "runner_up_score": round(self.runner_up_score, 4),
+                "runner_up_map": self.runner_up_map, "refined_score": round(self.refined_score, 4),
+                "per_map": [{"map_id": m.map_id, "score": round(m.score, 4),
+                             "pose": None if m.pose is None else [round(v, 4) for v in m.pose]}
+                            for m in self.per_map],
+                "elapsed_s": round(self.elapsed_s, 3)}
+
+
+def localise(query: Query, indexes: list[MapIndex], cfg: RelocaliseConfig = RelocaliseConfig()) -> Localisation:
+    t0 = time.perf_counter()
+    pts_all = query.pts_xy
+    pts = pts_all if len(pts_all) <= cfg.search_points else \
+        pts_all[np.linspace(0, len(pts_all) - 1, cfg.search_points).astype(int)]
+    floor = 0.5 * cfg.min_score * cfg.max_ambiguity  # maps scoring below this cannot matter
+    hits: dict[int, Hit] = {}
+    for idx in indexes:
+        h = global_search(idx.pyramid, pts, min_score=floor)
+        if h is not None:
+            hits[idx.map_id] = h
+    per_map = [MapScore(i.map_id, hits[i.map_id].score if i.map_id in hits else 0.0,
+                        tuple(float(v) for v in hits[i.map_id].pose) if i.map_id in hits else None)
+               for i in indexes]
+    if not hits:
+        return Localisation(False, f"no stored map fits the first {cfg.window_s:g} s of the log "
+                            f"(every map scored below {floor:.2f})", None, None, 0.0, 0.0, None, 0.0, per_map,
+                            time.perf_counter() - t0)
+    best_id = max(hits, key=lambda k: hits[k].score)
+    best = hits[best_id]
+    by_id = {i.map_id: i for i in indexes}
+    # runner-up: the second map's best, or another place in the winner's map
+    others = [(h.score, k) for k, h in hits.items() if k != best_id]
+    ru_score, ru_map = max(others) if others else (0.0, None)
+    inner = runner_up(by_id[best_id].pyramid, pts, best, min_score=max(floor, ru_score),
+                      radius_m=cfg.exclusion_m, yaw_rad=np.deg2rad(cfg.exclusion_yaw_deg),
+                      yaw_step_rad=yaw_step_for(pts, by_id[best_id].pyramid.resolution_m))
+    if inner is not None and inner.score > ru_score:
+        ru_score, ru_map = inner.score, best_id
+    fine = refine(by_id[best_id].fine, pts_all, best.pose, cfg.refine_iterations)
+    pose = tuple(float(v) for v in fine.pose)
+    elapsed = time.perf_counter() - t0
+    ratio = ru_score / best.score if best.score > 0 else 1.0
+    if best.score < cfg.min_score:
+        return Localisation(False, f"best fit (map {best_id}) scores {best.score:.2f}, below min_score "
+                            f"{cfg.min_score:.2f}", best_id, pose, best.score, ru_score, ru_map, fine.score,
+                            per_map, elapsed)
+    if ratio > cfg.max_ambiguity:
+        where = "elsewhere in the same map" if ru_map == best_id else f"in map {ru_map}"
+        return Localisation(False, f"ambiguous: map {best_id} scores {best.score:.2f} but a place {where} "
+                            f"scores {ru_score:.2f} (ratio {ratio:.2f} > max_ambiguity {cfg.max_ambiguity:.2f})",
+                            best_id, pose, best.score, ru_score, ru_map, fine.score, per_map, elapsed)
+    return Localisation(True, f"map {best_id}: score {best.score:.2f}, runner-up {ru_score:.2f} "
+                        f"(ratio {ratio:.2f})", best_id, pose, best.score, ru_score, ru_map, fine.score,
+                        per_map, elapsed)

@@ -1,0 +1,77 @@
+"""``locate_log``: where a log starts in a workspace's stored maps (``mapmgr localise``).
+
+The use case: choose the log's scan and odometry topics, stitch the first seconds after
+``start_s`` into a query, search every stored map (or the ``map_ids`` given), and decide.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from mapmgr.relocalise.localise import Localisation, RelocaliseConfig, localise
+from mapmgr.relocalise.mapindex import IndexSettings, load_indexes
+from mapmgr.relocalise.query import Query, build_query
+from mapmgr.slam.config import SlamConfig
+from readers.core.errors import MapmgrError
+from readers.open import choose_topic, topics_of
+from readers.records import LaserScan, Odometry, Pose2D
+
+
+class LocaliseError(MapmgrError):
+    """A localisation request that cannot run (no maps, no scans)."""
+
+
+@dataclass(frozen=True)
+class LocateResult:
+    localisation: Localisation
+    query: Query
+    scan_topic: str
+    odometry_topic: str | None
+    n_maps: int
+
+    def to_dict(self) -> dict:
+        q = self.query
+        return {**self.localisation.to_dict(), "scan_topic": self.scan_topic, "odometry_topic": self.odometry_topic,
+                "maps_searched": self.n_maps, "query": {"first_stamp_ns": q.first_ns, "last_stamp_ns": q.last_ns,
+                                                        "scans": q.n_scans, "points": int(len(q.pts_xy)),
+                                                        "travelled_m": round(q.travelled_m, 3)}}
+
+
+def odometry_source(source) -> tuple[type | None, str | None]:
+    """The robot's odometry: an Odometry topic that is not ground truth, else a CARMEN log's
+    laser poses, else none (the query is stitched scan-only)."""
+    odo = choose_topic(source, Odometry, None, "--odom-topic", prefer=("odom",), exclude=("truth",), required=False)
+    if odo is not None:
+        return Odometry, odo
+    poses = [t.name for t in topics_of(source, Pose2D)]
+    laser = [p for p in poses if p.endswith("laser_pose")] or poses
+    return (Pose2D, laser[0]) if laser else (None, None)
+
+
+def locate_log(source, maps: str | Path, slam_cfg: SlamConfig, cfg: RelocaliseConfig = RelocaliseConfig(), *,
+               start_s: float = 0.0, scan_topic: str | None = None, map_ids: list[int] | None = None,
+               index_settings: IndexSettings = IndexSettings()) -> LocateResult:
+    """``source``: an open log (``readers.open.open_log``); ``maps``: a workspace folder (its
+    ``map_<id>.db``) or one map database."""
+    indexes = load_indexes(maps, map_ids, index_settings)
+    if not indexes:
+        which = "" if map_ids is None else f" among map(s) {', '.join(str(m) for m in map_ids)}"
+        raise LocaliseError(f"{maps}: no stored map with scans{which}; replay or slam a log into it first")
+    topic = choose_topic(source, LaserScan, scan_topic, "--scan-topic")
+    odo_type, odo_topic = odometry_source(source)
+    topics = [topic] + ([odo_topic] if odo_topic else [])
+    records = source.iter_records(topics)
+    t_from = None
+    def after_start():
+        nonlocal t_from
+        for rec in records:
+            if t_from is None:
+                t_from = rec.log_time_ns + int(start_s * 1e9)
+            if rec.log_time_ns >= t_from:
+                yield rec
+    query = build_query(after_start(), slam_cfg, window_s=cfg.window_s, scan_topic=topic, odometry_type=odo_type,
+                        odometry_topic=odo_topic, max_points=cfg.max_points)
+    if query is None or len(query.pts_xy) < 20:
+        raise LocaliseError(f"the log has no usable scans on {topic} after {start_s:g} s; pass --start earlier "
+                            "or --scan-topic")
+    return LocateResult(localise(query, indexes, cfg), query, topic, odo_topic, len(indexes))
