@@ -33,6 +33,7 @@ class RelocaliseConfig:
     max_ambiguity: float = 0.85  # runner-up / winner above this: ambiguous, refused
     exclusion_m: float = 1.5  # the runner-up is at least this far from the winner ...
     exclusion_yaw_deg: float = 30.0  # ... or turned by at least this much
+    runner_up_floor: float = 0.7  # the runner-up is searched down to this share of the winner
     refine_iterations: int = 30
     max_points: int = 600  # query points for the refinement
     search_points: int = 250  # of which the global search uses this many
@@ -74,7 +75,10 @@ def localise(query: Query, indexes: list[MapIndex], cfg: RelocaliseConfig = Relo
     pts_all = query.pts_xy
     pts = pts_all if len(pts_all) <= cfg.search_points else \
         pts_all[np.linspace(0, len(pts_all) - 1, cfg.search_points).astype(int)]
-    floor = 0.5 * cfg.min_score * cfg.max_ambiguity  # maps scoring below this cannot matter
+    # the search floor prunes the tree: a map whose best is below min_score x max_ambiguity can
+    # neither win nor make the winner ambiguous (a foreign log costs a fraction of a second, not
+    # a full search of every map)
+    floor = cfg.min_score * cfg.max_ambiguity
     hits: dict[int, Hit] = {}
     for idx in indexes:
         h = global_search(idx.pyramid, pts, min_score=floor)
@@ -93,7 +97,10 @@ def localise(query: Query, indexes: list[MapIndex], cfg: RelocaliseConfig = Relo
     # runner-up: the second map's best, or another place in the winner's map
     others = [(h.score, k) for k, h in hits.items() if k != best_id]
     ru_score, ru_map = max(others) if others else (0.0, None)
-    inner = runner_up(by_id[best_id].pyramid, pts, best, min_score=max(floor, ru_score),
+    # places below runner_up_floor x best cannot make it ambiguous; searching from there (not
+    # from max_ambiguity) still reports how close the runner-up came
+    ru_floor = max(floor, ru_score, cfg.runner_up_floor * best.score)
+    inner = runner_up(by_id[best_id].pyramid, pts, best, min_score=ru_floor,
                       radius_m=cfg.exclusion_m, yaw_rad=np.deg2rad(cfg.exclusion_yaw_deg),
                       yaw_step_rad=yaw_step_for(pts, by_id[best_id].pyramid.resolution_m))
     if inner is not None and inner.score > ru_score:
@@ -111,6 +118,6 @@ def localise(query: Query, indexes: list[MapIndex], cfg: RelocaliseConfig = Relo
         return Localisation(False, f"ambiguous: map {best_id} scores {best.score:.2f} but a place {where} "
                             f"scores {ru_score:.2f} (ratio {ratio:.2f} > max_ambiguity {cfg.max_ambiguity:.2f})",
                             best_id, pose, best.score, ru_score, ru_map, fine.score, per_map, elapsed)
-    return Localisation(True, f"map {best_id}: score {best.score:.2f}, runner-up {ru_score:.2f} "
-                        f"(ratio {ratio:.2f})", best_id, pose, best.score, ru_score, ru_map, fine.score,
+    ru_text = f"runner-up {ru_score:.2f} (ratio {ratio:.2f})" if ru_score > 0 else f"no other place above {ru_floor:.2f}"
+    return Localisation(True, f"map {best_id}: score {best.score:.2f}, {ru_text}", best_id, pose, best.score, ru_score, ru_map, fine.score,
                         per_map, elapsed)

@@ -11,8 +11,9 @@ as Cartographer's global localisation does with its fast correlative matcher:
 - Yaw is not branched: each yaw of the lattice starts its own top-level candidates (the rotated
   points are rounded to cells once per yaw). The yaw step follows the query's reach, so the
   farthest point moves by at most about one cell per step.
-- Depth first, children in order of their bound, as Cartographer does: the first leaves reached
-  are good ones, and the bound prunes the rest of the tree early.
+- A few greedy dives into the most promising blocks give a good exact score first; then every
+  block whose bound beats it is split, level by level, all blocks of a level in one numpy pass
+  (Cartographer goes depth first in C++; in Python the batch is what makes it fast).
 
 The search is exact on its lattice: no candidate above ``min_score`` is missed. A second search
 with a neighbourhood of the best pose excluded gives the runner-up, whose score says how unique
@@ -140,29 +141,70 @@ def _top_candidates(q: _Query) -> np.ndarray:
     return cand[q.pyr.origin_ok(q.pyr.top, cand)]
 
 
-def _children(node: np.ndarray, level: int, q: _Query) -> np.ndarray:
-    """The four blocks of ``level`` inside ``node`` (a block of ``level + 1``) that may hold the sensor."""
+def _children(nodes: np.ndarray, level: int, q: _Query) -> np.ndarray:
+    """The four blocks of ``level`` inside each of ``nodes`` (blocks of ``level + 1``) that may
+    hold the sensor."""
     half = 2 ** level
-    ch = np.repeat(node[None, :], 4, axis=0)
-    ch[1, 1] += half
-    ch[2, 2] += half
-    ch[3, 1:] += half
+    ch = np.repeat(nodes, 4, axis=0)
+    ch[:, 1:] += np.tile(np.array([[0, 0], [half, 0], [0, half], [half, half]], dtype=ch.dtype), (len(nodes), 1))
     ch = ch[(ch[:, 1] < q.pyr.width) & (ch[:, 2] < q.pyr.height)]
     return ch[q.pyr.origin_ok(level, ch)]
 
 
-def _descend(q: _Query, level: int, cand: np.ndarray, bounds: np.ndarray, best: list, excluded) -> None:
-    """Depth-first branch and bound below ``cand`` (all at ``level``); ``best`` = [score, leaf]."""
-    for i in np.argsort(-bounds, kind="stable"):
-        if bounds[i] <= best[0]:
-            return  # sorted: no later candidate can beat the best either
+def _admissible(q: _Query, leaves: np.ndarray, excluded) -> np.ndarray:
+    if excluded is None or not len(leaves):
+        return np.ones(len(leaves), dtype=bool)
+    return ~np.array([excluded(q.pose(c)) for c in leaves], dtype=bool)
+
+
+def _dive(q: _Query, node: np.ndarray, excluded) -> tuple[float, np.ndarray | None]:
+    """Greedy descent from one top-level node (best child at each level): a good leaf quickly,
+    whose exact score is a lower bound of the optimum that prunes the exact search."""
+    for level in range(q.pyr.top - 1, -1, -1):
+        ch = _children(node[None, :], level, q)
         if level == 0:
-            if excluded is not None and excluded(q.pose(cand[i])):
-                continue
-            best[0], best[1] = float(bounds[i]), cand[i]
-            return  # the first admissible leaf in bound order is this level's best
-        ch = _children(cand[i], level - 1, q)
-        _descend(q, level - 1, ch, q.scores(level - 1, ch), best, excluded)
+            ch = ch[_admissible(q, ch, excluded)]
+        if not len(ch):
+            return -np.inf, None
+        sc = q.scores(level, ch)
+        node = ch[int(np.argmax(sc))]
+    return float(sc.max()), node
+
+
+def _search(q: _Query, cand: np.ndarray, bounds: np.ndarray, floor: float, excluded, n_dives: int = 8):
+    """Exact branch and bound, level by level over every surviving block at once (numpy does the
+    work, not a Python loop per node): a block survives while its bound beats the best exact
+    score found so far, first from greedy dives into the most promising blocks."""
+    best_score, best = floor, None
+    for i in np.argsort(-bounds)[:n_dives]:
+        if bounds[i] <= best_score:
+            break
+        sc, leaf = _dive(q, cand[i], excluded)
+        if leaf is not None and sc > best_score:
+            best_score, best = sc, leaf
+    for level in range(q.pyr.top, 0, -1):
+        keep = bounds > best_score
+        cand = cand[keep]
+        if not len(cand):
+            break
+        cand = _children(cand, level - 1, q)
+        bounds = q.scores(level - 1, cand)
+        if level - 1 == 0:
+            ok = (bounds > best_score) & _admissible_mask(q, cand, bounds, best_score, excluded)
+            if ok.any():
+                j = int(np.flatnonzero(ok)[np.argmax(bounds[ok])])
+                best_score, best = float(bounds[j]), cand[j]
+    return best_score, best
+
+
+def _admissible_mask(q: _Query, leaves: np.ndarray, bounds: np.ndarray, above: float, excluded) -> np.ndarray:
+    """Admissible leaves, testing the exclusion only where the score could matter."""
+    mask = np.ones(len(leaves), dtype=bool)
+    if excluded is None:
+        return mask
+    idx = np.flatnonzero(bounds > above)
+    mask[idx] = _admissible(q, leaves[idx], excluded)
+    return mask
 
 
 def global_search(pyr: Pyramid, pts_xy: np.ndarray, *, min_score: float, yaw_step_rad: float | None = None,
@@ -177,11 +219,10 @@ def global_search(pyr: Pyramid, pts_xy: np.ndarray, *, min_score: float, yaw_ste
     cand = _top_candidates(q)
     if len(cand) == 0:
         return None
-    best: list = [float(min_score), None]
-    _descend(q, pyr.top, cand, q.scores(pyr.top, cand), best, excluded)
-    if best[1] is None:
+    score, leaf = _search(q, cand, q.scores(pyr.top, cand), float(min_score), excluded)
+    if leaf is None:
         return None
-    return Hit(q.pose(best[1]), best[0])
+    return Hit(q.pose(leaf), score)
 
 
 def runner_up(pyr: Pyramid, pts_xy: np.ndarray, best: Hit, *, min_score: float, radius_m: float,
