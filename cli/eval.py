@@ -7,11 +7,17 @@ from pathlib import Path
 
 import click
 
-from exporters.eval_report import refuse_overwrite, write_json, write_junit
+from cli.eval_eapd import PIPELINES
+from cli.eval_table import LiveTable, final_table
+from exporters.eval_report import refuse_overwrite, suite_to_dict, write_json, write_junit, write_sweep_plot
 from exporters.trajectory import read_tum
-from mapmgr.evaluation.suite import CaseResult, load_suite, run_suite, run_suite_on_dask
+from mapmgr.evaluation.suite import run_suite, run_suite_on_dask
+from mapmgr.evaluation.suite_compare import compare_reports
+from mapmgr.evaluation.suite_schema import load_suite
+from mapmgr.evaluation.suite_sweep import sweep_tables
 from mapmgr.evaluation.relations import evaluate_relations, load_relations
 from mapmgr.evaluation.trajectory import Trajectory2D
+from readers.core.errors import MapmgrError
 
 
 @click.group("eval")
@@ -59,10 +65,30 @@ def relations(traj, relations, offset_s, tolerance_s, as_json):
                    f"{e.rot_sq_mean_deg2:9.3f} ± {e.rot_sq_std_deg2:<8.3f}")
 
 
-def _case_line(c: CaseResult) -> str:
-    failed = [t.label + f" (got {v:.4g})" for t, v, ok in c.checks if not ok]
-    what = c.error if c.error else ("; ".join(failed) if failed else f"{len(c.checks)} thresholds met")
-    return f"{c.status.upper():7s} {c.name:28s} {c.wall_s:7.1f} s  {what}"
+def _compare(old_path: str, report: dict) -> None:
+    try:
+        old = json.loads(Path(old_path).read_text())
+    except (OSError, ValueError) as e:
+        raise MapmgrError(f"--compare {old_path}: not a suite JSON report ({e}); pass the --json of an earlier run") from None
+    changes = compare_reports(old, report)
+    worse = sum(c.verdict == "worse" for c in changes)
+    better = sum(c.verdict == "better" for c in changes)
+    click.echo(f"against {old_path}: {better} better, {worse} worse, "
+               f"{len(changes) - better - worse} other changes")
+    for c in changes:
+        click.echo("  " + c.line())
+
+
+def _sweeps(result, plot_dir: str | None) -> None:
+    for t in sweep_tables(result):
+        click.echo(f"sweep {t.group}: {t.key}")
+        click.echo(f"  {'value':>10s} {t.x:>28s} {t.y:>28s}  status")
+        for r in t.rows:
+            click.echo(f"  {str(r.value):>10s} {r.x:28.6g} {r.y:28.6g}  {r.status}")
+        if plot_dir:
+            Path(plot_dir).mkdir(parents=True, exist_ok=True)
+            safe = "".join(ch if ch.isalnum() or ch in "-_" else "_" for ch in t.group)
+            click.echo(f"  plot: {write_sweep_plot(t, Path(plot_dir) / f'sweep-{safe}.png', overwrite=True)}")
 
 
 @eval_group.command("suite")
@@ -75,38 +101,47 @@ def _case_line(c: CaseResult) -> str:
 @click.option("--json", "json_path", type=click.Path(dir_okay=False), help="Write every figure here (JSON).")
 @click.option("--junit", "junit_path", type=click.Path(dir_okay=False),
               help="Write JUnit XML here: one test case per case and threshold.")
-def suite(suite_file, workers, scheduler, json_path, junit_path):
-    """Run the evaluation suite SUITE_FILE (YAML; see mapmgr.evaluation.suite): every case's
-    pipeline, its metrics against its truth, its thresholds. Exit 1 when a threshold fails or a
-    case crashes, 2 on bad input (checked before anything runs).
+@click.option("--compare", "compare_path", type=click.Path(exists=True, dir_okay=False),
+              help="An earlier --json report: print what got better or worse per case and figure.")
+@click.option("--plot-dir", type=click.Path(file_okay=False),
+              help="Write a PNG per sweep here (precision against recall, error against speed).")
+@click.option("--live/--no-live", default=None,
+              help="Redraw a table of the cases on stderr as they run (default: when stderr is a terminal).")
+def suite(suite_file, workers, scheduler, json_path, junit_path, compare_path, plot_dir, live):
+    """Run the evaluation suite SUITE_FILE (YAML; see mapmgr.evaluation.suite_schema): every
+    case's pipeline (slam, replay, detect, eapd build, eapd explore), its metrics against its
+    truth, its thresholds. Exit 1 when a threshold fails or a case crashes, 2 on bad input
+    (checked before anything runs), 130 on Ctrl-C (the finished cases are still reported).
 
     \b
     Example:
       mapmgr eval suite sample_logs/suite.yml --workers 2 --json eval.json --junit eval.xml
+      mapmgr eval suite sample_logs/suite.yml --compare eval.json --json eval2.json
       mapmgr eval suite sample_logs/suite.yml --scheduler tcp://10.0.0.5:8786 --junit eval.xml
     """
-    s = load_suite(suite_file)
+    s = load_suite(suite_file, PIPELINES)
     for p in (json_path, junit_path):
         if p is not None:
             refuse_overwrite(Path(p))
-
-    def progress(c: CaseResult) -> None:
-        click.echo(_case_line(c), err=True)
-
     click.echo(f"suite {s.name}: {len(s.cases)} cases on "
                f"{'Dask scheduler ' + scheduler if scheduler else str(workers) + ' worker(s)'}", err=True)
-    result = (run_suite_on_dask(s, scheduler, on_result=progress) if scheduler else
-              run_suite(s, workers, on_result=progress))
-    click.echo(f"{'status':7s} {'case':28s} {'time':>9s}  thresholds")
-    for c in result.cases:
-        click.echo(_case_line(c))
+    table = LiveTable([c.name for c in s.cases], sys.stderr, live)
+    table.start()
+    run = run_suite_on_dask if scheduler else run_suite
+    result = run(s, scheduler if scheduler else workers, on_result=table.result, on_state=table.state)
+    click.echo(final_table(result.cases))
+    report = suite_to_dict(result)
     if json_path:
         write_json(result, json_path)
     if junit_path:
         write_junit(result, junit_path)
+    _sweeps(result, plot_dir)
+    if compare_path:
+        _compare(compare_path, report)
     click.echo(f"{len(result.cases)}/{len(s.cases)} cases finished in {result.wall_s:.1f} s; "
                f"{result.n_failed_thresholds} failed thresholds, {result.n_errors} crashed cases")
     if result.interrupted:
-        raise KeyboardInterrupt
+        click.echo(f"mapmgr: interrupted; {len(result.cases)} finished case(s) kept in the reports", err=True)
+        sys.exit(130)
     if result.n_failed_thresholds or result.n_errors:
         sys.exit(1)

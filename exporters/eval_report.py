@@ -4,7 +4,10 @@
 JUnit: one ``testcase`` per case and threshold (``classname`` = SUITE.CASE, ``name`` = the
 threshold, e.g. ``ape.translation_m.rmse <= 0.4``); a failed threshold is a ``failure``; a case that
 crashed is one ``testcase`` named ``run`` with an ``error``; a case without thresholds is one
-passing ``run``. JSON: NaN figures (a relations variant with no relation in tolerance) are null.
+passing ``run``. JSON: NaN figures (a relations variant with no relation in tolerance) are null;
+``sweeps`` holds each sweep's table. ``write_sweep_plot`` draws one sweep: its ``y`` figure
+against its ``x`` figure, each point labelled with its value (precision against recall, error
+against speed).
 """
 from __future__ import annotations
 
@@ -14,6 +17,7 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 
 from mapmgr.evaluation.suite import CaseResult, SuiteResult
+from mapmgr.evaluation.suite_sweep import SweepTable, sweep_tables
 from readers.core.errors import MapmgrError
 
 
@@ -36,7 +40,15 @@ def suite_to_dict(r: SuiteResult) -> dict:
                         "passed": sum(c.status == "passed" for c in r.cases),
                         "failed": sum(c.status == "failed" for c in r.cases),
                         "errors": r.n_errors, "failed_thresholds": r.n_failed_thresholds},
-            "cases": [case_to_dict(c) for c in r.cases]}
+            "cases": [case_to_dict(c) for c in r.cases],
+            "sweeps": [_sweep_dict(t) for t in sweep_tables(r)]}
+
+
+def _sweep_dict(t: SweepTable) -> dict:
+    d = t.to_dict()
+    for row in d["rows"]:
+        row["x"], row["y"] = _num(row["x"]), _num(row["y"])
+    return d
 
 
 def refuse_overwrite(path: Path, overwrite: bool = False) -> None:
@@ -88,4 +100,29 @@ def write_junit(r: SuiteResult, path: str | Path, *, overwrite: bool = False) ->
     p = Path(path)
     refuse_overwrite(p, overwrite)
     junit_tree(r).write(p, encoding="utf-8", xml_declaration=True)
+    return p
+
+
+def write_sweep_plot(t: SweepTable, path: str | Path, *, overwrite: bool = False) -> Path:
+    """PNG of one sweep: ``y`` against ``x``, a point per value, joined in value order."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    p = Path(path)
+    refuse_overwrite(p, overwrite)
+    fig, ax = plt.subplots(figsize=(5.5, 4.5))
+    xs, ys = [r.x for r in t.rows], [r.y for r in t.rows]
+    ax.plot(xs, ys, "o-", color="tab:blue")
+    for r in t.rows:
+        ax.annotate(f"{r.value:g}" if isinstance(r.value, (int, float)) else str(r.value), (r.x, r.y),
+                    textcoords="offset points", xytext=(4, 4), fontsize=8,
+                    color="black" if r.status == "passed" else "tab:red")
+    ax.set_xlabel(t.x)
+    ax.set_ylabel(t.y)
+    ax.set_title(f"{t.group}: {t.key}")
+    ax.grid(True, alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(p, dpi=100)
+    plt.close(fig)
     return p

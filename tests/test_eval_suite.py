@@ -13,7 +13,10 @@ import pytest
 
 from exporters.eval_report import write_json, write_junit
 from exporters.trajectory import write_tum
-from mapmgr.evaluation.suite import SuiteError, load_suite, run_suite
+from cli.eval_eapd import PIPELINES
+from mapmgr.evaluation.suite import run_suite
+from mapmgr.evaluation.suite_schema import SuiteError, VOLATILE_METRICS
+from mapmgr.evaluation.suite_schema import load_suite as _load_suite
 from readers.core.errors import MapmgrError
 from readers.open import open_log
 
@@ -46,6 +49,15 @@ cases:
 """
 
 
+def load_suite(path):
+    return _load_suite(path, PIPELINES)
+
+
+def computed(figures: dict) -> dict:
+    """The figures that are computed (the same on every run), without the measured resources."""
+    return {m: f for m, f in figures.items() if m not in VOLATILE_METRICS}
+
+
 def _write(tmp_path: Path, text: str, name: str = "suite.yaml") -> Path:
     p = tmp_path / name
     p.write_text(text)
@@ -63,7 +75,7 @@ def test_same_figures_whatever_the_worker_count(fast_runs):
     assert [c.name for c in one.cases] == [c.name for c in two.cases] == \
         ["corridor-odom", "campus-odom-too-strict", "no-such-topic"]
     for a, b in zip(one.cases, two.cases):
-        assert a.figures == b.figures and a.status == b.status
+        assert computed(a.figures) == computed(b.figures) and a.status == b.status
         assert [(t, v) for t, v, _ in a.checks] == [(t, v) for t, v, _ in b.checks]
 
 
@@ -96,7 +108,7 @@ def test_json_and_junit_reports(fast_runs, tmp_path):
     _, r, _ = fast_runs
     d = json.loads(write_json(r, tmp_path / "r.json").read_text())
     assert d["summary"] == {"cases": 3, "finished": 3, "passed": 1, "failed": 1, "errors": 1, "failed_thresholds": 1}
-    assert set(d["cases"][0]["figures"]) == {"slam", "ape", "rpe"}
+    assert set(d["cases"][0]["figures"]) == {"slam", "ape", "rpe", "resources"}
     assert d["cases"][0]["figures"]["ape"]["translation_m.rmse"] == r.cases[0].figures["ape"]["translation_m.rmse"]
     root = ET.parse(write_junit(r, tmp_path / "r.xml")).getroot()
     assert root.tag == "testsuites"
@@ -125,15 +137,15 @@ def test_json_and_junit_reports(fast_runs, tmp_path):
      r"alignment: 'sim2'; did you mean 'sim3'\?"),
     ("cases:\n  - name: a\n    log: {log}\n    config: {{matcher: {{max_iteratons: 3}}}}\n",
      r"case 'a'.config.*unknown key 'max_iteratons'"),
-    ("cases:\n  - name: a\n    log: {log}\n    metrics: {{ape: {{}}}}\n", r"ape and rpe need a 'truth'"),
+    ("cases:\n  - name: a\n    log: {log}\n    metrics: {{ape: {{}}}}\n", r"metric ape needs a 'truth' of: topic, tum"),
     ("cases:\n  - name: a\n    log: {log}\n  - name: a\n    log: {log}\n", r"repeated: a"),
     ("cases: []\n", r"'cases' must be a non-empty list"),
     ("cases:\n  - name: a\n    log: {log}\n    pose_source: odm\n", r"case 'a'.pose_source: 'odm'; did you mean 'odom'\?"),
     ("cases:\n  - name: a\n    log: {log}\n    pipeline: replai\n", r"case 'a'.pipeline: 'replai'; did you mean 'replay'\?"),
     ("cases:\n  - name: a\n    log: {log}\n    pipeline: replay\n    metrics: {{ape: {{}}}}\n",
-     r"metric\(s\) ape not measured by pipeline 'replay'; it measures replay_truth"),
+     r"metric\(s\) ape not measured by pipeline 'replay'; it measures replay_truth, resources"),
     ("cases:\n  - name: a\n    log: {log}\n    pipeline: replay\n    metrics: {{replay_truth: {{}}}}\n",
-     r"replay_truth needs 'truth: \{simulator: NAME.truth.json\}'"),
+     r"metric replay_truth needs a 'truth' of: simulator"),
     ("cases:\n  - name: a\n    log: {log}\n    pipeline: replay\n    config: {{detectr: {{}}}}\n",
      r"case 'a'.config: .*unknown key 'detectr'"),
     ("nmae: x\ncases: []\n", r"unknown key 'nmae'; did you mean 'name'\?"),
@@ -195,7 +207,8 @@ def test_dask_local_cluster_gives_the_local_pool_figures(fast_runs, tmp_path):
                                   dashboard_address=None) as cluster:
         r = run_suite_on_dask(suite, cluster.scheduler_address)
     assert r.workers == 2
-    assert [(c.name, c.status, c.figures) for c in r.cases] == [(c.name, c.status, c.figures) for c in local.cases]
+    assert [(c.name, c.status, computed(c.figures)) for c in r.cases] == \
+        [(c.name, c.status, computed(c.figures)) for c in local.cases]
 
 
 def test_unreachable_scheduler_is_bad_input(tmp_path):
