@@ -1,0 +1,106 @@
+"""``mapmgr eval suite`` as a user runs it: in a terminal (a pseudo-terminal: the live table is
+redrawn in place), and stopped with Ctrl-C (SIGINT to the whole process group, as a terminal
+sends it): the workers stop, the finished cases are kept in the JSON, exit 130."""
+from __future__ import annotations
+
+import json
+import os
+import pty
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import psutil
+
+REPO = Path(__file__).resolve().parents[1]
+LOGS = REPO / "sample_logs"
+ENV = {**os.environ, "PYTHONPATH": str(REPO), "MPLBACKEND": "Agg", "COLUMNS": "120"}
+
+DETECT = """  - name: {name}
+    log: {logs}/corridor.mcap
+    pipeline: detect
+    truth: {{simulator: {logs}/corridor.truth.json}}
+    metrics: {{doors: {{min: {{recall: 0.5}}}}}}
+"""
+EXPLORE = """  - name: slow-explore
+    world: {logs}/corridor.yaml
+    pipeline: eapd explore
+    metrics: {{explore: {{}}}}
+"""
+
+
+def _suite(tmp_path: Path, *cases: str) -> Path:
+    p = tmp_path / "suite.yaml"
+    p.write_text("cases:\n" + "".join(cases))
+    return p
+
+
+def _in_terminal(args: list[str], cwd: Path) -> tuple[int, str]:
+    """``mapmgr ARGS`` with stdin/stdout/stderr on a pseudo-terminal; (exit code, screen)."""
+    main, sub = pty.openpty()
+    p = subprocess.Popen([sys.executable, "-m", "cli.main", *args], stdin=sub, stdout=sub, stderr=sub,
+                         cwd=cwd, env=ENV, close_fds=True)
+    os.close(sub)
+    out = bytearray()
+    while True:
+        try:
+            chunk = os.read(main, 65536)
+        except OSError:  # the child closed the terminal
+            break
+        if not chunk:
+            break
+        out += chunk
+    os.close(main)
+    return p.wait(timeout=600), out.decode(errors="replace")
+
+
+def test_live_table_in_a_terminal(tmp_path):
+    suite = _suite(tmp_path, DETECT.format(name="detect-a", logs=LOGS), DETECT.format(name="detect-b", logs=LOGS))
+    rc, screen = _in_terminal(["eval", "suite", str(suite), "--workers", "2"], tmp_path)
+    assert rc == 0, screen[-3000:]
+    assert "Traceback" not in screen
+    assert "\x1b[2K" in screen and "\x1b[3F" in screen  # rows cleared, cursor moved up over the table
+    assert "waiting" in screen and "RUNNING" in screen and "0/2 finished" in screen
+    assert "2/2 finished, 0 running" in screen
+    final = screen[screen.rindex("status "):]  # the final table, after the live one
+    assert "PASSED  detect-a" in final and "PASSED  detect-b" in final
+
+
+def test_piped_output_has_no_redraws(tmp_path):
+    suite = _suite(tmp_path, DETECT.format(name="detect-a", logs=LOGS))
+    r = subprocess.run([sys.executable, "-m", "cli.main", "eval", "suite", str(suite)], capture_output=True,
+                       text=True, cwd=tmp_path, env=ENV, timeout=600)
+    assert r.returncode == 0, r.stderr
+    assert "\x1b[" not in r.stdout + r.stderr
+    assert r.stderr.count("PASSED  detect-a") == 1 and "PASSED  detect-a" in r.stdout
+
+
+def test_ctrl_c_stops_the_workers_and_keeps_the_finished_cases(tmp_path):
+    suite = _suite(tmp_path, DETECT.format(name="fast-detect", logs=LOGS), EXPLORE.format(logs=LOGS))
+    out = tmp_path / "r.json"
+    p = subprocess.Popen([sys.executable, "-m", "cli.main", "eval", "suite", str(suite), "--workers", "2",
+                          "--json", str(out), "--no-live"], stderr=subprocess.PIPE, stdout=subprocess.PIPE,
+                         text=True, cwd=tmp_path, env=ENV, start_new_session=True)
+    seen = []
+    deadline = time.monotonic() + 300
+    for line in p.stderr:  # the explore case takes over a minute; the detect case some seconds
+        seen.append(line)
+        if "fast-detect" in line or time.monotonic() > deadline:
+            break
+    assert any("PASSED  fast-detect" in s for s in seen), "".join(seen)
+    workers = psutil.Process(p.pid).children(recursive=True)
+    assert workers, "the pool's worker processes"
+    t0 = time.monotonic()
+    os.killpg(p.pid, signal.SIGINT)  # what a terminal's Ctrl-C does: the whole foreground group
+    rc = p.wait(timeout=60)
+    stopped_s = time.monotonic() - t0
+    rest = p.stderr.read()
+    assert rc == 130, rest
+    assert stopped_s < 20 and "Traceback" not in rest and "interrupted" in rest
+    gone, alive = psutil.wait_procs(workers, timeout=10)
+    assert not alive, alive
+    d = json.loads(out.read_text())
+    assert d["interrupted"] is True and [c["name"] for c in d["cases"]] == ["fast-detect"]
+    assert d["summary"]["cases"] == 2 and d["summary"]["finished"] == 1
