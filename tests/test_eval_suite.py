@@ -185,7 +185,8 @@ def test_sample_suite_passes_through_the_command(tmp_path):
                 "--junit", tmp_path / "s.xml")
     assert r.returncode == 0, r.stdout + r.stderr
     d = json.loads((tmp_path / "s.json").read_text())
-    assert [c["name"] for c in d["cases"]] == ["corridor-slam", "campus-slam", "corridor-replay"]
+    assert [c["name"] for c in d["cases"]] == ["corridor-slam", "campus-slam", "corridor-replay", "corridor-doors",
+                                               "corridor-polygon-map"]
     assert all(c["status"] == "passed" for c in d["cases"]), d["cases"]
     for c in d["cases"][:2]:
         assert c["figures"]["slam"]["loop_closures"] >= 1
@@ -193,8 +194,10 @@ def test_sample_suite_passes_through_the_command(tmp_path):
     # the corridor's truth: one map per area driven through, a link point per door crossed
     rt = d["cases"][2]["figures"]["replay_truth"]
     assert rt["maps"] >= 2 and rt["link_points"] >= 1 and rt["maps_ok"] == rt["link_points_ok"] == 1
+    assert d["cases"][3]["figures"]["doors"]["n_clear"] == 6  # the corridor's truth: 6 door crossings
+    assert d["cases"][4]["figures"]["polygon_map"]["scans_integrated"] == 866  # every /scan
     ts = ET.parse(tmp_path / "s.xml").getroot().find("testsuite")
-    assert ts.get("tests") == "12" and ts.get("failures") == "0" and ts.get("errors") == "0"
+    assert ts.get("tests") == "18" and ts.get("failures") == "0" and ts.get("errors") == "0"
 
 
 def test_dask_local_cluster_gives_the_local_pool_figures(fast_runs, tmp_path):

@@ -104,3 +104,31 @@ def test_ctrl_c_stops_the_workers_and_keeps_the_finished_cases(tmp_path):
     d = json.loads(out.read_text())
     assert d["interrupted"] is True and [c["name"] for c in d["cases"]] == ["fast-detect"]
     assert d["summary"]["cases"] == 2 and d["summary"]["finished"] == 1
+
+
+def _detect_case(name: str, thr: float, sweep: str = "") -> str:
+    return (DETECT.format(name=name, logs=LOGS)
+            + f"    config: {{environment_detector: {{deriv_door_thr: {thr}}}}}\n" + sweep)
+
+
+def test_compare_and_sweep_plot_through_the_command(tmp_path):
+    """Run 1: deriv_door_thr 0.5 (recall 5/6 on the corridor) and a sweep; run 2: the default 1.0
+    (recall 6/6), compared with run 1: the recall got better, and only the door figures moved."""
+    first = tmp_path / "a"
+    first.mkdir()
+    sweep = "    sweep: {key: environment_detector.deriv_door_thr, values: [0.5, 1.0]}\n"
+    a = _suite(first, _detect_case("c", 0.5), _detect_case("s", 0.5, sweep))
+    r = subprocess.run([sys.executable, "-m", "cli.main", "eval", "suite", str(a), "--workers", "2",
+                        "--json", str(tmp_path / "a.json"), "--plot-dir", str(tmp_path / "plots")],
+                       capture_output=True, text=True, cwd=tmp_path, env=ENV, timeout=600)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "sweep s: environment_detector.deriv_door_thr" in r.stdout
+    assert (tmp_path / "plots" / "sweep-s.png").stat().st_size > 1000
+    b = _suite(tmp_path, _detect_case("c", 1.0))
+    r = subprocess.run([sys.executable, "-m", "cli.main", "eval", "suite", str(b), "--compare", str(tmp_path / "a.json")],
+                       capture_output=True, text=True, cwd=tmp_path, env=ENV, timeout=600)
+    assert r.returncode == 0, r.stdout + r.stderr
+    lines = [line.strip() for line in r.stdout[r.stdout.index("against "):].splitlines()]
+    assert "BETTER   c: doors.recall 0.833333 -> 1 (+20.0%)" in lines
+    assert "WORSE    c: doors.missed 1 -> 0" not in lines and "BETTER   c: doors.missed 1 -> 0 (-100.0%)" in lines
+    assert any(line.startswith("REMOVED  s[deriv_door_thr=0.5]") for line in lines)
