@@ -50,8 +50,8 @@ class _TopicView:
         return self.source.iter_records(keep)
 
 
-def _bounds(masks_regions) -> tuple[np.ndarray, np.ndarray]:
-    pts = np.vstack([np.vstack(r.rings_m()) for r in masks_regions if r.rings_m()])
+def _bounds(regions) -> tuple[np.ndarray, np.ndarray]:
+    pts = np.vstack([np.vstack(r.rings_m()) for r in regions if r.rings_m()])
     return pts.min(axis=0), pts.max(axis=0)
 
 

@@ -82,16 +82,20 @@ def _ignore_sigint() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
-def _watch(futures: dict[Future, str], on_result, on_state) -> dict[str, CaseResult]:
-    """Collect results as they come; tell ``on_state`` when a case starts running."""
+def _watch(futures: dict[Future, str], workers: int, on_result, on_state) -> dict[str, CaseResult]:
+    """Collect results as they come; tell ``on_state`` when a case starts running. A process
+    pool marks a case running when it queues it for a worker, one or more ahead of the workers,
+    so only the first ``workers`` running cases (in submission order, the order they are taken)
+    are told."""
     done: dict[str, CaseResult] = {}
     started: set[str] = set()
     pending = set(futures)
     while pending:
         finished, pending = wait(pending, timeout=0.25, return_when=FIRST_COMPLETED)
         if on_state is not None:
-            for f in pending:
-                if futures[f] not in started and f.running():
+            running = [f for f in futures if f in pending and f.running()][:workers]
+            for f in running:
+                if futures[f] not in started:
                     started.add(futures[f])
                     on_state(futures[f], RUNNING)
         for f in finished:
@@ -120,7 +124,7 @@ def run_suite(suite: Suite, workers: int = 1, *, on_result: Callable[[CaseResult
     interrupted = False
     try:
         futures = {pool.submit(run_case, c): c.name for c in suite.cases}
-        done = _watch(futures, on_result, on_state)
+        done = _watch(futures, workers, on_result, on_state)
     except KeyboardInterrupt:
         interrupted = True
         for f, name in futures.items():

@@ -29,9 +29,24 @@ A ``sweep`` expands one case into one case per value, named ``NAME[KEY=VALUE]``,
 figures the sweep's plot draws (default: ``doors.recall`` / ``doors.precision`` for detect,
 ``resources.wall_s`` against the first error figure otherwise).
 
-Which metric each pipeline measures and the figures of each metric are in ``METRICS`` and the
-pipelines' ``metrics``; ``max``/``min`` map a figure to a bound (a figure fails above ``max`` or
-below ``min``). ``load_suite`` checks the whole file before anything runs (unknown keys name the
+Metrics (options with defaults; the figures are in ``METRICS``), ``max``/``min`` mapping a figure
+to a bound (a figure fails above ``max`` or below ``min``):
+
+* ``ape`` (slam): ``alignment`` none/se2/se3/sim3 (se2), ``max_diff_s`` (0.01), ``offset_s`` (0):
+  ``mapmgr.evaluation.ape_rpe``, figures ``translation_m.STAT``, ``rotation_rad.STAT``.
+* ``rpe`` (slam): as ``ape`` (alignment none) plus ``delta`` (1) and ``delta_unit`` (frames, m).
+* ``relations`` (slam): ``file`` (required), ``offset_s``, ``tolerance_s``: the Kuemmerle metric.
+* ``slam`` (slam): scans, posed, keyframes, loop closures of the run.
+* ``replay_truth`` (replay, truth ``simulator``): ``mapmgr.evaluation.simtruth.evaluate``.
+* ``doors`` (detect, truth ``doors`` or ``simulator``): ``tol_s`` (2), ``time_offset_s`` (0):
+  precision, recall, hits, false alarms, don't-care, missed, median / max time error.
+* ``polygon_map`` (eapd build/explore): ``resolution_m`` (0.05): size against a grid of the
+  map's extent (``size_ratio``), and the IoU of its free space with the grid of the same scans.
+* ``floorplan`` (eapd build/explore, truth ``floorplan``): ``resolution_m`` (0.1): IoU of the
+  polygon map and of the occupancy grid with the world's reachable free space.
+* ``explore`` (eapd explore): coverage, path length, simulated time, plans.
+* ``resources`` (every pipeline, always measured): wall and CPU seconds, log seconds,
+  ``realtime_factor`` = log seconds / wall seconds, ``peak_rss_mb`` (``mapmgr.evaluation.resources``). ``load_suite`` checks the whole file before anything runs (unknown keys name the
 valid ones, every missing file is listed at once).
 """
 from __future__ import annotations
