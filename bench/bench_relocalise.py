@@ -184,17 +184,25 @@ def speed(recs, t0, tmp):
         print(f"  {upto:8d} {idx.extent_m[0]:5.0f}x{idx.extent_m[1]:<5.0f} {idx.n_cells:8d} {ti:7.2f} {loc.elapsed_s:10.2f}")
         if upto == 20:
             small = idx
+    # exhaustive vs branch and bound: a 12 m x 12 m crop of the 20 s map, 2 degree yaw steps,
+    # so that scoring every candidate stays affordable
     pts = q.pts_xy[np.linspace(0, len(q.pts_xy) - 1, 250).astype(int)]
-    grid = small.pyramid.levels[0].reshape(small.pyramid.height + small.pyramid.pad, -1)[small.pyramid.pad:, small.pyramid.pad:]
+    p = small.pyramid
+    grid = p.levels[0].reshape(p.height + p.pad, -1)[p.pad:, p.pad:]
+    n = int(round(12.0 / p.resolution_m))
+    r0, c0 = max(0, (p.height - n) // 2), max(0, (p.width - n) // 2)
+    crop = grid[r0:r0 + n, c0:c0 + n]
+    origin = p.origin_xy + np.array([c0, r0]) * p.resolution_m
+    step = np.deg2rad(2.0)
     t = time.perf_counter()
-    bnb = global_search(small.pyramid, pts, min_score=0.0)
+    bnb = global_search(Pyramid(crop, origin, p.resolution_m, 6), pts, min_score=0.0, yaw_step_rad=step)
     t_bnb = time.perf_counter() - t
-    flat = Pyramid(grid, small.pyramid.origin_xy, small.pyramid.resolution_m, 1)
     t = time.perf_counter()
-    ex = global_search(flat, pts, min_score=0.0)
+    ex = global_search(Pyramid(crop, origin, p.resolution_m, 1), pts, min_score=0.0, yaw_step_rad=step)
     t_ex = time.perf_counter() - t
-    print(f"  branch and bound {t_bnb:.2f} s vs exhaustive {t_ex:.2f} s on the 20 s map: {t_ex / t_bnb:.1f}x faster, "
-          f"same best score: {abs(bnb.score - ex.score) < 1e-5} ({bnb.score:.4f} / {ex.score:.4f})")
+    print(f"  branch and bound {t_bnb:.2f} s vs exhaustive {t_ex:.2f} s (12 m x 12 m, 2 deg steps, 250 points): "
+          f"{t_ex / t_bnb:.1f}x faster; same best score: {abs(bnb.score - ex.score) < 1e-5} "
+          f"({bnb.score:.4f} / {ex.score:.4f})")
 
 
 def main():

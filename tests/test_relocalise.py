@@ -54,6 +54,8 @@ def test_global_search_is_exact_on_its_lattice(case):
     assert hit is not None
     assert hit.score == pytest.approx(score, abs=1e-5)
     assert np.allclose(hit.pose, [tx * 0.1, ty * 0.1, a * 2 * np.pi / n_yaw])
+    flat = global_search(Pyramid(grid, (0.0, 0.0), 0.1, 1), pts, min_score=0.0, yaw_step_rad=2 * np.pi / n_yaw)
+    assert flat is not None and flat.score == pytest.approx(score, abs=1e-5)  # one level: every leaf scored
 
 
 def test_global_search_respects_the_score_floor():

@@ -176,6 +176,12 @@ def _search(q: _Query, cand: np.ndarray, bounds: np.ndarray, floor: float, exclu
     work, not a Python loop per node): a block survives while its bound beats the best exact
     score found so far, first from greedy dives into the most promising blocks."""
     best_score, best = floor, None
+    if q.pyr.top == 0:  # a one-level pyramid: the candidates are the leaves (exhaustive search)
+        ok = (bounds > floor) & _admissible_mask(q, cand, bounds, floor, excluded)
+        if ok.any():
+            j = int(np.flatnonzero(ok)[np.argmax(bounds[ok])])
+            best_score, best = float(bounds[j]), cand[j]
+        return best_score, best
     for i in np.argsort(-bounds)[:n_dives]:
         if bounds[i] <= best_score:
             break
