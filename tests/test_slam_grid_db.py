@@ -9,6 +9,7 @@ from mapmgr.slam.database import SlamDatabase
 from mapmgr.slam.errors import SlamDatabaseError
 from mapmgr.slam.grid import render_grid
 from mapmgr.slam.pipeline import run_slam
+from readers.records import LaserScan
 from tests.support.slam_world import l_room, loop_path, make_odom, make_scan, raycast, segments
 
 SEGS = segments(l_room())
@@ -130,3 +131,16 @@ def test_extend_a_stored_map_with_a_later_run(tmp_path):
     assert old_err.max() < 0.08
     with SlamDatabase.create(tmp_path / "map_0_extended.db") as db:
         db.write_result(second)
+
+
+def test_grid_never_clears_beyond_the_sensor_range_max_on_inf_beams():
+    """leg_tracker's laser says range_max 5.6 m: an inf beam saw nothing within 5.6 m, not 10 m."""
+    cfg = SlamConfig()
+    n = 181
+    scan = LaserScan("/scan", 10**9, 10**9, "laser", -np.pi / 2, np.pi / (n - 1),
+                     np.full(n, np.inf, dtype=np.float32), 0.05, 5.6)
+    g = render_grid([scan], np.array([[0.0, 0.0, 0.0]]), cfg.grid, cfg.scan_filter)
+    assert 0 <= _cell(g, 5.0, 0.0) < 50  # free within the sensor's range (one scan: 40 %)
+    occ = g.occupancy_percent()
+    x_m = g.geometry.origin_xy_m[0] + (np.nonzero(occ >= 0)[1] + 0.5) * g.geometry.resolution_m
+    assert x_m.max() <= 5.6 + g.geometry.resolution_m  # nothing known past it (free_max_range_m: 10 m)

@@ -10,14 +10,18 @@ import numpy as np
 from mapmgr.slam.config import GridConfig, ScanFilterConfig
 from readers.core.geometry import se2_transform_points
 from readers.core.grid import GridGeometry, LogOddsUpdate, OccupancyGrid
-from readers.core.scan import beam_ends, classify_beams
+from readers.core.scan import beam_ends, classify_beams, range_limits
 from readers.records import LaserScan
 
 
 def _beam_ends(scan: LaserScan, pose, filt: ScanFilterConfig, free_max_m: float):
-    """World end points of the beams that say something (no-return beams at free_max_m) and
-    which of them are returns."""
-    ends = beam_ends(scan, classify_beams(scan, filt.min_range_m, filt.max_range_m), free_max_m)
+    """World end points of the beams that say something and which of them are returns.
+
+    A no-return beam clears free space to ``free_max_m`` or to the sensor's own ``range_max``,
+    the nearer: an ``inf`` reading only says nothing was seen within the sensor's range
+    (leg_tracker's 5.6 m laser must not clear 10 m)."""
+    _, sensor_max_m = range_limits(scan, 0.0, free_max_m)
+    ends = beam_ends(scan, classify_beams(scan, filt.min_range_m, filt.max_range_m), sensor_max_m)
     return se2_transform_points(pose, ends.xy), ends.is_hit
 
 
