@@ -2,8 +2,9 @@
 
 rosbags' generic deserialiser builds a message object tree that ``readers/decode.py`` then reads
 field by field and copies into records, whose arrays get frozen one ``setflags`` at a time. For
-``sensor_msgs/LaserScan``, ``nav_msgs/Odometry`` and ``tf2_msgs/TFMessage`` the layout is fixed,
-so the records are built here from ``struct.unpack_from`` and ``np.frombuffer`` over the payload:
+``sensor_msgs/LaserScan``, ``nav_msgs/Odometry``, ``tf2_msgs/TFMessage`` and ROS1
+``sensor_msgs/MultiEchoLaserScan`` (rosbags builds one object per echo: 2 s of CPU for the 6 s
+cartographer_ros bag) the layout is fixed, so the records are built here from ``struct.unpack_from`` and ``np.frombuffer`` over the payload:
 arrays viewing an immutable ``bytes`` payload are read-only already, so nothing needs freezing.
 
 CDR (ROS2): a 4-byte encapsulation header (byte 1: 1 = little, 0 = big endian), then the
@@ -244,9 +245,52 @@ def tf_message_ros1(data: bytes, topic: str, log_time_ns: int):
     return tuple(out) if p == len(data) else None
 
 
+def _ros1_first_echoes(data: bytes, p: int, empty: float) -> tuple[np.ndarray, int]:
+    """The first value of every ``LaserEcho`` of the ROS1 array at ``p`` (``empty`` for a beam
+    without echoes) and the position after the array. Every field is 4 bytes, so the array is
+    walked as uint32 words from ``p``: one Python step per beam, the floats gathered at once."""
+    n = _R1_U32(data, p)[0]
+    words = memoryview(data)[p + 4:p + 4 + 4 * ((len(data) - p - 4) // 4)].cast("I")
+    first = []
+    i = 0
+    for _ in range(n):
+        k = words[i]
+        first.append(i + 1 if k else -1)
+        i += 1 + k
+    if i > len(words):
+        raise ValueError("LaserEcho array runs past the payload")
+    idx = np.array(first, dtype=np.int64)
+    has = idx >= 0
+    out = np.full(n, empty, dtype=np.float32)
+    out[has] = np.frombuffer(data, F4, i, p + 4)[idx[has]]
+    out.setflags(write=False)
+    return out, p + 4 + 4 * i
+
+
+def multi_echo_scan_ros1(data: bytes, topic: str, log_time_ns: int):
+    """``sensor_msgs/MultiEchoLaserScan`` as the LaserScan of its first echoes (inf, intensity 0
+    where a beam has none), as ``readers.decode.multi_echo_scan`` makes it."""
+    if not R1_NATIVE:
+        return None
+    sec, nsec, n = _R1_HEAD(data, 4)
+    p = 16 + n
+    if p > len(data):
+        return None
+    fid = data[16:p].decode()
+    amin, _, inc, tinc, stime, rmin, rmax = struct.unpack_from("<7f", data, p)
+    ranges, p = _ros1_first_echoes(data, p + 28, np.inf)
+    inten, p = _ros1_first_echoes(data, p, 0.0)
+    if p != len(data):
+        return None
+    return (_LaserScan(topic, sec * NS + nsec, log_time_ns, fid[1:] if fid[:1] == "/" else fid,
+                       amin, inc, ranges, rmin, rmax, inten if len(inten) else None, tinc,
+                       stime),)
+
+
 # the dispatch ------------------------------------------------------------------------------
 FAST: dict[str, dict[str, Callable]] = {
     "sensor_msgs/msg/LaserScan": {"cdr": laser_scan_cdr, "ros1": laser_scan_ros1},
+    "sensor_msgs/msg/MultiEchoLaserScan": {"ros1": multi_echo_scan_ros1},
     "nav_msgs/msg/Odometry": {"cdr": odometry_cdr, "ros1": odometry_ros1},
     "tf2_msgs/msg/TFMessage": {"cdr": tf_message_cdr, "ros1": tf_message_ros1},
     "tf/msg/tfMessage": {"ros1": tf_message_ros1},

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import struct
 
 import numpy as np
 import pytest
@@ -317,3 +318,38 @@ def test_real_logs_equal_with_and_without_fast_path(shared_data, monkeypatch, re
         slow = tuple(log)
     assert len(fast) > 0
     assert_same_records(fast, slow)
+
+
+def test_multi_echo_scans_equal_the_rosbags_path(shared_data, monkeypatch):
+    """The cartographer_ros bag's MultiEchoLaserScan (1, 2 or 3 echoes per beam, 1079 beams):
+    every scan equal to what rosbags' objects give, on the fast path."""
+    path = shared_data / "bags/cartographer_ros/b0-2014-07-21-12-42-53-tiny.bag"
+    used = set()
+
+    def spy(store, encoding, msgtype, fallback):
+        fn = fast_decoder(store, encoding, msgtype, fallback)
+        if fn is not None:
+            used.add((msgtype, encoding))
+        return fn
+    monkeypatch.setattr(readers.rosbase, "fast_decoder", spy)
+    with open_log(path, topics=["horizontal_laser_2d"]) as log:
+        fast = tuple(log)
+    assert used == {("sensor_msgs/msg/MultiEchoLaserScan", "ros1")}
+    monkeypatch.setattr(readers.rosbase, "fast_decoder", lambda *a: None)
+    with open_log(path, topics=["horizontal_laser_2d"]) as log:
+        slow = tuple(log)
+    assert len(fast) == 222
+    assert_same_records(fast, slow)
+
+
+def test_multi_echo_payload_cut_short_goes_to_rosbags():
+    head = struct.pack("<IiII", 0, 1, 2, 5) + b"laser" + struct.pack("<7f", -1, 1, 0.5, 0, 0.1, 0.1, 30)
+    beams = struct.pack("<I", 3) + struct.pack("<If", 1, 2.0) + struct.pack("<I", 0) + struct.pack("<I2f", 2, 3.0, 4.0)
+    ok = head + beams + struct.pack("<I", 0)
+    parse = FAST["sensor_msgs/msg/MultiEchoLaserScan"]["ros1"]
+    (rec,) = parse(ok, "/t", 1)
+    assert rec.ranges_m.tolist() == [2.0, np.inf, 3.0] and rec.intensities is None
+    assert rec.frame_id == "laser" and rec.stamp_ns == 1 * 10**9 + 2
+    with pytest.raises(ValueError):
+        parse(ok[:-9], "/t", 1)  # the last beam's echoes run past the payload
+    assert parse(ok + b"\0\0\0\0", "/t", 1) is None  # trailing bytes
