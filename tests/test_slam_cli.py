@@ -2,6 +2,7 @@
 end-to-end check on MIT CSAIL."""
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
@@ -107,3 +108,55 @@ def test_csail_end_to_end_accuracy(shared_data, tmp_path):
     for variant in ("cartographer", "metric_evaluator"):
         assert r[variant]["trans_mean_m"] <= 0.030, variant
         assert r[variant]["rot_mean_deg"] <= 0.35, variant
+
+
+def test_odom_pose_source_reads_the_robot_odometry_not_the_ground_truth():
+    """The sample logs carry /odom and /ground_truth/odom: ``--poses odom`` is the robot's
+    odometry alone (mixed, its APE against the truth looked like 4 mm instead of about 0.25 m)."""
+    from pathlib import Path
+
+    from mapmgr.slam.config import load_slam_config
+    from mapmgr.slam.slamlog import slam_log
+    from readers.core.poses import GapPolicy, PoseSeries
+    from readers.open import open_log
+    from readers.records import Odometry
+
+    log = Path(__file__).resolve().parents[1] / "sample_logs" / "corridor.mcap"
+    with open_log(log) as source:
+        odo = {"/odom": [], "/ground_truth/odom": []}
+        for rec in source:
+            if isinstance(rec, Odometry) and rec.topic in odo:
+                odo[rec.topic].append((rec.stamp_ns, rec.pose2d()))
+        run = slam_log(source, load_slam_config("indoor"), pose_source="odom")
+    assert run.odometry_topic == "/odom"
+    res = run.result
+
+    def at_scans(samples):
+        series = PoseSeries(GapPolicy(), name="test")
+        for t, p in samples:
+            series.append(t, p)
+        return np.array([series.get(int(t)) for t in res.stamps_ns])
+
+    robot, truth = at_scans(odo["/odom"]), at_scans(odo["/ground_truth/odom"])
+    np.testing.assert_allclose(res.poses[:, :2], robot[:, :2], atol=1e-6)
+    assert np.hypot(*(res.poses[:, :2] - truth[:, :2]).T).max() > 0.05  # the odometry drifts from the truth
+
+
+def test_run_slam_refuses_odometry_mixed_from_two_topics():
+    from mapmgr.slam.config import SlamConfig
+    from mapmgr.slam.errors import SlamError
+    from mapmgr.slam.pipeline import run_slam
+    from tests.support.slam_world import make_odom, make_scan
+
+    truth = loop_path(6)
+    segs = segments(l_room())
+    recs = []
+    for k, p in enumerate(truth):
+        t = 10**9 + k * 2 * 10**8
+        recs += [make_odom(p + 0.1, t), dataclasses.replace(make_odom(p, t), topic="/ground_truth/odom"),
+                 make_scan(raycast(segs, p), t)]
+    for source in ("odom", "slam"):
+        with pytest.raises(SlamError, match="two topics, /odom and /ground_truth/odom"):
+            run_slam(iter(recs), SlamConfig(), pose_source=source)
+    res = run_slam(iter(recs), SlamConfig(), pose_source="odom", odometry_topic="/odom")
+    np.testing.assert_allclose(res.poses[:, :2], truth[:, :2] + 0.1, atol=1e-9)

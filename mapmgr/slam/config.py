@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
@@ -53,6 +54,27 @@ class ScanMatcherConfig:
     no_odometry_search_yaw_deg: float = 12.0
     velocity_disagreement_deg: float = 1.5  # odometry vs constant-velocity yaw beyond this: search
     search_yaw_per_disagreement: float = 1.0  # ... over a yaw window widened by that much
+    # a constant-velocity prediction this old (or older) gets the whole no-odometry window; a
+    # younger one a proportional part of it (never below search_xy_m / search_yaw_deg): at 35 Hz
+    # the prediction is 29 ms old and cannot be 0.4 m off
+    no_odometry_full_window_s: float = 0.2
+
+
+@dataclass(frozen=True)
+class MotionFilterConfig:
+    """Which scans are matched (``mapmgr.slam.motion_filter``); the others are posed by the
+    prediction, then between their matched neighbours at ``finish()``.
+
+    Scan decimation (cartographer_ros ``rangefinder_sampling_ratio``, slam_toolbox
+    ``throttle_scans``, here by time): a scan less than ``min_interval_s`` after the last matched
+    one is not matched. Motion filter (Cartographer's ``MotionFilter``, slam_toolbox's minimum
+    travel): neither is a scan predicted within ``max_distance_m`` and ``max_angle_deg`` of the
+    last matched one, and less than ``max_time_s`` after it. 0.09 s leaves the 4.7 Hz CSAIL and
+    the 10 Hz simulated lasers matched at every scan, and matches a 35 Hz laser at 8.8 Hz."""
+    min_interval_s: float = 0.09
+    max_time_s: float = 1.0
+    max_distance_m: float = 0.0  # 0: the motion filter is off
+    max_angle_deg: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -150,6 +172,7 @@ class SlamConfig:
     profile: str = "indoor"
     scan_filter: ScanFilterConfig = field(default_factory=ScanFilterConfig)
     matcher: ScanMatcherConfig = field(default_factory=ScanMatcherConfig)
+    motion_filter: MotionFilterConfig = field(default_factory=MotionFilterConfig)
     keyframes: KeyframeConfig = field(default_factory=KeyframeConfig)
     submaps: SubmapConfig = field(default_factory=SubmapConfig)
     loop_closure: LoopClosureConfig = field(default_factory=LoopClosureConfig)
@@ -193,7 +216,21 @@ def load_slam_config(profile: str = "indoor", path: str | Path | None = None) ->
     values = load_yaml(path)
     if "profile" in values and values["profile"] != profile:
         cfg = profile_config(str(values["profile"]))
-    return overlay(cfg, values, where=str(path))
+    return validate_slam_config(overlay(cfg, values, where=str(path)), str(path))
+
+
+NON_NEGATIVE = ("motion_filter.min_interval_s", "motion_filter.max_time_s", "motion_filter.max_distance_m",
+                "motion_filter.max_angle_deg", "matcher.no_odometry_full_window_s")
+
+
+def validate_slam_config(cfg: SlamConfig, where: str = "config") -> SlamConfig:
+    """Range checks the overlay cannot do (ConfigError naming the key and its range)."""
+    for key in NON_NEGATIVE:
+        section, name = key.split(".")
+        v = getattr(getattr(cfg, section), name)
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
+            raise ConfigError(f"{where}: {key} must be a finite number >= 0 (0: off), got {v!r}")
+    return cfg
 
 
 def config_to_json(cfg: SlamConfig) -> str:

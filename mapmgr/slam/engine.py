@@ -23,6 +23,7 @@ from mapmgr.slam.errors import SlamError
 from mapmgr.slam.events import InputWarning, KeyframeAdded, ScanPosed, ScanRefined
 from mapmgr.slam.graph import Constraint, PoseGraph, odometry_cov
 from mapmgr.slam.loop_closure import LoopCloser
+from mapmgr.slam.motion_filter import interpolate_poses, is_filtered
 from mapmgr.slam.scan_matcher import SearchLevels, correlative_search, refine
 from mapmgr.slam.odometry import OdometryBuffer, OdometryCalibration
 from mapmgr.slam.scan_points import densify_polyline, deskew_xy, voxel_downsample
@@ -73,6 +74,7 @@ class Slam2D:
         self.calibration = OdometryCalibration(cfg.odometry)
         self.chain = ScanChain(cfg.smoothing)
         self._posed: list[ScanPosed] = []  # every posed scan, for the final smoothing
+        self._tail: tuple[int, LaserScan] | None = None  # the last scan the motion filter left out
 
     # -- stream -------------------------------------------------------------------------
     def update(self, record) -> list:
@@ -94,18 +96,39 @@ class Slam2D:
 
     def finish(self) -> list:
         events = self._drain(None)
+        events += self._match_unmatched_tail()
         if self.cfg.graph.final_batch and self.graph.n_nodes > 1:
             self.graph.optimize_batch()
         return events + self._smoothed()
 
+    def _match_unmatched_tail(self) -> list:
+        """The last scan matched after all when the motion filter left it out: the scans after
+        the last matched one would otherwise keep their prediction. It hangs from the keyframe
+        its ``ScanPosed`` named (no keyframe is added), and ``_smoothed`` reports its pose."""
+        if not self._posed or self._posed[-1].matched or self._tail is None:
+            return []
+        idx, scan = self._tail
+        old = self._posed.pop()
+        events = self._process(idx, scan, final=True)
+        if not self._posed or self._posed[-1].scan_index != idx:
+            self._posed.append(old)  # it could not be matched (too few beams): keep the prediction
+        return [e for e in events if not isinstance(e, ScanPosed)]
+
     def _smoothed(self) -> list:
-        """``ScanRefined`` for every posed scan after the scan-chain batch (none when disabled)."""
-        if not self.cfg.smoothing.enabled or not self.chain.edges:
+        """``ScanRefined`` for every posed scan after the scan-chain batch, with the scans the
+        motion filter left unmatched between their matched neighbours (none when neither)."""
+        matched = np.array([p.matched for p in self._posed], dtype=bool)
+        smooth = self.cfg.smoothing.enabled and bool(self.chain.edges)
+        if not smooth and matched.all():
             return []
         kf = self.graph.poses()
         base = np.array([kf[p.keyframe] for p in self._posed])
         poses = se2_compose(base, np.array([p.rel for p in self._posed]))
-        rel = se2_between(base, self.chain.smooth(poses))
+        if smooth:
+            poses[matched] = self.chain.smooth(poses[matched])
+        if not matched.all():
+            poses = interpolate_poses(np.array([p.stamp_ns for p in self._posed]), poses, matched)
+        rel = se2_between(base, poses)
         return [ScanRefined(p.log_time_ns, p.scan_index, p.stamp_ns, p.keyframe, r)
                 for p, r in zip(self._posed, rel)]
 
@@ -149,7 +172,13 @@ class Slam2D:
             self._jump_alternative = se2_compose(self._last_local, self._last_velocity * min(dt, 1.0))
         return se2_compose(self._last_local, self.calibration.apply(rel)), "odom" if why is None else "jump"
 
-    def _process(self, idx: int, scan: LaserScan) -> list:
+    def _process(self, idx: int, scan: LaserScan, final: bool = False) -> list:
+        """Match ``scan`` (unless the motion filter leaves it out) and pose it; ``final``: the
+        unmatched last scan, matched at ``finish()`` without becoming a keyframe."""
+        unmatched = None if final else self._unmatched(idx, scan)
+        if unmatched is not None:
+            self._tail = (idx, scan)
+            return unmatched
         events: list = []
         hits = hits_xy(scan, self.cfg.scan_filter.min_range_m, self.cfg.scan_filter.max_range_m)
         sweep_s = self.cfg.scan_filter.deskew_sweep_s
@@ -177,7 +206,7 @@ class Slam2D:
         self.chain.add(scan.stamp_ns, hits, pts, step)
         self._last_local, self._last_scan_ns = local, scan.stamp_ns
         self.odom.series.drop_before(scan.stamp_ns)
-        if self._is_keyframe(scan, local):
+        if not final and self._is_keyframe(scan, local):
             events += self._add_keyframe(idx, scan, local, pts, hits)
         kf = self.keyframes[-1]
         posed = ScanPosed(scan.log_time_ns, idx, scan.stamp_ns, kf.node_id, se2_between(kf.local_pose, local),
@@ -185,6 +214,25 @@ class Slam2D:
         self._posed.append(posed)
         events.append(posed)
         return events
+
+    def _unmatched(self, idx: int, scan: LaserScan) -> list | None:
+        """The events of ``scan`` posed by its prediction, when the motion filter leaves it
+        unmatched (``mapmgr.slam.motion_filter``); None when it is to be matched."""
+        mf = self.cfg.motion_filter
+        if self._last_local is None or not self.keyframes:
+            return None
+        dt_s = (scan.stamp_ns - self._last_scan_ns) * 1e-9
+        if not (dt_s < mf.min_interval_s or (mf.max_distance_m > 0.0 and dt_s < mf.max_time_s)):
+            return None
+        events: list = []
+        guess, trust = self._predict(scan, events)
+        if trust == "jump" or not is_filtered(mf, dt_s, se2_between(self._last_local, guess)):
+            return None  # matched: _process predicts again, its warnings are its own
+        kf = self.keyframes[-1]
+        posed = ScanPosed(scan.log_time_ns, idx, scan.stamp_ns, kf.node_id, se2_between(kf.local_pose, guess),
+                          float("nan"), matched=False)
+        self._posed.append(posed)
+        return events + [posed]
 
     def _is_keyframe(self, scan: LaserScan, local: np.ndarray) -> bool:
         if not self.keyframes:
@@ -203,11 +251,12 @@ class Slam2D:
         disagree = self._velocity_disagreement(scan, guess, trust)
         searched = (trust != "odom" or self._would_be_keyframe(guess)
                     or disagree > np.deg2rad(self.cfg.matcher.velocity_disagreement_deg))
-        pre = self._search(pts, guess, trust, target, disagree) if searched else guess
+        age_s = np.inf if self._last_scan_ns is None else (scan.stamp_ns - self._last_scan_ns) * 1e-9
+        pre = self._search(pts, guess, trust, target, disagree, age_s) if searched else guess
         res = self._refine(target, pts, pre, trust)
         if not searched and self._moved_far(guess, res.pose):
             # refinement alone moved far from the prediction: check with a correlative search
-            res = self._refine(target, pts, self._search(pts, guess, trust, target, disagree), trust)
+            res = self._refine(target, pts, self._search(pts, guess, trust, target, disagree, age_s), trust)
         if res.score < self.cfg.matcher.min_score:
             events.append(InputWarning(scan.log_time_ns, "low_match_score",
                                        f"scan at {scan.stamp_ns} ns matched with score {res.score:.2f} "
@@ -224,15 +273,18 @@ class Slam2D:
         cv = se2_compose(self._last_local, self._last_velocity * dt)
         return abs(float(se2_between(guess, cv)[2]))
 
-    def _search(self, pts, guess, trust, target, disagree: float) -> np.ndarray:
+    def _search(self, pts, guess, trust, target, disagree: float, age_s: float) -> np.ndarray:
+        """The correlative search around ``guess``; without odometry its window grows with the
+        age of the constant-velocity prediction (``no_odometry_full_window_s``)."""
         mc = self.cfg.matcher
         step = se2_between(self._last_local, guess)
         wxy = mc.search_xy_m + mc.search_xy_per_m * float(np.hypot(step[0], step[1]))
         wyaw = (np.deg2rad(mc.search_yaw_deg) + mc.search_yaw_per_rad * abs(float(step[2]))
                 + mc.search_yaw_per_disagreement * disagree)
         if trust != "odom":
-            wxy = max(wxy, mc.no_odometry_search_xy_m)
-            wyaw = max(wyaw, np.deg2rad(mc.no_odometry_search_yaw_deg))
+            part = min(1.0, age_s / mc.no_odometry_full_window_s) if mc.no_odometry_full_window_s > 0 else 1.0
+            wxy = max(wxy, mc.no_odometry_search_xy_m * part)
+            wyaw = max(wyaw, np.deg2rad(mc.no_odometry_search_yaw_deg) * part)
         lv = self._front_search_levels(target, wxy)
         sp = ((mc.search_prior_forward_m, mc.search_prior_lateral_m, mc.search_prior_yaw_rad)
               if mc.use_prior and trust == "odom" else None)
@@ -258,7 +310,10 @@ class Slam2D:
         return np.hypot(rel[0], rel[1]) >= kc.min_translation_m or abs(rel[2]) >= np.deg2rad(kc.min_rotation_deg)
 
     def _front_search_levels(self, target, window_m: float) -> SearchLevels:
-        pad = int(np.ceil(window_m / self.cfg.matcher.resolution_m)) + 1
+        """The max-filtered levels of the target, padded for at least the no-odometry window:
+        windows that shrink and grow with the prediction's age reuse one build per target."""
+        mc = self.cfg.matcher
+        pad = int(np.ceil(max(window_m, mc.no_odometry_search_xy_m) / mc.resolution_m)) + 1
         key = (target.submap_id, target.n_keyframes, pad)
         if self._front_levels is None or self._front_levels[:3] != key:
             self._front_levels = (*key, SearchLevels(target.field, self.cfg.matcher.bnb_levels, pad))

@@ -22,7 +22,8 @@ class ScanPosed(Event):
     stamp_ns: int
     keyframe: int  # node id of the keyframe this scan hangs from
     rel: np.ndarray  # pose of the scan in the keyframe's frame
-    score: float
+    score: float  # NaN when not matched
+    matched: bool = True  # False: left out by the motion filter, ``rel`` is the prediction
 
 
 @dataclass(frozen=True)

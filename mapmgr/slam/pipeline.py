@@ -52,27 +52,54 @@ def _check_pose_source(pose_source: str) -> None:
 
 def run_slam(records: Iterable[Record], cfg: SlamConfig, *, pose_source: str = "slam",
              odometry_type: type | None = Odometry, scan_topic: str | None = None,
-             pose_topic: str | None = None, tf_buffer=None,
+             pose_topic: str | None = None, odometry_topic: str | None = None, tf_buffer=None,
              progress: Callable[[Record], None] | None = None, base_map=None,
              start_pose=None) -> SlamResult:
     """Poses for every scan of ``records`` (a time-ordered stream) from ``pose_source``.
 
     ``base_map`` (a ``StoredMap`` from ``SlamDatabase.load``) extends an old map: its scans come
     first in the result, re-optimised together with the new ones (``start_pose``: where the new
-    run starts in the old map's frame; default its last pose)."""
+    run starts in the old map's frame; default its last pose).
+
+    Odometry (``odometry_type`` records for the ``slam`` source, ``Odometry`` for ``odom``) is
+    read from ``odometry_topic`` only; without one, the stream must carry it on one topic: a
+    simulated log's ``/ground_truth/odom`` beside ``/odom`` would otherwise be mixed into the
+    robot's odometry (a SlamError names both topics)."""
     _check_pose_source(pose_source)
     if base_map is not None and pose_source != "slam":
         raise SlamError("extending a stored map needs the slam pose source")
     if pose_source == "slam":
-        return _run_engine(records, cfg, odometry_type, scan_topic, progress, base_map, start_pose)
-    return _run_given(records, cfg, pose_source, scan_topic, pose_topic, tf_buffer, progress)
+        return _run_engine(records, cfg, odometry_type, scan_topic, progress, base_map, start_pose,
+                           OneTopic(odometry_topic, "odometry_topic"))
+    gate = OneTopic(odometry_topic if pose_source == "odom" else pose_topic,
+                    "odometry_topic" if pose_source == "odom" else "pose_topic")
+    return _run_given(records, cfg, pose_source, scan_topic, gate, tf_buffer, progress)
+
+
+class OneTopic:
+    """Which records of one kind are read: those on ``topic``, or, without one, those on the
+    first topic seen; a second topic is an error, never a silent mix of two sources."""
+
+    def __init__(self, topic: str | None, parameter: str) -> None:
+        self.topic, self._fixed, self._parameter = topic, topic is not None, parameter
+
+    def accepts(self, rec: Record) -> bool:
+        if self.topic is None:
+            self.topic = rec.topic
+        if rec.topic == self.topic:
+            return True
+        if self._fixed:
+            return False
+        raise SlamError(f"{type(rec).__name__} records on two topics, {self.topic} and {rec.topic}; "
+                        f"pass {self._parameter} to say which one is the robot's")
 
 
 def _is_scan(rec, scan_topic) -> bool:
     return isinstance(rec, LaserScan) and (scan_topic is None or rec.topic == scan_topic)
 
 
-def _run_engine(records, cfg, odometry_type, scan_topic, progress, base_map=None, start_pose=None) -> SlamResult:
+def _run_engine(records, cfg, odometry_type, scan_topic, progress, base_map, start_pose,
+                gate: OneTopic) -> SlamResult:
     slam = Slam2D(cfg, odometry_type=odometry_type)
     ids = slam.seed_from_map(base_map, start_pose) if base_map is not None else {}
     scans: list[LaserScan] = []
@@ -85,6 +112,8 @@ def _run_engine(records, cfg, odometry_type, scan_topic, progress, base_map=None
             if not _is_scan(rec, scan_topic):
                 continue
             scans.append(rec)
+        elif odometry_type is not None and isinstance(rec, odometry_type) and not gate.accepts(rec):
+            continue
         evs = slam.update(rec)
         result_events += [e for e in evs if not isinstance(e, ScanPosed)]
         posed += [e for e in evs if isinstance(e, ScanPosed)]
@@ -124,7 +153,7 @@ def _run_engine(records, cfg, odometry_type, scan_topic, progress, base_map=None
         sum(isinstance(e, LoopRejected) for e in result_events))
 
 
-def _run_given(records, cfg, pose_source, scan_topic, pose_topic, tf_buffer, progress) -> SlamResult:
+def _run_given(records, cfg, pose_source, scan_topic, gate: OneTopic, tf_buffer, progress) -> SlamResult:
     buf = PoseSeries(odometry_policy(cfg.odometry), name=f"'{pose_source}' poses")
     scans: list[LaserScan] = []
     parent = pose_source[3:] if pose_source.startswith("tf:") else None
@@ -136,9 +165,9 @@ def _run_given(records, cfg, pose_source, scan_topic, pose_topic, tf_buffer, pro
         if _is_scan(rec, scan_topic):
             if not scans or rec.stamp_ns > scans[-1].stamp_ns:
                 scans.append(rec)
-        elif pose_source == "odom" and isinstance(rec, Odometry):
+        elif pose_source == "odom" and isinstance(rec, Odometry) and gate.accepts(rec):
             buf.append(rec.stamp_ns, rec.pose2d())
-        elif pose_source == "log" and isinstance(rec, Pose2D) and (pose_topic is None or rec.topic == pose_topic):
+        elif pose_source == "log" and isinstance(rec, Pose2D) and gate.accepts(rec):
             buf.append(rec.stamp_ns, rec.as_array())
         elif parent is not None and isinstance(rec, Transform):
             tf_buffer.add(rec)

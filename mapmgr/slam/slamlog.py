@@ -56,15 +56,21 @@ def odometry_choice(source, odom: str = "auto") -> tuple[type | None, str | None
         raise SlamError(f"odometry choice {odom!r}: expected one of {', '.join(ODOMETRY_CHOICES)}")
     if odom == "none":
         return None, None
-    odo = topics_of(source, Odometry)
+    odo = robot_odometry_topic(source)
     poses = [t for t in topics_of(source, Pose2D) if t.name.endswith("laser_pose")] or topics_of(source, Pose2D)
     if odom in ("auto", "odometry") and odo:
-        return Odometry, odo[0].name
+        return Odometry, odo
     if odom in ("auto", "log") and poses:
         return Pose2D, poses[0].name
     if odom == "auto":
         return None, None
     raise SlamError(f"--odom {odom}: the log has no {'Odometry' if odom == 'odometry' else 'Pose2D'} topic")
+
+
+def robot_odometry_topic(source) -> str | None:
+    """The log's Odometry topic of the robot (a simulator's ``/ground_truth/odom`` is not), None
+    when there is none or several fit."""
+    return choose_topic(source, Odometry, None, prefer=("odom",), exclude=("truth",), required=False)
 
 
 def slam_log(source, cfg: SlamConfig, *, pose_source: str = "slam", scan_topic: str | None = None,
@@ -77,10 +83,12 @@ def slam_log(source, cfg: SlamConfig, *, pose_source: str = "slam", scan_topic: 
     topic = choose_topic(source, LaserScan, scan_topic)
     odo_type, odo_topic = odometry_choice(source, odom)
     pose_topic = next((t.name for t in topics_of(source, Pose2D) if t.name.endswith("laser_pose")), None)
+    if pose_source == "odom":
+        odo_topic = choose_topic(source, Odometry, None, "--poses odom", prefer=("odom",), exclude=("truth",))
     tf = TfBuffer() if pose_source.startswith("tf:") else None
     t0 = clock() if clock is not None else None
     result = run_slam(iter(source), cfg, pose_source=pose_source, odometry_type=odo_type, scan_topic=topic,
-                      pose_topic=pose_topic, tf_buffer=tf, progress=progress)
+                      pose_topic=pose_topic, odometry_topic=odo_topic, tf_buffer=tf, progress=progress)
     wall_s = clock() - t0 if clock is not None else None
     grid = render_grid([result.scans[i] for i in result.scan_index], result.poses, cfg.grid, cfg.scan_filter)
     return SlamLogResult(result, topic, odo_topic, grid, wall_s)
