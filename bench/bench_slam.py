@@ -18,7 +18,14 @@ rotational bias of 0.01 rad per metre (a slightly unequal wheel diameter).
 "SLAM w/o smoothing" is the same run's poses before the final scan-chain smoothing (the
 ``ScanPosed`` poses on the optimised keyframes), i.e. what the final step adds.
 
-Run: .venv/bin/python bench/bench_slam.py [--only csail|aces|fr079]
+cartographer_ros (``--only carto``): the 6.3 s backpack bag (35 Hz MultiEchoLaserScan, 1079
+beams, no odometry: scan-only), in CPU seconds against its log duration, with the baseline in
+the same run: reading through rosbags' objects instead of the fast MultiEchoLaserScan decoder,
+and SLAM with every scan matched over the full no-odometry window (``motion_filter.min_interval_s:
+0``, ``matcher.no_odometry_full_window_s: 0``, the behaviour before them); and how far the two
+trajectories are apart (there is no ground truth for this bag).
+
+Run: .venv/bin/python bench/bench_slam.py [--only csail|aces|fr079|carto]
 """
 from __future__ import annotations
 
@@ -200,9 +207,60 @@ def bench_corrected(name: str, log: str, relations: str, offset_s: float | None,
           f"{scaling(per_scan, mem)}")
 
 
+CARTO = REPO.parent / "shared" / "data" / "bags" / "cartographer_ros" / "b0-2014-07-21-12-42-53-tiny.bag"
+
+
+def _read_cpu(fast: bool) -> tuple[list, float]:
+    import readers.rosbase
+    from readers.fastdecode import fast_decoder
+    from readers.open import open_log
+    readers.rosbase.fast_decoder = fast_decoder if fast else (lambda *a: None)
+    try:
+        c0 = time.process_time()
+        with open_log(CARTO) as src:
+            recs = list(src)
+        return recs, time.process_time() - c0
+    finally:
+        readers.rosbase.fast_decoder = fast_decoder
+
+
+def _slam_cpu(recs, cfg):
+    from mapmgr.slam.grid import render_grid
+    from mapmgr.slam.pipeline import run_slam
+    c0 = time.process_time()
+    res = run_slam(iter(recs), cfg, odometry_type=None)
+    c1 = time.process_time()
+    render_grid(*res.grid_scans(), cfg.grid, cfg.scan_filter)
+    return res, c1 - c0, time.process_time() - c1
+
+
+def bench_carto() -> None:
+    import dataclasses
+    from mapmgr.slam.config import MotionFilterConfig
+    new = profile_config("indoor")
+    old = dataclasses.replace(new, motion_filter=MotionFilterConfig(min_interval_s=0.0),
+                              matcher=dataclasses.replace(new.matcher, no_odometry_full_window_s=0.0))
+    _read_cpu(True)  # imports and the file cache out of the figures
+    recs_slow, read_slow = _read_cpu(False)
+    recs, read_fast = _read_cpu(True)
+    assert len(recs) == len(recs_slow)
+    res_old, slam_old, grid_old = _slam_cpu(recs, old)
+    res_new, slam_new, grid_new = _slam_cpu(recs, new)
+    dur = (int(res_new.stamps_ns[-1]) - int(res_new.stamps_ns[0])) * 1e-9
+    d = np.hypot(*(res_old.poses[:, :2] - res_new.poses[:, :2]).T)
+    dyaw = np.degrees(np.abs(np.angle(np.exp(1j * (res_old.poses[:, 2] - res_new.poses[:, 2])))))
+    print(f"carto: {dur:.2f} s of log, {len(res_new.scans)} scans; CPU seconds (x real time), baseline -> now "
+          f"(ratio); os.getloadavg {os.getloadavg()[0]:.1f}")
+    for name, a, b in (("reading", read_slow, read_fast), ("SLAM", slam_old, slam_new), ("grid", grid_old, grid_new),
+                       ("all", read_slow + slam_old + grid_old, read_fast + slam_new + grid_new)):
+        print(f"carto {name:8s} {a:6.2f} s ({dur / a:5.1f}x) -> {b:6.2f} s ({dur / b:5.1f}x)   {a / b:4.1f}x faster")
+    print(f"carto trajectories apart: max {d.max():.3f} m, mean {d.mean():.4f} m; yaw max {dyaw.max():.2f} deg, "
+          f"mean {dyaw.mean():.3f} deg; path {np.hypot(*np.diff(res_new.poses[:, :2], axis=0).T).sum():.2f} m")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--only", choices=["csail", "aces", "fr079"])
+    ap.add_argument("--only", choices=["csail", "aces", "fr079", "carto"])
     args = ap.parse_args()
     if args.only in (None, "csail"):
         bench_csail()
@@ -210,6 +268,8 @@ def main() -> None:
         bench_corrected("ACES", "aces-corrected.log.gz", "aces.relations", 70.18, 50.0)
     if args.only in (None, "fr079"):
         bench_corrected("FR079", "freiburg-079-corrected.log.gz", "fr079.relations", None, None)
+    if args.only in (None, "carto"):
+        bench_carto()
 
 
 if __name__ == "__main__":

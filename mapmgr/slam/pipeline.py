@@ -41,6 +41,13 @@ class SlamResult:
     warnings: list[InputWarning] = field(default_factory=list)
     n_loops: int = 0
     n_loops_rejected: int = 0
+    matched: np.ndarray | None = None  # bool[N]: matched by the front end (None: every pose given)
+
+    def grid_scans(self) -> tuple[list[LaserScan], np.ndarray]:
+        """The scans and poses a map is rendered from: the matched ones (a 35 Hz laser's
+        decimated scans add rays, not walls), or all when the poses were given."""
+        keep = np.ones(len(self.poses), dtype=bool) if self.matched is None else self.matched
+        return [self.scans[i] for i in self.scan_index[keep]], self.poses[keep]
 
 
 def _check_pose_source(pose_source: str) -> None:
@@ -128,6 +135,7 @@ def _run_engine(records, cfg, odometry_type, scan_topic, progress, base_map, sta
     kf_poses = slam.keyframe_poses()
     n_old = len(base_map.scans) if base_map is not None else 0
     kf_of = np.array([p.keyframe for p in posed], dtype=np.int64)
+    matched = np.array([p.matched for p in posed], dtype=bool)
     refined = {e.scan_index: e.rel for e in result_events if isinstance(e, ScanRefined)}
     rel = np.array([refined.get(p.scan_index, p.rel) for p in posed])
     scan_index = np.array([p.scan_index for p in posed], dtype=np.int64) + n_old
@@ -142,6 +150,7 @@ def _run_engine(records, cfg, odometry_type, scan_topic, progress, base_map, sta
         kf_of = np.concatenate((old_kf, kf_of))
         rel = np.concatenate((old_rel, rel))
         scan_index = np.concatenate((np.arange(n_old), scan_index))
+        matched = np.concatenate((np.ones(n_old, dtype=bool), matched))
         stamps = np.concatenate((base_map.stamps_ns, stamps))
         scans = list(base_map.scans) + scans
     poses = se2_compose(np.array([kf_poses[k] for k in kf_of]), rel)
@@ -150,7 +159,7 @@ def _run_engine(records, cfg, odometry_type, scan_topic, progress, base_map, sta
         {k: slam.graph.marginal_cov(k) for k in kf_scan},
         list(slam.graph.constraints), [e for e in result_events if isinstance(e, InputWarning)],
         sum(isinstance(e, LoopClosed) for e in result_events),
-        sum(isinstance(e, LoopRejected) for e in result_events))
+        sum(isinstance(e, LoopRejected) for e in result_events), matched)
 
 
 def _run_given(records, cfg, pose_source, scan_topic, gate: OneTopic, tf_buffer, progress) -> SlamResult:

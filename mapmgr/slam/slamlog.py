@@ -90,5 +90,5 @@ def slam_log(source, cfg: SlamConfig, *, pose_source: str = "slam", scan_topic: 
     result = run_slam(iter(source), cfg, pose_source=pose_source, odometry_type=odo_type, scan_topic=topic,
                       pose_topic=pose_topic, odometry_topic=odo_topic, tf_buffer=tf, progress=progress)
     wall_s = clock() - t0 if clock is not None else None
-    grid = render_grid([result.scans[i] for i in result.scan_index], result.poses, cfg.grid, cfg.scan_filter)
+    grid = render_grid(*result.grid_scans(), cfg.grid, cfg.scan_filter)
     return SlamLogResult(result, topic, odo_topic, grid, wall_s)
