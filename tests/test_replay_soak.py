@@ -1,0 +1,113 @@
+"""Kill-and-resume soak: SIGKILL a real ``mapmgr replay`` at random moments, ``--resume`` it
+each time (a resume is killed too), check every SQLite file with ``PRAGMA integrity_check``
+after every kill, and end with the same workspace as an uninterrupted run. The fast version
+kills 3 times on the small log; the slow one 50 times on the campus sample log."""
+from __future__ import annotations
+
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tests.test_replay_resume import workspace_dump
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def integrity(ws: Path) -> dict[str, str]:
+    """``PRAGMA integrity_check`` of every database of the workspace (read-only)."""
+    out = {}
+    for db in sorted(ws.glob("*.db")):
+        con = sqlite3.connect(f"file:{db}?mode=ro", uri=True)
+        try:
+            out[db.name] = "; ".join(r[0] for r in con.execute("PRAGMA integrity_check"))
+        except sqlite3.DatabaseError as e:  # too damaged for the check itself
+            out[db.name] = str(e)
+        finally:
+            con.close()
+    return out
+
+
+def _cli(log: Path, ws: Path, *extra: str) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "cli.main", "replay", str(log), "-w", str(ws), "--no-progress",
+                             *extra], cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+
+
+def _attempt_args(ws: Path) -> tuple[str, ...]:
+    """A workspace with a run resumes; one killed before its first commit starts again."""
+    if not (ws / "mapmanager.db").exists():
+        return ()
+    con = sqlite3.connect(f"file:{ws / 'mapmanager.db'}?mode=ro", uri=True)
+    try:
+        has_run = con.execute("SELECT COUNT(*) FROM runs").fetchone()[0] > 0
+    except sqlite3.Error:  # killed while the schema was being written
+        has_run = False
+    finally:
+        con.close()
+    return ("--resume",) if has_run else ("--force",)
+
+
+def soak(log: Path, ws: Path, n_kills: int, full_s: float, seed: int) -> list[dict]:
+    """Kill ``n_kills`` replays at uniform random moments in [0.2 s, ``full_s``), resume each;
+    the integrity report after every kill."""
+    rng = np.random.default_rng(seed)
+    reports = []
+    for _ in range(n_kills):
+        proc = _cli(log, ws, *_attempt_args(ws))
+        time.sleep(float(rng.uniform(0.2, full_s)))
+        if proc.poll() is None:
+            os.kill(proc.pid, signal.SIGKILL)
+        proc.wait()
+        reports.append(integrity(ws))
+        if proc.returncode == 0:  # it finished before the kill: start a new round on the same log
+            break
+    proc = _cli(log, ws, *_attempt_args(ws))
+    _, err = proc.communicate(timeout=1200)
+    assert proc.returncode == 0 or b"is complete" in err, err.decode()[-2000:]
+    return reports
+
+
+def _run_soak(log, reference, tmp_path, n_kills, seed):
+    t0 = time.monotonic()
+    proc = _cli(log, tmp_path / "timing")
+    proc.communicate(timeout=1200)
+    full_s = time.monotonic() - t0
+    ws = tmp_path / "ws"
+    reports = soak(log, ws, n_kills, full_s, seed)
+    assert reports and all(v == "ok" for r in reports for v in r.values()), reports
+    assert workspace_dump(ws) == workspace_dump(reference)
+
+
+def test_three_kills_and_resumes_end_with_the_uninterrupted_workspace(small_log, replayed_small, tmp_path):
+    _run_soak(small_log, replayed_small, tmp_path, 3, seed=1)
+
+
+@pytest.mark.slow
+def test_fifty_kills_over_the_campus_log(tmp_path):
+    log = REPO / "sample_logs" / "campus.mcap"
+    reference = tmp_path / "reference"
+    proc = _cli(log, reference)
+    _, err = proc.communicate(timeout=1800)
+    assert proc.returncode == 0, err.decode()[-2000:]
+    _run_soak(log, reference, tmp_path, 50, seed=7)
+
+
+def test_integrity_check_reports_a_damaged_file(tmp_path):
+    ws = tmp_path / "ws"
+    ws.mkdir()
+    con = sqlite3.connect(ws / "mapmanager.db")
+    con.execute("CREATE TABLE t (a INTEGER PRIMARY KEY, b TEXT)")
+    con.executemany("INSERT INTO t VALUES (?, ?)", [(i, "x" * 500) for i in range(200)])
+    con.commit()
+    con.close()
+    assert integrity(ws) == {"mapmanager.db": "ok"}
+    data = bytearray((ws / "mapmanager.db").read_bytes())
+    data[4096:4096 + 12] = b"\xff" * 12  # the header of the second page: no b-tree page type
+    (ws / "mapmanager.db").write_bytes(bytes(data))
+    assert integrity(ws)["mapmanager.db"] != "ok"
