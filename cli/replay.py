@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import shlex
 import sys
 from pathlib import Path
 
@@ -36,6 +37,19 @@ def render_text(r: ReplayResult) -> str:
     lines.append("outputs:         " + ", ".join(r.outputs.values()))
     lines.append(f"next:            mapmgr save-maps {r.workspace}; mapmgr graph {r.workspace} --plot graph.png")
     return "\n".join(lines)
+
+
+def interrupted_message(params: dict) -> str:
+    """What Ctrl-C leaves and how to go on: the command line again, with --resume (no --force)."""
+    args = ["mapmgr", "replay", *params["logs"], "-w", str(params["workspace"])]
+    for key, flag in (("config_path", "--config"), ("manual", "--manual"), ("on_map", "--on-map"),
+                      ("scan_topic", "--scan-topic"), ("cloud_topic", "--cloud-topic"),
+                      ("odom_topic", "--odom-topic"), ("front_camera_topic", "--front-camera-topic"),
+                      ("rear_camera_topic", "--rear-camera-topic"), ("depth_topic", "--depth-topic")):
+        if params.get(key) is not None:
+            args += [flag, str(params[key])]
+    return (f"\nmapmgr: interrupted; {params['workspace']} holds every event committed so far. "
+            f"Continue with:\n  {shlex.join(args + ['--resume'])}")
 
 
 def _total_records(logs, cfg, options: ReplayOptions) -> int | None:
@@ -89,8 +103,12 @@ def replay(logs, workspace, config_path, manual, resume, force, on_map, scan_top
                                         rear_camera_topic, depth_topic))
     show = sys.stderr.isatty() if progress is None else progress
     total = _total_records(logs, cfg, options) if show else None
-    with progress_bar(total, "replaying", show) as update:
-        result = run_replay(logs, workspace, config=cfg, options=options, progress=lambda r: update(1))
+    try:
+        with progress_bar(total, "replaying", show) as update:
+            result = run_replay(logs, workspace, config=cfg, options=options, progress=lambda r: update(1))
+    except KeyboardInterrupt:
+        click.echo(interrupted_message(click.get_current_context().params), err=True)
+        sys.exit(130)
     if as_json:
         click.echo(json.dumps(result.to_dict(), indent=2, default=str))
     else:
