@@ -4,6 +4,8 @@ after every kill, and end with the same workspace as an uninterrupted run. The f
 kills 3 times on the small log; the slow one 50 times on the campus sample log."""
 from __future__ import annotations
 
+import json
+import math
 import os
 import signal
 import sqlite3
@@ -81,7 +83,43 @@ def _run_soak(log, reference, tmp_path, n_kills, seed):
     ws = tmp_path / "ws"
     reports = soak(log, ws, n_kills, full_s, seed)
     assert reports and all(v == "ok" for r in reports for v in r.values()), reports
-    assert workspace_dump(ws) == workspace_dump(reference)
+    got, want = workspace_dump(ws), workspace_dump(reference)
+    assert same(got, want), differences(got, want)
+
+
+def same(a, b, rel: float = 1e-9) -> bool:
+    """Equal, floats to ``rel`` (and float64 blobs, JSON text): two uninterrupted replays of the
+    campus log already differ in the 16th digit (measured: a node's x 1.629239241792828 vs
+    1.6292392417928285), so the last bits say nothing about the resume."""
+    if isinstance(a, float) and isinstance(b, float):
+        return math.isclose(a, b, rel_tol=rel, abs_tol=1e-12)
+    if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
+        return len(a) == len(b) and all(same(x, y, rel) for x, y in zip(a, b))
+    if isinstance(a, dict) and isinstance(b, dict):
+        return a.keys() == b.keys() and all(same(a[k], b[k], rel) for k in a)
+    if isinstance(a, bytes) and isinstance(b, bytes) and a != b:
+        return len(a) == len(b) and len(a) % 8 == 0 and bool(np.allclose(
+            np.frombuffer(a, np.float64), np.frombuffer(b, np.float64), rtol=rel, atol=1e-12, equal_nan=True))
+    if isinstance(a, str) and isinstance(b, str) and a != b:
+        try:
+            return same(json.loads(a), json.loads(b), rel)
+        except ValueError:
+            return False
+    return a == b
+
+
+def differences(got: dict, want: dict) -> str:
+    """Which tables of which files differ, with the first rows only one side has."""
+    out = []
+    for db in sorted(set(got) | set(want)):
+        for table in sorted(set(got.get(db, {})) | set(want.get(db, {}))):
+            a, b = got.get(db, {}).get(table, []), want.get(db, {}).get(table, [])
+            if a != b:
+                only_a = [r for r in a if r not in b][:2]
+                only_b = [r for r in b if r not in a][:2]
+                out.append(f"{db}.{table}: {len(a)} rows vs {len(b)}; resumed only {str(only_a)[:300]}; "
+                           f"uninterrupted only {str(only_b)[:300]}")
+    return "\n".join(out)
 
 
 def test_three_kills_and_resumes_end_with_the_uninterrupted_workspace(small_log, replayed_small, tmp_path):
@@ -96,6 +134,17 @@ def test_fifty_kills_over_the_campus_log(tmp_path):
     _, err = proc.communicate(timeout=1800)
     assert proc.returncode == 0, err.decode()[-2000:]
     _run_soak(log, reference, tmp_path, 50, seed=7)
+
+
+def test_same_takes_the_last_digits_for_equal_and_nothing_else():
+    row = (1, "prior", 1.629239241792828, np.array([1e-4, 0.0]).tobytes(), '{"x": [0.010001000001093732]}')
+    close = (1, "prior", 1.6292392417928285, np.array([1e-4 * (1 + 1e-15), 0.0]).tobytes(),
+             '{"x": [0.010001000001093733]}')
+    assert same({"t": [row]}, {"t": [close]})
+    assert not same({"t": [row]}, {"t": [(1, "prior", 1.6293, *row[3:])]})
+    assert not same({"t": [row]}, {"t": [(2, *row[1:])]})
+    assert not same({"t": [row]}, {"t": [row, row]})
+    assert not same({"t": [row]}, {"t": [(*row[:4], '{"x": [0.02]}')]})
 
 
 def test_integrity_check_reports_a_damaged_file(tmp_path):
