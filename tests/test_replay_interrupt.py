@@ -11,7 +11,7 @@ import sys
 import time
 from pathlib import Path
 
-from tests.test_replay_resume import n_events
+from tests.support.workspaces import n_events
 
 REPO = Path(__file__).resolve().parents[1]
 

@@ -14,38 +14,9 @@ import pytest
 
 from mapmgr.config import load_config
 from mapmgr.replay import ReplayError, ReplayOptions, replay
+from tests.support.workspaces import n_events, workspace_dump
 
 REPO = Path(__file__).resolve().parents[1]
-
-
-def dump(db: Path) -> dict[str, list]:
-    con = sqlite3.connect(f"file:{db}?mode=ro", uri=True)
-    try:
-        tables = [r[0] for r in con.execute("SELECT name FROM sqlite_master WHERE type='table' "
-                                            "AND name NOT LIKE 'sqlite_%' ORDER BY name")]
-        return {t: con.execute(f"SELECT * FROM {t} ORDER BY 1, 2").fetchall() for t in tables}
-    finally:
-        con.close()
-
-
-def workspace_dump(ws: Path) -> dict:
-    out = {"mapmanager.db": dump(ws / "mapmanager.db")}
-    for p in sorted(ws.glob("map_*.db")):
-        out[p.name] = dump(p)
-    return out
-
-
-def n_events(db: Path) -> int:
-    if not db.exists():
-        return 0
-    try:
-        con = sqlite3.connect(f"file:{db}?mode=ro", uri=True, timeout=0.2)
-        try:
-            return con.execute("SELECT COUNT(*) FROM events").fetchone()[0]
-        finally:
-            con.close()
-    except sqlite3.Error:
-        return 0
 
 
 def start_cli_replay(log: Path, ws: Path) -> subprocess.Popen:

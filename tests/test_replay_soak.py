@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tests.test_replay_resume import workspace_dump
+from tests.support.workspaces import workspace_dump
 
 REPO = Path(__file__).resolve().parents[1]
 
