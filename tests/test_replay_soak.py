@@ -56,13 +56,14 @@ def _attempt_args(ws: Path) -> tuple[str, ...]:
 
 
 def soak(log: Path, ws: Path, n_kills: int, full_s: float, seed: int) -> list[dict]:
-    """Kill ``n_kills`` replays at uniform random moments in [0.2 s, ``full_s``), resume each;
-    the integrity report after every kill."""
+    """Kill ``n_kills`` replays at uniform random moments in [0.2 s, 0.9 ``full_s``) (a resume
+    replays the whole log again, so it is killed before its end too), resume each; the
+    integrity report after every kill."""
     rng = np.random.default_rng(seed)
     reports = []
     for _ in range(n_kills):
         proc = _cli(log, ws, *_attempt_args(ws))
-        time.sleep(float(rng.uniform(0.2, full_s)))
+        time.sleep(float(rng.uniform(0.2, 0.9 * full_s)))
         if proc.poll() is None:
             os.kill(proc.pid, signal.SIGKILL)
         proc.wait()
@@ -82,7 +83,8 @@ def _run_soak(log, reference, tmp_path, n_kills, seed):
     full_s = time.monotonic() - t0
     ws = tmp_path / "ws"
     reports = soak(log, ws, n_kills, full_s, seed)
-    assert reports and all(v == "ok" for r in reports for v in r.values()), reports
+    assert len(reports) == n_kills  # no attempt ran to its end before its kill
+    assert all(v == "ok" for r in reports for v in r.values()), reports
     got, want = workspace_dump(ws), workspace_dump(reference)
     assert same(got, want), differences(got, want)
 
