@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tests.support.workspaces import workspace_dump
+from tests.support.workspaces import n_events, workspace_dump
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -55,21 +55,28 @@ def _attempt_args(ws: Path) -> tuple[str, ...]:
     return ("--resume",) if has_run else ("--force",)
 
 
-def soak(log: Path, ws: Path, n_kills: int, full_s: float, seed: int) -> list[dict]:
-    """Kill ``n_kills`` replays at uniform random moments in [0.2 s, 0.9 ``full_s``) (a resume
-    replays the whole log again, so it is killed before its end too), resume each; the
-    integrity report after every kill."""
+def soak(log: Path, ws: Path, n_kills: int, total_events: int, seed: int) -> list[dict]:
+    """SIGKILL ``n_kills`` replays at random moments, resuming each; the integrity report after
+    every kill. A moment is a random number of committed events (below the run's total, so no
+    attempt ends before its kill however loaded the machine is); one below what a resume has
+    committed already kills it while it replays the committed part, after a random 0.2-2 s."""
     rng = np.random.default_rng(seed)
     reports = []
-    for _ in range(n_kills):
+    while len(reports) < n_kills:
+        before = n_events(ws / "mapmanager.db")
+        target = int(rng.integers(1, total_events))
         proc = _cli(log, ws, *_attempt_args(ws))
-        time.sleep(float(rng.uniform(0.2, 0.9 * full_s)))
-        if proc.poll() is None:
+        if target <= before:
+            time.sleep(float(rng.uniform(0.2, 2.0)))
+        else:
+            while n_events(ws / "mapmanager.db") < target and proc.poll() is None:
+                time.sleep(0.01)
+        finished = proc.poll() is not None
+        if not finished:
             os.kill(proc.pid, signal.SIGKILL)
         proc.wait()
+        assert not (finished and proc.returncode != 0), proc.stderr.read().decode()[-2000:]
         reports.append(integrity(ws))
-        if proc.returncode == 0:  # it finished before the kill: start a new round on the same log
-            break
     proc = _cli(log, ws, *_attempt_args(ws))
     _, err = proc.communicate(timeout=1200)
     assert proc.returncode == 0 or b"is complete" in err, err.decode()[-2000:]
@@ -77,13 +84,9 @@ def soak(log: Path, ws: Path, n_kills: int, full_s: float, seed: int) -> list[di
 
 
 def _run_soak(log, reference, tmp_path, n_kills, seed):
-    t0 = time.monotonic()
-    proc = _cli(log, tmp_path / "timing")
-    proc.communicate(timeout=1200)
-    full_s = time.monotonic() - t0
     ws = tmp_path / "ws"
-    reports = soak(log, ws, n_kills, full_s, seed)
-    assert len(reports) == n_kills  # no attempt ran to its end before its kill
+    reports = soak(log, ws, n_kills, n_events(reference / "mapmanager.db"), seed)
+    assert len(reports) == n_kills
     assert all(v == "ok" for r in reports for v in r.values()), reports
     got, want = workspace_dump(ws), workspace_dump(reference)
     assert same(got, want), differences(got, want)
