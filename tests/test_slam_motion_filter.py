@@ -119,5 +119,5 @@ def test_a_standing_robot_is_not_matched_by_the_motion_filter():
 def test_bad_motion_filter_values_are_refused_on_load(tmp_path, key, value):
     path = tmp_path / "slam.yaml"
     path.write_text(f"motion_filter:\n  {key}: {value}\n")
-    with pytest.raises(ConfigError, match=f"motion_filter.{key} must be a finite number >= 0"):
+    with pytest.raises(ConfigError, match=f"motion_filter.{key}: must be a number >= 0"):
         load_slam_config("indoor", path)
