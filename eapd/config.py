@@ -22,6 +22,10 @@ class MapConfig:
     min_hole_area_m2: float = 0.0025  # holes smaller than poly_epsilon^2 are dropped from the map
     min_cspace_area_m2: float = 0.01  # smaller C-space pieces are dropped (noise islands)
     batch_scans: int = 16  # scans unioned in one Clipper sweep before merging into their tile
+    keep_walls: bool = True  # cut walls still believed (eapd.walls) out of the scans' union
+    wall_hit: int = 2  # wall evidence per scan whose obstacle edge lies in a cell
+    wall_pass: int = 1  # ... taken away per scan whose beams cross the cell
+    wall_evidence_max: int = 20  # clamp: a wall seen often survives ~max/pass scans seeing past it
 
 
 @dataclass(frozen=True)

@@ -18,6 +18,7 @@ from eapd.config import MapConfig
 from eapd.merge_tree import MergeTree, TiledUnion
 from eapd.polygons import polyline_length_m, simplify_ring
 from eapd.scan_polygon import ScanPolygon, scan_to_polygon
+from eapd.walls import WallEvidence
 from readers.core.geometry import signed_area
 from readers.records import LaserScan
 
@@ -99,6 +100,9 @@ class PolygonMap:
         self._obst = make() if make else None
         self._naive_free = Region.empty()
         self._naive_obst = Region.empty()
+        c = self.config
+        self._walls = (WallEvidence(0.5 * c.poly_epsilon, c.wall_hit, c.wall_pass, c.wall_evidence_max)
+                       if c.keep_walls else None)
         self._snapshot: MapSnapshot | None = None
         self.n_scans = 0
 
@@ -113,6 +117,8 @@ class PolygonMap:
         obst = buffer_polylines(sp.obstacle_polylines_m, self.config.poly_epsilon)
         if anchor_xy is None:
             anchor_xy = sp.ring_m[0]
+        if self._walls is not None:
+            self._walls.add_scan(sp.ring_m, sp.is_obstacle_edge)
         if self._merge == "tiles":
             self._free.add(sp.free, anchor_xy)
             self._obst.add(obst, anchor_xy)
@@ -129,12 +135,31 @@ class PolygonMap:
         """The exact union of the scans' free polygons (before map simplification)."""
         return self._free.result() if self._free is not None else self._naive_free
 
+    def walls(self) -> Region:
+        """The walls still believed (``eapd.walls``): their cells, narrowed to a strip of
+        ``poly_epsilon / 2`` around the obstacle edges in them, so the cut is continuous along a
+        wall but moves the free boundary by a quarter of ``poly_epsilon`` at most, not a whole
+        cell. Empty when ``keep_walls`` is off."""
+        if self._walls is None:
+            return Region.empty()
+        cells = self._walls.wall_region()
+        if cells.is_empty():
+            return cells
+        strip = self.raw_obstacles().offset(-0.75 * self.config.poly_epsilon, round_joins=False)
+        return cells.intersection(strip)
+
+    def free_with_walls(self) -> Region:
+        """The scans' union with the believed walls cut out: what the map publishes."""
+        free = self.raw_free()
+        walls = self.walls()
+        return free.difference(walls) if not walls.is_empty() else free
+
     def raw_obstacles(self) -> Region:
         return self._obst.result() if self._obst is not None else self._naive_obst
 
     def snapshot(self) -> MapSnapshot:
         if self._snapshot is None:
-            self._snapshot = build_snapshot(self.raw_free(), self.raw_obstacles(),
+            self._snapshot = build_snapshot(self.free_with_walls(), self.raw_obstacles(),
                                             self.config, self.n_scans)
         return self._snapshot
 

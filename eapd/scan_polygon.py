@@ -57,13 +57,13 @@ def scan_to_polygon(scan: LaserScan, T_map_laser: np.ndarray, cfg: MapConfig) ->
                      cfg.obstacle_edge_factor * np.minimum(r[:-1], r[1:]) * abs(scan.angle_increment_rad))
     obst = h[:-1] & h[1:] & (np.diff(idx) == 1) & (seg <= thr)
     full = _is_full_circle(scan) and n_invalid == 0
+    closing = bool(full and h[-1] and h[0])
+    pts_l, labels = _step_depth_jumps(pts_l, r, obst, full, closing, cfg.poly_epsilon)
     if full:
-        ring_l = pts_l
-        closing = bool(h[-1] and h[0])
-        edges = np.concatenate([obst, [closing]])
+        ring_l, edges = pts_l, labels
     else:
         ring_l = np.vstack([[0.0, 0.0], pts_l])
-        edges = np.concatenate([[False], obst, [False]])  # origin->first, ..., last->origin
+        edges = np.concatenate([[False], labels[:-1], [False]])  # origin->first, ..., last->origin
     ring_m = se2_transform_points(T_map_laser, ring_l)
     # one simplification of the ring; vertices where the edge label changes stay, so each
     # simplified edge is all-obstacle or all-frontier
@@ -74,6 +74,31 @@ def scan_to_polygon(scan: LaserScan, T_map_laser: np.ndarray, cfg: MapConfig) ->
     return ScanPolygon(free=free, ring_m=ring_m, is_obstacle_edge=edges,
                        obstacle_polylines_m=tuple(polylines), n_beams=scan.n_beams,
                        n_invalid=n_invalid, n_frontier_beams=int((~h).sum()))
+
+
+def _step_depth_jumps(pts: np.ndarray, r: np.ndarray, obst: np.ndarray, full: bool, closing: bool,
+                      min_jump_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """Beam end points with a step vertex at every frontier edge joining ranges that differ by
+    more than ``min_jump_m``: the step lies on the longer beam at the shorter range, so the
+    free polygon holds what the beams crossed, not the unseen triangle behind the nearer
+    return (that shadow swallowed walls, and one beam through a gap made a spike of free
+    space). Returns the vertices and the label of the edge leaving each (obstacle or not);
+    the last label is the closing edge (last -> first) of a full circle, else unused."""
+    m = len(pts)
+    nxt = np.r_[np.arange(1, m), 0]
+    lab = np.concatenate([obst, [closing]])
+    if not full:
+        lab[-1] = False
+    jump = ~lab & (np.abs(r - r[nxt]) > min_jump_m)
+    if not full:
+        jump[-1] = False
+    d = pts / r[:, None]
+    near_first = r <= r[nxt]
+    step = np.where(near_first[:, None], d[nxt] * r[:, None], d * r[nxt][:, None])
+    both = np.stack([pts, step], axis=1).reshape(-1, 2)
+    keep = np.stack([np.ones(m, dtype=bool), jump], axis=1).reshape(-1)
+    labels = np.stack([lab & ~jump, np.zeros(m, dtype=bool)], axis=1).reshape(-1)
+    return both[keep], labels[keep]
 
 
 def _obstacle_runs(ring: np.ndarray, is_obst: np.ndarray, kept: np.ndarray) -> list[np.ndarray]:

@@ -105,7 +105,8 @@ def test_builder_with_odometry_interpolates_between_pose_samples():
     build_from_records(recs, b, evs.append)
     (ev,) = evs
     assert isinstance(ev, ScanIntegrated) and np.allclose(ev.T_map_laser, [2.5, 2.0, 0.0])
-    assert b.map.snapshot().free.area_m2() == pytest.approx(24.0, abs=0.1)
+    # the walls cut out of the union move the 20 m boundary by up to poly_epsilon / 4 inwards
+    assert 24.0 - 20 * 0.25 * MapConfig().poly_epsilon - 0.1 <= b.map.snapshot().free.area_m2() <= 24.1
 
 
 def _snapshot():
@@ -129,7 +130,10 @@ def test_geojson_round_trip_keeps_holes_lines_and_parameters(tmp_path):
     assert kinds[0] == "parameters" and "free" in kinds and "obstacle" in kinds
     assert doc["features"][0]["properties"]["robot_radius"] == 0.2
     back = load_geojson(tmp_path / "m.geojson")
-    assert back.free.area_m2() == pytest.approx(snap.free.area_m2(), rel=1e-3)
+    # 1 cm rounding moves each boundary point by 5 mm at most (walls cut on the evidence
+    # lattice lie on half centimetres, so the rounding need not cancel out)
+    perimeter = sum(np.hypot(*np.diff(r, axis=0).T).sum() for r in snap.free.boundary_polylines_m())
+    assert abs(back.free.area_m2() - snap.free.area_m2()) <= 0.005 * perimeter
     assert back.free.difference(snap.free.offset(0.01)).area_m2() < 1e-6  # rounded to 1 cm
     assert len(back.obstacle_lines_m) == len(snap.obstacle_lines_m)
     assert back.config == snap.config
@@ -139,7 +143,10 @@ def test_binary_round_trip_and_damaged_files(tmp_path):
     snap = _snapshot()
     data = to_binary(snap)
     back = from_binary(data)
-    assert back.free.area_m2() == pytest.approx(snap.free.area_m2(), rel=1e-3)
+    # 1 cm rounding moves each boundary point by 5 mm at most (walls cut on the evidence
+    # lattice lie on half centimetres, so the rounding need not cancel out)
+    perimeter = sum(np.hypot(*np.diff(r, axis=0).T).sum() for r in snap.free.boundary_polylines_m())
+    assert abs(back.free.area_m2() - snap.free.area_m2()) <= 0.005 * perimeter
     length = lambda lines: sum(np.hypot(*np.diff(l, axis=0).T).sum() for l in lines)  # noqa: E731
     # lines are rebuilt from edge labels: equal up to the edges where they were clipped
     assert length(back.obstacle_lines_m) == pytest.approx(length(snap.obstacle_lines_m), rel=0.1)

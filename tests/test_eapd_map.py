@@ -119,7 +119,7 @@ def test_map_simplification_keeps_the_boundary_within_poly_epsilon():
     m = PolygonMap()
     for p in [(1.5, 1.5, 0.0), (5.0, 1.5, 0.3), (1.5, 4.5, 1.0)]:
         m.add_scan(cast_scan(walls, p, n_beams=720), np.array(p))
-    raw, simp = m.raw_free(), m.snapshot().free
+    raw, simp = m.free_with_walls(), m.snapshot().free  # the union, believed walls cut out
     eps = CFG.poly_epsilon
     assert raw.offset(-eps).difference(simp).area_m2() < 1e-6
     assert simp.offset(-eps).difference(raw).area_m2() < 1e-6
@@ -214,7 +214,10 @@ def test_property_map_contains_each_scan_and_never_self_intersects(poses, n_beam
     free = m.snapshot().free
     assert count_self_intersections(free.rings_m()) == 0
     eps = CFG.poly_epsilon
+    # where more scans saw a wall than saw through it, the wall wins (and the map's boundary
+    # there is simplified by poly_epsilon / 2 like everywhere else)
+    walls = m.walls().offset(0.5 * eps)
     for sp in scans:
         if sp.ring_m.shape[0] >= 3:
             exact = Region.from_rings([sp.ring_m])  # the scan's own free space, unsimplified
-            assert exact.offset(-eps).difference(free).area_m2() < 1e-6
+            assert exact.offset(-eps).difference(walls).difference(free).area_m2() < 1e-6

@@ -1,0 +1,101 @@
+"""How faithful a polygon map is to the occupancy grid of the same poses and scans.
+
+Three figures, all on the grid's cells:
+  * wall recall: of the grid's occupied cells, the share whose centre lies within
+    ``poly_epsilon`` + one cell of an obstacle edge of the polygon map (a wall the grid shows
+    must be a wall of the polygon free space, not swallowed by it);
+  * free-space precision: of the cells inside the polygon free space, the share the reference
+    calls free (the polygon map claims no space the grid saw occupied or never saw);
+  * free-space IoU between the two.
+The reference is an ``OccupancyGrid`` (real logs) or a floor plan's cells (simulated worlds):
+``measure`` takes its occupied and free masks, whatever made them.
+"""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from typing import Iterable
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from eapd.grid import iou, rasterize_region
+from readers.core.grid import GridGeometry, OccupancyGrid
+from readers.records import LaserScan
+
+_SAMPLE_STEP_M = 0.005  # obstacle edges are sampled this densely for the distance test
+
+
+@dataclass(frozen=True)
+class Fidelity:
+    wall_recall: float
+    free_precision: float
+    free_iou: float
+    n_wall_cells: int
+    n_polygon_free_cells: int
+
+    def to_dict(self) -> dict:
+        return {k: (round(v, 4) if isinstance(v, float) else v) for k, v in asdict(self).items()}
+
+
+def reference_grid(posed_scans: Iterable[tuple[LaserScan, np.ndarray]], geometry: GridGeometry,
+                   map_laser_range_m: float) -> OccupancyGrid:
+    """The occupancy grid of the scans at their laser poses, cut at ``map_laser_range`` as the
+    polygons are (so both maps hold the same observations)."""
+    grid = OccupancyGrid(geometry)
+    for scan, T in posed_scans:
+        grid.integrate_scan(scan, np.asarray(T, dtype=float), map_laser_range_m)
+    return grid
+
+
+def geometry_around(snapshot, resolution_m: float = 0.05, margin_m: float = 0.5) -> GridGeometry:
+    """A grid on the lattice of ``resolution_m`` holding the polygon map's free space."""
+    rings = snapshot.free.rings_m()
+    lo = np.min([r.min(axis=0) for r in rings], axis=0)
+    hi = np.max([r.max(axis=0) for r in rings], axis=0)
+    return GridGeometry.covering(lo, hi, resolution_m, margin_m=margin_m)
+
+
+def distance_to_polylines(points_xy: np.ndarray, polylines_m, max_m: float) -> np.ndarray:
+    """Distance of every point to the nearest polyline (inf beyond ``max_m``), within
+    ``_SAMPLE_STEP_M / 2`` of the exact value."""
+    samples = [_densify(np.asarray(p, dtype=float)) for p in polylines_m if len(p) >= 2]
+    if not samples or not len(points_xy):
+        return np.full(len(points_xy), np.inf)
+    tree = cKDTree(np.vstack(samples))
+    d, _ = tree.query(points_xy, distance_upper_bound=max_m + _SAMPLE_STEP_M)
+    return d
+
+
+def _densify(line: np.ndarray) -> np.ndarray:
+    seg = np.hypot(*np.diff(line, axis=0).T)
+    out = [line[:1]]
+    for a, b, L in zip(line[:-1], line[1:], seg):
+        k = max(1, int(np.ceil(L / _SAMPLE_STEP_M)))
+        t = np.arange(1, k + 1)[:, None] / k
+        out.append(a + t * (b - a))
+    return np.vstack(out)
+
+
+def cell_centres(geometry: GridGeometry, mask: np.ndarray) -> np.ndarray:
+    rows, cols = np.nonzero(mask)
+    return np.column_stack([geometry.centres_x()[cols], geometry.centres_y()[rows]])
+
+
+def measure(snapshot, occupied: np.ndarray, free: np.ndarray, geometry: GridGeometry) -> Fidelity:
+    """The three figures of ``snapshot`` against a reference's occupied and free cell masks."""
+    eps = snapshot.config.poly_epsilon
+    tol = eps + geometry.resolution_m
+    walls = cell_centres(geometry, occupied)
+    d = distance_to_polylines(walls, snapshot.obstacle_lines_m, tol)
+    poly = rasterize_region(snapshot.free, geometry)
+    n_poly = int(poly.sum())
+    return Fidelity(wall_recall=float(np.mean(d <= tol)) if len(walls) else 1.0,
+                    free_precision=float((poly & free).sum() / n_poly) if n_poly else 1.0,
+                    free_iou=iou(poly, free), n_wall_cells=len(walls), n_polygon_free_cells=n_poly)
+
+
+def measure_against_grid(snapshot, posed_scans, resolution_m: float = 0.05) -> tuple[Fidelity, OccupancyGrid]:
+    """``measure`` against the occupancy grid of the same posed scans (a list: read twice)."""
+    geo = geometry_around(snapshot, resolution_m)
+    grid = reference_grid(posed_scans, geo, snapshot.config.map_laser_range)
+    return measure(snapshot, grid.occupied_mask(), grid.free_mask(), geo), grid

@@ -1,0 +1,98 @@
+"""Wall evidence: a wall seen repeatedly stays in the polygon map when a few scans see past it
+(the FR079 failure: one scan's free space covering a thin wall merged rooms for good), and
+what was seen only briefly (a person, an opened door) goes when many scans see through it."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from eapd.clipper import Region
+from eapd.config import MapConfig
+from eapd.polymap import PolygonMap
+from eapd.walls import WallEvidence
+from tests.support.eapd_world import box_walls, cast_scan
+
+ROOMS = box_walls(0, 0, 8, 4)
+WALL = np.array([[[4.0, 0.0], [4.0, 4.0]]])  # the wall between room A (x < 4) and room B
+POSES_A = [(1.5 + 0.2 * k, 1.0 + 0.2 * k, 0.3 * k) for k in range(10)]
+
+
+def _map(n_seen: int, n_past: int, keep_walls: bool = True) -> PolygonMap:
+    """Room A scanned ``n_seen`` times with the wall, then ``n_past`` scans from room A that see
+    through it (a pose error or a glass pane: their rays ignore the wall)."""
+    m = PolygonMap(MapConfig(keep_walls=keep_walls))
+    with_wall = np.concatenate([ROOMS, WALL])
+    for p in POSES_A[:n_seen]:
+        m.add_scan(cast_scan(with_wall, p, n_beams=720), np.array(p))
+    for p in POSES_A[:n_past]:
+        m.add_scan(cast_scan(ROOMS, p, n_beams=720), np.array(p))
+    return m
+
+
+def test_a_wall_seen_ten_times_survives_three_scans_that_see_past_it():
+    snap = _map(10, 3).snapshot()
+    assert not snap.free.contains_xy(4.0, 2.0)
+    assert snap.free.contains_xy(3.9, 2.0) and snap.free.contains_xy(4.5, 2.0)  # B was seen
+    # the wall is an obstacle edge of the free space, all along it
+    near = 0.0
+    for line in snap.obstacle_lines_m:
+        a, b = line[:-1], line[1:]
+        on = (np.abs(a[:, 0] - 4.0) < 0.06) & (np.abs(b[:, 0] - 4.0) < 0.06)
+        near += np.hypot(*(b - a)[on].T).sum()
+    assert near > 2 * 3.0  # both faces, most of the 4 m
+
+
+def test_without_wall_evidence_the_union_swallows_the_wall():
+    snap = _map(10, 3, keep_walls=False).snapshot()
+    assert snap.free.contains_xy(4.0, 2.0)  # the old representation: one blob
+
+
+def test_a_wall_seen_through_more_often_than_seen_goes():
+    # an opened door: seen twice, then seen through by ten scans
+    snap = _map(2, 10).snapshot()
+    assert snap.free.contains_xy(4.0, 2.0)
+
+
+def test_a_person_seen_twice_is_gone_after_the_room_is_seen_free():
+    m = PolygonMap()
+    person = box_walls(2.8, 1.8, 3.2, 2.2)
+    for p in POSES_A[:2]:
+        m.add_scan(cast_scan(np.concatenate([ROOMS, person]), p, n_beams=720), np.array(p))
+    for p in POSES_A + [(6.0, 2.0, 0.0), (5.0, 3.0, 1.0)]:
+        m.add_scan(cast_scan(ROOMS, p, n_beams=720), np.array(p))
+    assert m.snapshot().free.contains_xy(3.0, 2.0)
+    spot = Region.from_rings([np.array([[2.7, 1.7], [3.3, 1.7], [3.3, 2.3], [2.7, 2.3]])])
+    assert m.walls().intersection(spot).area_m2() < 1e-6
+
+
+def _ring_with_wall(x_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """A rectangle (0, 0)-(x, 1) whose edge at x = x_m is a wall of returns 1 cm apart."""
+    wall = np.column_stack([np.full(101, x_m), np.linspace(0.0, 1.0, 101)])
+    ring = np.vstack([[0.0, 0.0], wall, [0.0, 1.0]])
+    labels = np.zeros(len(ring), dtype=bool)
+    labels[1:101] = True  # edges between consecutive wall returns
+    return ring, labels
+
+
+def test_evidence_counts_hits_and_passes_with_a_clamp():
+    ev = WallEvidence(cell_m=0.025, hit=2, pass_=1, max_count=20)
+    for _ in range(30):
+        ev.add_scan(*_ring_with_wall(1.0))
+    assert ev.count_at((1.0, 0.5)) == 20  # clamped
+    assert ev.count_at((0.5, 0.5)) == -20
+    assert ev.count_at((5.0, 5.0)) == 0  # never reached
+    for _ in range(19):
+        ev.add_scan(*_ring_with_wall(2.0))  # sees past the wall at x = 1
+    assert ev.count_at((1.0, 0.5)) == 1  # 20 - 19 passes: still a wall
+    ev.add_scan(*_ring_with_wall(2.0))
+    assert ev.count_at((1.0, 0.5)) == 0
+
+
+def test_long_obstacle_edges_are_no_evidence():
+    # the edge rule may call 1 m between two sparse returns an obstacle; only the returns count
+    ev = WallEvidence(cell_m=0.025)
+    ring = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
+    ev.add_scan(ring, np.array([False, True, False, False]))
+    assert ev.count_at((1.0, 0.0)) == 2 and ev.count_at((1.0, 0.5)) == 0
+    with pytest.raises(ValueError, match="cell_m"):
+        WallEvidence(cell_m=0.0)
