@@ -99,6 +99,10 @@ def eapd():
 def build(log, poses, scan_topic, output, config_path, laser_offset, as_json):
     """Build the polygon map of LOG with the chosen pose source.
 
+    map_laser_range (default 5 m, the EAPD thesis value; set it with --config) decides what the
+    map can hold: beams are cut there and end in frontiers, so walls farther than that from
+    every pose are not in the map. A log whose scans mostly reach beyond it gets a warning.
+
     \b
     Examples:
       mapmgr eapd build ../shared/data/carmen/freiburg-079-corrected.log.gz -o fr079.geojson
@@ -118,6 +122,8 @@ def build(log, poses, scan_topic, output, config_path, laser_offset, as_json):
             result = build_log_map(source, cfg, poses=choice, scan_topic=scan_topic, T_base_laser=offset,
                                    place_scans=_slam_places_scans(tick) if choice.kind == "slam" else None,
                                    progress=tick)
+    for w in result.warnings:
+        click.echo(f"warning: {w}", err=True)
     files = write_map_files(result.build.snapshot, output)
     _print({**result.to_dict(), "files": files}, as_json)
 

@@ -46,6 +46,7 @@ class LogMapResult:
     scan_topic: str
     pose_source: str
     build: BuildResult
+    warnings: tuple = ()
 
     def to_dict(self) -> dict:
         b, snap = self.build, self.build.snapshot
@@ -53,7 +54,7 @@ class LogMapResult:
                 "scans_integrated": b.n_integrated, "scans_skipped": b.n_skipped,
                 "invalid_beams": b.n_invalid_beams, "skip_reasons": list(b.first_skip_reasons),
                 "free_area_m2": round(snap.free.area_m2(), 3), "free_vertices": snap.free.n_vertices(),
-                "frontiers": len(snap.frontier_lines_m)}
+                "frontiers": len(snap.frontier_lines_m), "warnings": list(self.warnings)}
 
 
 def build_log_map(source, cfg: MapConfig | None = None, *, poses: PoseChoice = PoseChoice("log"),
@@ -66,22 +67,55 @@ def build_log_map(source, cfg: MapConfig | None = None, *, poses: PoseChoice = P
     ``EapdError`` when no scan could be placed (the reasons of the first skips)."""
     cfg = cfg or MapConfig()
     scan_topic = choose_topic(source, LaserScan, scan_topic)
+    reach = RangeReach(cfg.map_laser_range, scan_topic)
     if poses.kind == "slam":
         if place_scans is None:
             raise EapdError("pose source 'slam' needs place_scans (a SLAM that places the scans)")
-        build = build_from_posed_scans(place_scans(source.iter_records(), scan_topic), cfg)
+        build = build_from_posed_scans(place_scans(reach.watch(source.iter_records()), scan_topic), cfg)
     else:
         def tick(event) -> None:
             if progress is not None and isinstance(event, (ScanIntegrated, ScanSkipped)):
                 progress()
         topics = [scan_topic] + pose_topics(source, poses.kind, scan_topic)
-        build = build_map(source.iter_records(topics), cfg, pose_source=poses.kind, scan_topic=scan_topic,
+        build = build_map(reach.watch(source.iter_records(topics)), cfg, pose_source=poses.kind, scan_topic=scan_topic,
                           tf_frame=poses.frame, T_base_laser=None if poses.kind == "log" else T_base_laser,
                           on_event=tick)
     if build.n_integrated == 0:
         raise EapdError(f"no scan of {scan_topic} could be placed: {build.n_skipped} had no pose "
                         f"({'; '.join(build.first_skip_reasons[:2])})")
-    return LogMapResult(scan_topic, str(poses), build)
+    return LogMapResult(scan_topic, str(poses), build, tuple(w for w in [reach.warning()] if w))
+
+
+class RangeReach:
+    """How far the scans reach against ``map_laser_range``: a map holds only what lies within
+    that range (beams beyond it end in frontiers), so a laser that sees 30 m is mostly unused at
+    the thesis value of 5 m; ``warning()`` says so, with the figures."""
+
+    UNUSED_SHARE = 0.25  # warn when more than this share of the returns lie beyond the range
+
+    def __init__(self, map_laser_range_m: float, scan_topic: str) -> None:
+        self.range_m, self.topic = map_laser_range_m, scan_topic
+        self.n_returns = self.n_beyond = 0
+        self.farthest_m = 0.0
+
+    def watch(self, records: Iterator[Record]) -> Iterator[Record]:
+        for rec in records:
+            if isinstance(rec, LaserScan) and rec.topic == self.topic:
+                r = np.asarray(rec.ranges_m, dtype=float)
+                r = r[np.isfinite(r) & (r >= rec.range_min_m) & (r < rec.range_max_m)]
+                self.n_returns += len(r)
+                self.n_beyond += int((r > self.range_m).sum())
+                if len(r):
+                    self.farthest_m = max(self.farthest_m, float(r.max()))
+            yield rec
+
+    def warning(self) -> str | None:
+        if not self.n_returns or self.n_beyond <= self.UNUSED_SHARE * self.n_returns:
+            return None
+        return (f"{100 * self.n_beyond / self.n_returns:.0f} % of the returns of {self.topic} lie beyond "
+                f"map_laser_range = {self.range_m:g} m (farthest {self.farthest_m:.1f} m): the map holds "
+                f"only what lies within that range, so most of the laser's reach is unused; raise "
+                f"map_laser_range in --config if the scans are good that far")
 
 
 def pose_topics(source, kind: str, scan_topic: str) -> list[str]:

@@ -96,3 +96,23 @@ def test_long_obstacle_edges_are_no_evidence():
     assert ev.count_at((1.0, 0.0)) == 2 and ev.count_at((1.0, 0.5)) == 0
     with pytest.raises(ValueError, match="cell_m"):
         WallEvidence(cell_m=0.0)
+
+
+def test_build_help_documents_map_laser_range():
+    from click.testing import CliRunner
+    from cli.eapd import eapd
+    out = CliRunner().invoke(eapd, ["build", "--help"]).output
+    assert "map_laser_range" in out and "5 m" in out
+
+
+def test_scans_reaching_far_beyond_map_laser_range_get_a_warning():
+    from eapd.buildlog import RangeReach
+    from tests.support.eapd_world import box_walls as box
+    far, near = RangeReach(5.0, "/scan"), RangeReach(5.0, "/scan")
+    big = cast_scan(box(-20, -20, 20, 20), (0.0, 0.0, 0.0), n_beams=360)  # walls 20-28 m away
+    small = cast_scan(box(-3, -3, 3, 3), (0.0, 0.0, 0.0), n_beams=360)
+    assert list(far.watch(iter([big]))) == [big]  # records pass through unchanged
+    list(near.watch(iter([small])))
+    assert near.warning() is None
+    w = far.warning()
+    assert w is not None and "100 % of the returns" in w and "map_laser_range = 5 m" in w
