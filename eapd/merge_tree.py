@@ -31,6 +31,13 @@ class MergeTree:
         if len(self._pending) >= self._batch_size:
             self._flush()
 
+    def copy(self) -> "MergeTree":
+        """An independent tree sharing the (immutable) regions."""
+        twin = MergeTree(self._batch_size)
+        twin._pending, twin._levels = list(self._pending), list(self._levels)
+        twin._cached, twin.n_added = self._cached, self.n_added
+        return twin
+
     def _flush(self) -> None:
         carry = union_regions(self._pending)
         self._pending = []

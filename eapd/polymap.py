@@ -131,6 +131,17 @@ class PolygonMap:
         self.n_scans += 1
         self._snapshot = None
 
+    def copy(self) -> "PolygonMap":
+        """An independent map of the same scans (a checkpoint, a particle's child): regions are
+        immutable and shared, wall-evidence tiles are copied on write. ``merge='tree'`` only."""
+        if self._merge != "tree":
+            raise ValueError(f"only merge='tree' maps can be copied, this one is {self._merge!r}")
+        twin = PolygonMap(self.config, merge="tree")
+        twin._free, twin._obst = self._free.copy(), self._obst.copy()
+        twin._walls = self._walls.copy() if self._walls is not None else None
+        twin._snapshot, twin.n_scans = self._snapshot, self.n_scans
+        return twin
+
     def raw_free(self) -> Region:
         """The exact union of the scans' free polygons (before map simplification)."""
         return self._free.result() if self._free is not None else self._naive_free

@@ -23,7 +23,7 @@ import numpy as np
 from eapd.clipper import Region, union_paths, SCALE
 
 TILE_CELLS = 256
-_MAX_JOIN_CELLS = 4  # returns at most this many cells apart are one surface for the evidence
+_MAX_JOIN_CELLS = 16  # returns at most this many cells (0.4 m at the defaults) apart are one surface
 
 
 class WallEvidence:
@@ -32,8 +32,18 @@ class WallEvidence:
             raise ValueError(f"cell_m must be > 0, got {cell_m}")
         self.cell_m, self.hit, self.pass_, self.max_count = cell_m, hit, pass_, max_count
         self._tiles: dict[tuple[int, int], np.ndarray] = {}
+        self._owned: set[tuple[int, int]] = set()  # tiles no copy shares (written in place)
         self._dirty: set[tuple[int, int]] = set()
-        self._tile_walls: dict[tuple[int, int], list] = {}
+        self._tile_walls: dict[tuple[int, int], tuple] = {}
+
+    def copy(self) -> "WallEvidence":
+        """A copy sharing every tile until one of the two writes to it (copy on write): a
+        checkpoint costs the tile table, not the counts."""
+        twin = WallEvidence(self.cell_m, self.hit, self.pass_, self.max_count)
+        twin._tiles, twin._tile_walls = dict(self._tiles), dict(self._tile_walls)
+        twin._dirty = set(self._dirty)
+        self._owned = set()
+        return twin
 
     def add_scan(self, ring_m: np.ndarray, is_obstacle_edge: np.ndarray) -> None:
         """One scan's raw free ring (world frame) and, per ring edge, whether it is an obstacle."""
@@ -75,6 +85,10 @@ class WallEvidence:
                 tile = self._tiles.get((tx, ty))
                 if tile is None:
                     tile = self._tiles[(tx, ty)] = np.zeros((T, T), dtype=np.int16)
+                    self._owned.add((tx, ty))
+                elif (tx, ty) not in self._owned:
+                    tile = self._tiles[(tx, ty)] = tile.copy()
+                    self._owned.add((tx, ty))
                 view = tile[y0 - ty * T:y1 - ty * T, x0 - tx * T:x1 - tx * T]
                 np.clip(view + part, -self.max_count, self.max_count, out=view)
                 self._dirty.add((tx, ty))

@@ -1,0 +1,85 @@
+"""Refinement after a loop-closure correction (seed 4.3): the correction spread along the path
+by equations 4.1/4.2, and the seed's experiment: positions shifted in x for 100 iterations, the
+accumulated error sent as the correction, the refined map compared with the true-pose map."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from eapd.errors import EapdError
+from eapd.grid import iou, rasterize_region
+from eapd.polymap import PolygonMap
+from eapd.refine import RefiningMap, distribute_correction
+from readers.core.grid import GridGeometry
+from tests.support.eapd_world import box_walls, cast_scan
+
+WORLD = np.concatenate([box_walls(0, 0, 14, 3), box_walls(4, 0.0, 4.3, 1.0), box_walls(8, 2.0, 8.4, 3.0),
+                        box_walls(11, 1.0, 11.3, 1.4)])
+N, SHIFT_FROM, DRIFT_M = 200, 100, 0.02  # 100 iterations drifting 2 cm each: 2 m at the end
+
+
+def _true_poses() -> np.ndarray:
+    return np.column_stack([np.linspace(1.0, 13.0, N), np.full(N, 1.5), np.zeros(N)])
+
+
+def _drifted(true: np.ndarray) -> np.ndarray:
+    d = true.copy()
+    d[SHIFT_FROM:, 0] += DRIFT_M * np.arange(1, N - SHIFT_FROM + 1)
+    return d
+
+
+def test_distribution_follows_each_coordinates_movement():
+    p = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [3.0, 1.0, 0.0], [4.0, 1.0, 0.0]])
+    out = distribute_correction(p, (0.4, -0.1, 0.3))
+    assert np.allclose(out[0], p[0]) and np.allclose(out[-1], p[-1] + [0.4, -0.1, 0.3])
+    assert np.allclose(out[:, 0] - p[:, 0], [0.0, 0.1, 0.3, 0.4])  # x moved 1, 2, 1 of 4
+    assert np.allclose(out[:, 1] - p[:, 1], [0.0, 0.0, -0.1, -0.1])  # y only in the 2nd step
+    assert np.allclose(out[:, 2] - p[:, 2], [0.0, 0.1, 0.2, 0.3])  # yaw still: equal steps
+
+
+def _scan(p):
+    return cast_scan(WORLD, p, n_beams=360, fov_rad=np.deg2rad(270))
+
+
+def _map_of(poses) -> PolygonMap:
+    m = PolygonMap()
+    for p in poses:
+        m.add_scan(_scan(p), p)
+    return m
+
+
+def test_the_seeds_experiment_refined_map_matches_the_true_pose_map():
+    true = _true_poses()
+    drifted = _drifted(true)
+    rm = RefiningMap(map_frequency=50)
+    for t, d in zip(true, drifted):
+        rm.add_scan(_scan(t), d)  # seen at t, believed at d
+    geo = GridGeometry.covering((-1, -1), (15, 4), 0.05)
+    truth = rasterize_region(_map_of(true).snapshot().free, geo)
+    drifted_iou = iou(rasterize_region(rm.snapshot().free, geo), truth)
+    accumulated = drifted[-1] - true[-1]
+    ref = rm.correct(SHIFT_FROM - 1, N - 1, -accumulated)
+    refined_iou = iou(rasterize_region(rm.snapshot().free, geo), truth)
+    assert np.allclose(rm.poses, true, atol=1e-9)  # uniform drift on uniform motion: undone exactly
+    assert refined_iou >= 0.95 and drifted_iou < 0.9, (drifted_iou, refined_iou)
+    assert ref.checkpoint == 50 and ref.n_rebuilt == N - 50  # from the checkpoint before the loop
+
+
+def test_a_correction_outside_the_stored_path_is_refused():
+    rm = RefiningMap(map_frequency=5)
+    for p in _true_poses()[:10]:
+        rm.add_scan(cast_scan(WORLD, p, n_beams=90), p)
+    with pytest.raises(EapdError, match="previous < current < 10"):
+        rm.correct(3, 12, (0.1, 0, 0))
+    with pytest.raises(EapdError, match="map_frequency"):
+        RefiningMap(map_frequency=0)
+
+
+def test_checkpoints_are_independent_of_the_live_map():
+    rm = RefiningMap(map_frequency=5)
+    poses = _true_poses()[:12]
+    for p in poses:
+        rm.add_scan(_scan(p), p)
+    area_5 = rm._checkpoints[5].snapshot().free.area_m2()
+    assert area_5 < rm.snapshot().free.area_m2()  # the live map went on growing, the copy did not
+    assert _map_of(poses[:5]).snapshot().free.area_m2() == pytest.approx(area_5, rel=1e-9)
