@@ -1,0 +1,80 @@
+"""The particle-map synchroniser (seed 4.2): each particle's map is the map of its own ancestry's
+poses and scans, and the output follows the best particle."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from eapd.errors import EapdError
+from eapd.particle_maps import ParticleMaps
+from eapd.polymap import PolygonMap
+from readers.records import ParticleSet
+from tests.support.eapd_world import box_walls, cast_scan
+
+WORLD = np.concatenate([box_walls(0, 0, 10, 4), box_walls(5, 1.5, 5.5, 2.5)])
+TRUE = [(1.0 + 1.0 * k, 2.0, 0.0) for k in range(6)]
+
+
+def _set(k, poses, parents, best):
+    scan = cast_scan(WORLD, TRUE[k], n_beams=360, stamp_ns=k)
+    return ParticleSet("/particles", k, k, "map", np.asarray(poses, dtype=float),
+                       np.asarray(parents, dtype=np.int32), scan, best)
+
+
+def _history():
+    """Three particles offset in y by 0, +0.3 and -0.3 from the true path. At step 3 particle 0
+    dies and particle 1 splits in two (parents 1, 1, 2); the best switches from 0 to 1."""
+    off = np.array([0.0, 0.3, -0.3])
+    sets = []
+    for k in range(6):
+        parents = [1, 1, 2] if k == 3 else [0, 1, 2]
+        o = off if k < 3 else off[[1, 1, 2]]
+        poses = [(TRUE[k][0], TRUE[k][1] + oo, 0.0) for oo in o]
+        sets.append(_set(k, poses, parents, best=0 if k < 3 else 1))
+    return sets, off
+
+
+def _map_along(offsets) -> PolygonMap:
+    m = PolygonMap()
+    for k, o in enumerate(offsets):
+        m.add_scan(cast_scan(WORLD, TRUE[k], n_beams=360, stamp_ns=k), np.array([TRUE[k][0], TRUE[k][1] + o, 0.0]))
+    return m
+
+
+def test_each_particle_map_is_the_map_of_its_ancestry():
+    sets, off = _history()
+    pm = ParticleMaps(gmapping_particles=3)
+    for s in sets:
+        pm.update(s)
+    # particle 1 at the end: ancestry offset +0.3 all along (0 -> 1 path never used particle 0)
+    want = _map_along([0.3] * 6).snapshot().free
+    got = pm.snapshot().free
+    assert pm.best_index == 1
+    assert got.difference(want).area_m2() < 1e-6 and want.difference(got).area_m2() < 1e-6
+    # particle 2: -0.3 all along, and its own map, not the best one
+    p2 = pm.maps[2].snapshot().free
+    want2 = _map_along([-0.3] * 6).snapshot().free
+    assert p2.difference(want2).area_m2() < 1e-6 and want2.difference(p2).area_m2() < 1e-6
+
+
+def test_following_only_the_best_pose_mixes_ancestries():
+    sets, _ = _history()
+    single = ParticleMaps(gmapping_particles=0)
+    for s in sets:
+        single.update(s)
+    mixed = _map_along([0.0, 0.0, 0.0, 0.3, 0.3, 0.3]).snapshot().free  # best 0, then best 1
+    got = single.snapshot().free
+    assert got.difference(mixed).area_m2() < 1e-6 and mixed.difference(got).area_m2() < 1e-6
+    synced = _map_along([0.3] * 6).snapshot().free
+    assert got.difference(synced).area_m2() > 0.05  # not the best particle's own map
+
+
+def test_bad_parent_indexes_are_refused():
+    sets, _ = _history()
+    pm = ParticleMaps(gmapping_particles=3)
+    pm.update(sets[0])
+    bad = _set(1, sets[1].poses, [0, 1, 7], 0)
+    with pytest.raises(EapdError, match="parent_index"):
+        pm.update(bad)
+    with pytest.raises(EapdError, match="no particle set"):
+        ParticleMaps().best_map()
