@@ -15,6 +15,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 from typing import Iterable
 
+import cv2
 import numpy as np
 from scipy.spatial import cKDTree
 
@@ -30,6 +31,7 @@ class Fidelity:
     wall_recall: float
     free_precision: float
     free_iou: float
+    free_precision_off_walls: float  # the same, leaving out cells next to an occupied one
     n_wall_cells: int
     n_polygon_free_cells: int
 
@@ -89,9 +91,12 @@ def measure(snapshot, occupied: np.ndarray, free: np.ndarray, geometry: GridGeom
     d = distance_to_polylines(walls, snapshot.obstacle_lines_m, tol)
     poly = rasterize_region(snapshot.free, geometry)
     n_poly = int(poly.sum())
+    off = poly & ~cv2.dilate(occupied.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
     return Fidelity(wall_recall=float(np.mean(d <= tol)) if len(walls) else 1.0,
                     free_precision=float((poly & free).sum() / n_poly) if n_poly else 1.0,
-                    free_iou=iou(poly, free), n_wall_cells=len(walls), n_polygon_free_cells=n_poly)
+                    free_iou=iou(poly, free),
+                    free_precision_off_walls=float((off & free).sum() / off.sum()) if off.any() else 1.0,
+                    n_wall_cells=len(walls), n_polygon_free_cells=n_poly)
 
 
 def measure_against_grid(snapshot, posed_scans, resolution_m: float = 0.05) -> tuple[Fidelity, OccupancyGrid]:

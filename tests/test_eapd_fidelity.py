@@ -1,0 +1,76 @@
+"""Fidelity of a polygon map against a reference grid (``eapd.fidelity``), on a ray-cast world
+and (slow) on the real CARMEN logs, where the wall evidence must keep FR079's walls."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from eapd import fidelity
+from eapd.config import MapConfig
+from eapd.polymap import PolygonMap
+from tests.support.eapd_world import box_walls, cast_scan
+
+ROOMS = np.concatenate([box_walls(0, 0, 8, 4), np.array([[[4.0, 0.0], [4.0, 4.0]]])])
+POSES = [(1.0 + 0.25 * k, 1.0 + 0.2 * k, 0.2 * k) for k in range(8)] + [(6.0, 2.0, 0.0), (5.0, 3.0, 2.0)]
+
+
+def _pairs(world=ROOMS):
+    return [(cast_scan(world, p, n_beams=720), np.array(p)) for p in POSES]
+
+
+def _snap(pairs, keep_walls=True):
+    m = PolygonMap(MapConfig(keep_walls=keep_walls))
+    for s, T in pairs:
+        m.add_scan(s, T)
+    return m.snapshot()
+
+
+def test_a_clean_map_of_two_rooms_has_full_wall_recall_and_precision():
+    pairs = _pairs()
+    f, grid = fidelity.measure_against_grid(_snap(pairs), pairs)
+    assert f.wall_recall > 0.98 and f.free_precision_off_walls > 0.99
+    assert f.free_precision > 0.9 and f.free_iou > 0.9
+    assert f.n_wall_cells == int(grid.occupied_mask().sum())
+
+
+def test_a_wall_cell_far_from_every_obstacle_edge_is_a_miss():
+    pairs = _pairs()
+    snap = _snap(pairs)
+    geo = fidelity.geometry_around(snap)
+    grid = fidelity.reference_grid(pairs, geo, 5.0)
+    occ = grid.occupied_mask()
+    f0 = fidelity.measure(snap, occ, grid.free_mask(), geo)
+    far = occ.copy()
+    r, c = geo.cell_of(np.array([2.0, 2.0]))  # the middle of room A: no wall there
+    far[r, c] = True
+    f1 = fidelity.measure(snap, far, grid.free_mask(), geo)
+    hits = round(f0.wall_recall * f0.n_wall_cells)
+    assert f1.n_wall_cells == f0.n_wall_cells + 1
+    assert f1.wall_recall == pytest.approx(hits / (f0.n_wall_cells + 1))
+
+
+def test_distance_to_polylines_is_exact_to_the_sampling_step():
+    line = [np.array([[0.0, 0.0], [1.0, 0.0]])]
+    pts = np.array([[0.5, 0.03], [1.04, 0.0], [0.5, 0.5]])
+    d = fidelity.distance_to_polylines(pts, line, max_m=0.1)
+    assert d[0] == pytest.approx(0.03, abs=0.003) and d[1] == pytest.approx(0.04, abs=0.003)
+    assert np.isinf(d[2])
+
+
+def _carmen(shared, name, max_range):
+    from readers.carmen import CarmenReader
+    topics = ["/carmen/FLASER", "/carmen/FLASER/laser_pose"]
+    with CarmenReader(shared / "carmen" / name, max_range_m=max_range) as r:
+        recs = list(r.iter_records(topics))
+    return list(zip([x for x in recs if x.topic == topics[0]], [x.as_array() for x in recs if x.topic == topics[1]]))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name,max_range,min_recall,min_precision", [
+    ("freiburg-079-corrected.log.gz", None, 0.93, 0.92),  # measured 0.963 / 0.932 (bench_fidelity.py)
+    ("aces-corrected.log.gz", 50.0, 0.97, 0.96),  # measured 0.990 / 0.975
+])
+def test_real_logs_keep_their_walls(shared_data, name, max_range, min_recall, min_precision):
+    pairs = _carmen(shared_data, name, max_range)
+    f, _ = fidelity.measure_against_grid(_snap(pairs), pairs)
+    assert f.wall_recall >= min_recall and f.free_precision >= min_precision, f
