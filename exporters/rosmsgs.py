@@ -13,8 +13,8 @@ import cv2
 import numpy as np
 
 from readers.core.errors import MapmgrError
-from readers.records import (DepthImage, Image, JpegImage, LaserScan, Odometry, PointCloud, Record,
-                             Transform)
+from readers.records import (DepthImage, Image, JpegImage, LaserScan, Odometry, ParticleSet, PointCloud,
+                             Record, Transform)
 
 PF_UINT16, PF_FLOAT32 = 4, 7
 
@@ -25,7 +25,15 @@ class LogWriteError(MapmgrError):
 
 MSGTYPES = {LaserScan: "sensor_msgs/msg/LaserScan", PointCloud: "sensor_msgs/msg/PointCloud2",
             Image: "sensor_msgs/msg/CompressedImage", DepthImage: "sensor_msgs/msg/Image",
-            Odometry: "nav_msgs/msg/Odometry", Transform: "tf2_msgs/msg/TFMessage"}
+            Odometry: "nav_msgs/msg/Odometry", Transform: "tf2_msgs/msg/TFMessage",
+            ParticleSet: "gmapping/msg/prtcl"}
+# the EAPD seed's prtcl.msg (thesis Listing 4.1), published by its modified slam_gmapping
+PRTCL_MSG = """std_msgs/Header header
+geometry_msgs/Twist[] poses
+int32[] p_index
+sensor_msgs/LaserScan l_scan
+int32 best_index
+"""
 
 
 def msgtype_of(record: Record) -> str:
@@ -38,6 +46,9 @@ def msgtype_of(record: Record) -> str:
 
 class MessageFactory:
     def __init__(self, typestore, ros1: bool, jpeg_quality: int = 90) -> None:
+        if MSGTYPES[ParticleSet] not in typestore.types:
+            from rosbags.typesys import get_types_from_msg
+            typestore.register(get_types_from_msg(PRTCL_MSG, MSGTYPES[ParticleSet]))
         self.T = typestore.types
         self.ros1 = ros1
         self.jpeg_quality = jpeg_quality
@@ -68,6 +79,8 @@ class MessageFactory:
             return self.compressed_image(r)
         if isinstance(r, Odometry):
             return self.odometry(r)
+        if isinstance(r, ParticleSet):
+            return self.particle_set(r)
         raise LogWriteError(f"cannot write a {type(r).__name__} record (topic {r.topic})")
 
     def laser_scan(self, r: LaserScan):
@@ -137,6 +150,15 @@ class MessageFactory:
                                                        rotation=self.quat(r.quat_xyzw)))
             for r in records]
         return T["tf2_msgs/msg/TFMessage"](transforms=tfs)
+
+    def particle_set(self, r: ParticleSet):
+        """prtcl.msg: each pose a Twist, linear.x, linear.y = position, angular.z = yaw."""
+        tw = self.T["geometry_msgs/msg/Twist"]
+        poses = [tw(linear=self.vec((x, y, 0.0)), angular=self.vec((0.0, 0.0, yaw))) for x, y, yaw in r.poses]
+        return self.T[MSGTYPES[ParticleSet]](
+            header=self.header(r.topic, r.stamp_ns, r.frame_id), poses=poses,
+            p_index=np.asarray(r.parent_index, dtype=np.int32), l_scan=self.laser_scan(r.scan),
+            best_index=int(r.best_index))
 
     def vec(self, v):
         return self.T["geometry_msgs/msg/Vector3"](x=float(v[0]), y=float(v[1]), z=float(v[2]))
