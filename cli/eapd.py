@@ -14,6 +14,7 @@ from eapd.buildlog import PoseChoice, build_log_map
 from eapd.config import ExploreConfig, MapConfig
 from eapd.errors import EapdError
 from eapd.explore_world import explore_world, run_names
+from eapd.particle_build import build_particle_map
 from exporters.eapd_outputs import check_run_folder, write_exploration, write_map_files
 from readers.core.config import load_yaml, overlay
 from readers.open import choose_topic, open_log
@@ -95,8 +96,14 @@ def eapd():
               help="YAML overlay of the map parameters (robot_radius, poly_epsilon, ...).")
 @click.option("--laser-offset", default="0,0,0", show_default=True,
               help="T_base_laser as X,Y,YAW for --poses odom / tf:FRAME.")
+@click.option("--particles", type=int, default=0, show_default=True,
+              help="Run the GMapping-style particle filter with N particles on the scans and odometry "
+                   "(or read the log's ParticleSet topic) and keep one polygon map per particle; the "
+                   "best particle's map is written. 0: use --poses.")
+@click.option("--best-pose-only", is_flag=True,
+              help="With --particles: one map along the best pose (gmapping_particles 0), not one per particle.")
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
-def build(log, poses, scan_topic, output, config_path, laser_offset, as_json):
+def build(log, poses, scan_topic, output, config_path, laser_offset, particles, best_pose_only, as_json):
     """Build the polygon map of LOG with the chosen pose source.
 
     map_laser_range (default 5 m, the EAPD thesis value; set it with --config) decides what the
@@ -107,6 +114,7 @@ def build(log, poses, scan_topic, output, config_path, laser_offset, as_json):
     Examples:
       mapmgr eapd build ../shared/data/carmen/freiburg-079-corrected.log.gz -o fr079.geojson
       mapmgr eapd build run.mcap --poses tf:map --laser-offset 0.1,0,0 -o map.geojson --json
+      mapmgr eapd build ../shared/data/carmen/mit-csail.clf --particles 30 -o csail.geojson
     """
     cfg = _map_config(config_path)
     try:
@@ -119,9 +127,14 @@ def build(log, poses, scan_topic, output, config_path, laser_offset, as_json):
         total = next((t.count for t in source.topics() if t.name == scan_topic), 0)
         with progress(total, "scans") as update:
             tick = lambda: update(1)  # noqa: E731
-            result = build_log_map(source, cfg, poses=choice, scan_topic=scan_topic, T_base_laser=offset,
-                                   place_scans=_slam_places_scans(tick) if choice.kind == "slam" else None,
-                                   progress=tick)
+            if particles:
+                result = build_particle_map(source, cfg, particles=particles, scan_topic=scan_topic,
+                                            gmapping_particles=0 if best_pose_only else 1,
+                                            T_base_laser=offset, progress=tick)
+            else:
+                result = build_log_map(source, cfg, poses=choice, scan_topic=scan_topic, T_base_laser=offset,
+                                       place_scans=_slam_places_scans(tick) if choice.kind == "slam" else None,
+                                       progress=tick)
     for w in result.warnings:
         click.echo(f"warning: {w}", err=True)
     files = write_map_files(result.build.snapshot, output)

@@ -78,3 +78,31 @@ def test_bad_parent_indexes_are_refused():
         pm.update(bad)
     with pytest.raises(EapdError, match="no particle set"):
         ParticleMaps().best_map()
+
+
+def test_cli_particles_builds_the_best_particles_map_from_a_logged_particle_topic(tmp_path):
+    import json
+
+    from click.testing import CliRunner
+
+    from cli.eapd import eapd
+    from exporters.geojson import load_geojson
+    from exporters.logwriter import LogWriter
+    sets, _ = _history()
+    log = tmp_path / "particles.mcap"
+    with LogWriter(log, "mcap") as w:  # as slam_gmapping records: the scans and the particles
+        for s in sets:
+            w.write(s.scan)
+            w.write(s)
+    out = tmp_path / "m.geojson"
+    res = CliRunner().invoke(eapd, ["build", str(log), "--particles", "3", "-o", str(out), "--json"])
+    assert res.exit_code == 0, res.output
+    summary = json.loads(res.output[res.output.index("{"):])
+    assert summary["scans_integrated"] == 6 and summary["pose_source"] == "particles:3"
+    from eapd.grid import iou, rasterize_region
+    from readers.core.grid import GridGeometry
+    geo = GridGeometry.covering((-1, -1), (11, 5), 0.05)
+    got = rasterize_region(load_geojson(out).free, geo)  # float32 ranges and 1 cm rounding on the way
+    own = rasterize_region(_map_along([0.3] * 6).snapshot().free, geo)  # the best particle's ancestry
+    mixed = rasterize_region(_map_along([0.0, 0.0, 0.0, 0.3, 0.3, 0.3]).snapshot().free, geo)
+    assert iou(got, own) > 0.99 and iou(got, own) > iou(got, mixed)
