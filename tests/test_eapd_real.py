@@ -65,7 +65,7 @@ def test_aces_polygon_map_is_20x_smaller_than_the_grid_at_iou_09(shared_data):
 
 
 @pytest.mark.slow
-def test_fr079_map_is_valid_and_20x_smaller_than_the_grid(shared_data):
+def test_fr079_map_is_valid_and_12x_smaller_than_the_grid(shared_data):
     b, scans, poses = _build(shared_data / "carmen" / "freiburg-079-corrected.log.gz")
     assert b.n_integrated == 4791
     snap = b.map.snapshot()
@@ -73,4 +73,6 @@ def test_fr079_map_is_valid_and_20x_smaller_than_the_grid(shared_data):
     rings = snap.free.rings_m()
     span = np.max([r.max(axis=0) for r in rings], axis=0) - np.min([r.min(axis=0) for r in rings], axis=0)
     cells = np.prod(np.ceil((span + 1.0) / 0.05) + 1)
-    assert cells / len(to_binary(snap)) >= 20  # the compact binary; GeoJSON is only ~3x
+    # the compact binary (GeoJSON is ~1.2x): 14.7x measured. It was 33x while the map lost its
+    # interior walls; keeping them (eapd.walls) takes 2.4x the vertices
+    assert cells / len(to_binary(snap)) >= 12
