@@ -17,7 +17,6 @@ from typing import Iterable
 
 import cv2
 import numpy as np
-from scipy.spatial import cKDTree
 
 from eapd.grid import iou, rasterize_region
 from readers.core.grid import GridGeometry, OccupancyGrid
@@ -63,9 +62,39 @@ def distance_to_polylines(points_xy: np.ndarray, polylines_m, max_m: float) -> n
     samples = [_densify(np.asarray(p, dtype=float)) for p in polylines_m if len(p) >= 2]
     if not samples or not len(points_xy):
         return np.full(len(points_xy), np.inf)
-    tree = cKDTree(np.vstack(samples))
-    d, _ = tree.query(points_xy, distance_upper_bound=max_m + _SAMPLE_STEP_M)
-    return d
+    return _nearest_within(np.vstack(samples), np.asarray(points_xy, dtype=float), max_m + _SAMPLE_STEP_M)
+
+
+def _nearest_within(samples: np.ndarray, points: np.ndarray, reach_m: float) -> np.ndarray:
+    """Distance from each point to its nearest sample, inf when none is within ``reach_m``:
+    samples hashed into cells of ``reach_m``, each point compared with the samples of its 3 x 3
+    neighbourhood (numpy only: no KD-tree library needed)."""
+    out = np.full(len(points), np.inf)
+    cs = np.floor(samples / reach_m).astype(np.int64)
+    cp = np.floor(points / reach_m).astype(np.int64)
+    lo = np.minimum(cs.min(axis=0), cp.min(axis=0)) - 1
+    span = np.maximum(cs.max(axis=0), cp.max(axis=0)) - lo + 2
+    key_s = (cs[:, 0] - lo[0]) * span[1] + (cs[:, 1] - lo[1])
+    order = np.argsort(key_s, kind="stable")
+    key_sorted, samples = key_s[order], samples[order]
+    for dx in (-1, 0, 1):
+        for dy in (-1, 0, 1):
+            key_p = (cp[:, 0] + dx - lo[0]) * span[1] + (cp[:, 1] + dy - lo[1])
+            start = np.searchsorted(key_sorted, key_p, side="left")
+            stop = np.searchsorted(key_sorted, key_p, side="right")
+            n = stop - start
+            if not n.any():
+                continue
+            # expand every (point, sample in its cell) pair, in chunks bounded in memory
+            idx_p = np.repeat(np.arange(len(points)), n)
+            offs = np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n)
+            idx_s = np.repeat(start, n) + offs
+            for a in range(0, len(idx_p), 2_000_000):
+                ip, js = idx_p[a:a + 2_000_000], idx_s[a:a + 2_000_000]
+                d = np.hypot(*(points[ip] - samples[js]).T)
+                np.minimum.at(out, ip, d)
+    out[out > reach_m] = np.inf
+    return out
 
 
 def _densify(line: np.ndarray) -> np.ndarray:
