@@ -30,6 +30,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
                     "Export a workspace as MCAP (grids, link-point markers) for Foxglove/RViz."),
     "maps": ("cli.workspace:maps", "List, show or delete the maps of a workspace."),
     "linkpoints": ("cli.workspace:linkpoints", "List, show or delete the link points of a workspace."),
+    "report": ("cli.report:report", "Write one self-contained HTML page of a workspace (maps, graph, timeline)."),
 }
 
 
