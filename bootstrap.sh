@@ -3,7 +3,7 @@
 #
 # Installs whatever is missing on a fresh Debian machine with Python 3.11 (the Debian libraries the
 # wheels need, a virtualenv in .venv, the package with its test extras), then runs:
-#   demo   the main job on the committed sample log (replay, save-maps, graph into out/campus)
+#   demo   the main job on the committed sample log (replay, save-maps, graph, report into out/campus)
 #   test   the test suite (pytest; extra args go to pytest)
 #   bench  the benchmarks (figures and ratios against baselines measured in the same run)
 set -euo pipefail
@@ -30,9 +30,10 @@ apt_install() {
 }
 
 # open3d's wheel links libusb-1.0 and libgomp; the test suite cross-checks ROS1 bags with ROS's own
-# rosbag reader (Debian's python3-rosbag, run by Debian's /usr/bin/python3).
+# rosbag reader (Debian's python3-rosbag, run by Debian's /usr/bin/python3) and opens the HTML
+# report in headless Chromium (Debian's chromium and chromium-driver, driven by Selenium).
 SYSTEM_PKGS=(libusb-1.0-0 libgomp1)
-[ "$MODE" = test ] && SYSTEM_PKGS+=(python3-rosbag)
+[ "$MODE" = test ] && SYSTEM_PKGS+=(python3-rosbag chromium chromium-driver)
 # shellcheck disable=SC2046
 apt_install $(apt_missing "${SYSTEM_PKGS[@]}")
 
@@ -63,6 +64,8 @@ case "$MODE" in
     mapmgr replay sample_logs/campus.mcap -w "$WS" --force
     mapmgr save-maps "$WS" --force
     mapmgr graph "$WS" --plot "$WS/graph.png"
+    mapmgr report "$WS" -o "$WS/report.html" --truth sample_logs/campus.truth.json --force
+    echo "bootstrap: the report is $WS/report.html (open it in a browser)" >&2
     ;;
   test)
     set +e
