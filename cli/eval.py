@@ -75,7 +75,9 @@ def _case_line(c: CaseResult) -> str:
 @click.option("--json", "json_path", type=click.Path(dir_okay=False), help="Write every figure here (JSON).")
 @click.option("--junit", "junit_path", type=click.Path(dir_okay=False),
               help="Write JUnit XML here: one test case per case and threshold.")
-def suite(suite_file, workers, scheduler, json_path, junit_path):
+@click.option("--report", "report_dir", type=click.Path(file_okay=False, path_type=Path),
+              help="Keep each replay case's workspace in this folder and write its HTML report beside it.")
+def suite(suite_file, workers, scheduler, json_path, junit_path, report_dir):
     """Run the evaluation suite SUITE_FILE (YAML; see mapmgr.evaluation.suite): every case's
     pipeline, its metrics against its truth, its thresholds. Exit 1 when a threshold fails or a
     case crashes, 2 on bad input (checked before anything runs).
@@ -89,6 +91,9 @@ def suite(suite_file, workers, scheduler, json_path, junit_path):
     for p in (json_path, junit_path):
         if p is not None:
             refuse_overwrite(Path(p))
+    if report_dir is not None:
+        from cli.report import keep_workspaces
+        s = keep_workspaces(s, report_dir)
 
     def progress(c: CaseResult) -> None:
         click.echo(_case_line(c), err=True)
@@ -104,6 +109,10 @@ def suite(suite_file, workers, scheduler, json_path, junit_path):
         write_json(result, json_path)
     if junit_path:
         write_junit(result, junit_path)
+    if report_dir is not None:
+        from cli.report import write_case_reports
+        for line in write_case_reports(s, result):
+            click.echo(line)
     click.echo(f"{len(result.cases)}/{len(s.cases)} cases finished in {result.wall_s:.1f} s; "
                f"{result.n_failed_thresholds} failed thresholds, {result.n_errors} crashed cases")
     if result.interrupted:

@@ -46,3 +46,38 @@ def report(workspace: Path, out_path: Path | None, truth_path: Path | None, logs
         click.echo(f"note: {n}")
     click.echo(f"wrote {r.path} ({r.size_bytes / 1e6:.2f} MB: {r.maps} maps, {r.link_points} link points, "
                f"{r.events} events, {r.images} images); open it in a browser")
+
+
+# --- mapmgr eval suite --report DIR: one report per replay case --------------------------------
+def keep_workspaces(suite, report_dir: Path):
+    """The suite with each replay case's workspace kept in ``report_dir/<case>.ws`` (refused when
+    one is there already: a replay never overwrites a workspace silently)."""
+    import dataclasses
+    from readers.core.errors import MapmgrError
+    cases = []
+    for c in suite.cases:
+        if c.pipeline == "replay":
+            ws = report_dir / f"{c.name}.ws"
+            if ws.exists():
+                raise MapmgrError(f"{ws} exists from an earlier run; remove it or pass another --report folder")
+            c = dataclasses.replace(c, workspace=ws)
+        cases.append(c)
+    report_dir.mkdir(parents=True, exist_ok=True)
+    return dataclasses.replace(suite, cases=tuple(cases))
+
+
+def write_case_reports(suite, result) -> list[str]:
+    """``<case>.html`` beside each kept workspace of a case that ran; lines saying what was written."""
+    from exporters.report import write_report
+    ran = {c.name for c in result.cases if c.error is None}
+    lines = []
+    for c in suite.cases:
+        if c.workspace is None:
+            lines.append(f"report: {c.name}: a {c.pipeline} case writes no workspace, no report")
+        elif c.name in ran and c.workspace.exists():
+            r = write_report(c.workspace, c.workspace.with_suffix(".html"), logs=[c.log], truth_path=c.truth_simulator,
+                             force=True)
+            lines.append(f"report: {c.name}: wrote {r.path} ({r.size_bytes / 1e6:.2f} MB)")
+        else:
+            lines.append(f"report: {c.name}: the case crashed, no report")
+    return lines

@@ -114,3 +114,20 @@ def test_the_command_writes_the_page(replayed_small, tmp_path):
     again = subprocess.run([str(REPO / ".venv" / "bin" / "mapmgr"), "report", str(replayed_small), "-o", str(out)],
                            capture_output=True, text=True)
     assert again.returncode == 2 and "--force" in again.stderr
+
+
+@pytest.mark.slow
+def test_eval_suite_writes_one_report_per_replay_case(small_log, tmp_path):
+    suite = tmp_path / "suite.yml"
+    suite.write_text(f"name: small\ncases:\n  - name: small-replay\n    log: {small_log}\n    pipeline: replay\n"
+                     f"    truth: {{simulator: {small_log.with_name('small.truth.json')}}}\n"
+                     "    metrics:\n      replay_truth: {min: {maps_ok: 1}}\n")
+    out = tmp_path / "reports"
+    r = subprocess.run([str(REPO / ".venv" / "bin" / "mapmgr"), "eval", "suite", str(suite), "--report", str(out)],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout + r.stderr
+    page = (out / "small-replay.html").read_text(encoding="utf-8")
+    with Workspace.open(out / "small-replay.ws", writable=False) as ws:
+        n_events = len(ws.events())
+    assert len(re.findall(r'<li class="event ', page)) == n_events > 0
+    assert 'id="evaluation"' in page and f"wrote {out / 'small-replay.html'}" in r.stdout

@@ -130,6 +130,7 @@ class Case:
     truth_simulator: Path | None
     metrics: dict[str, dict[str, Any]]  # metric -> options (defaults filled in)
     thresholds: tuple[Threshold, ...]
+    workspace: Path | None = None  # a replay case keeps its workspace here (eval suite --report)
 
 
 @dataclass(frozen=True)
@@ -316,7 +317,7 @@ def _flat(d: dict, prefix: str = "") -> dict[str, float]:
 
 def _replay_figures(case: Case) -> dict[str, dict[str, float]]:
     with tempfile.TemporaryDirectory(prefix="mapmgr-eval-") as tmp:
-        ws = Path(tmp) / "ws"
+        ws = case.workspace or Path(tmp) / "ws"
         replay([case.log], ws, config=case.config)
         if "replay_truth" not in case.metrics:
             return {}
