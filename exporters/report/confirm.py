@@ -29,6 +29,7 @@ from readers.records import Image, PointCloud
 LOOK_BACK_NS = 10_000_000_000  # a confirming image is at most this long before its event
 MATCH_LINES_MAX = 60  # matched pairs drawn per image pair
 JPEG_QUALITY = 80
+GROUND_CLEARANCE_M = 0.2  # as the replay's icp_ground_clearance_m
 
 
 @dataclass(frozen=True)
@@ -122,18 +123,26 @@ def _with_images(conf: dict, stored_images, current: Image | None) -> None:
                 n_inliers=m.n_inliers, current_stamp_ns=current.stamp_ns)
 
 
+def above_ground(xyz_m: np.ndarray) -> np.ndarray:
+    """The points more than ``GROUND_CLEARANCE_M`` above the cloud's floor (its lowest 2 %): the
+    lidar's ground rings would fill the picture and, moving with the robot, mislead ICP."""
+    xyz = np.asarray(xyz_m, dtype=np.float64).reshape(-1, 3)
+    if len(xyz) < 10:
+        return xyz
+    return xyz[xyz[:, 2] > np.percentile(xyz[:, 2], 2) + GROUND_CLEARANCE_M]
+
+
 def _with_cloud(conf: dict, stored_xyz, current: PointCloud | None) -> None:
     if stored_xyz is None or current is None:
         return
+    src, tgt = above_ground(current.xyz_m), above_ground(stored_xyz)
     try:
-        res = register(np.asarray(current.xyz_m, dtype=np.float64), np.asarray(stored_xyz, dtype=np.float64))
+        res = register(src, tgt)
     except MapmgrError as e:
         conf["note"] += f"ICP failed: {e}; "
         return
-    xyz = np.asarray(current.xyz_m, dtype=np.float64)
-    moved = xyz @ res.T_target_source[:3, :3].T + res.T_target_source[:3, 3]
-    conf.update(cloud_stored_xyz_m=np.asarray(stored_xyz), cloud_current_xyz_m=moved,
-                icp_fitness_m2=float(res.fitness_score_m2))
+    moved = src @ res.T_target_source[:3, :3].T + res.T_target_source[:3, 3]
+    conf.update(cloud_stored_xyz_m=tgt, cloud_current_xyz_m=moved, icp_fitness_m2=float(res.fitness_score_m2))
 
 
 def confirmations(data: ReportData, log_paths: list[Path]) -> list[Confirmation]:

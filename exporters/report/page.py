@@ -31,12 +31,16 @@ def _header(data: ReportData) -> str:
             f"<details><summary>effective configuration of the last run</summary><pre>{svg.esc(cfg)}</pre></details>")
 
 
+def _number(v) -> str:
+    return f"{v:.4g}" if isinstance(v, (int, float)) else svg.esc(v)
+
+
 def _map_config(m) -> str:
     cfg = dict(m.config)
     lead = ""
     if "criterion" in cfg:
         lead = (f"<p>profile <b>{svg.esc(m.profile)}</b>, chosen by {svg.esc(cfg.get('criterion'))}: "
-                f"{svg.esc(cfg.get('value'))} vs threshold {svg.esc(cfg.get('threshold'))}</p>")
+                f"{_number(cfg.get('value'))} vs threshold {_number(cfg.get('threshold'))}</p>")
     return f"{lead}<details><summary>configuration</summary><pre>{svg.esc(json.dumps(cfg, indent=1))}</pre></details>"
 
 

@@ -6,7 +6,7 @@ import numpy as np
 
 from exporters.report import svg
 from exporters.report.collect import Place, ReportData
-from exporters.report.confirm import Confirmation
+from exporters.report.confirm import Confirmation, above_ground
 
 CLOUD_POINTS_MAX = 1500  # per cloud drawn
 
@@ -85,8 +85,9 @@ def link_point_detail(data: ReportData, lp, confs: list[Confirmation], t0_ns: in
              f"; created t = {(lp.created_log_time_ns - t0_ns) / 1e9:.2f} s</p>",
              stored_images(place, t0_ns)]
     if place is not None and place.cloud_xyz_m is not None and not any(c.cloud_stored_xyz_m is not None for c in mine):
-        parts.append(cloud_drawing(place.cloud_xyz_m, None, f"cloud-lp-{lp.lp_id}"))
-        parts.append(f"<figcaption>stored point cloud ({len(place.cloud_xyz_m)} points) from above</figcaption>")
+        parts.append(cloud_drawing(above_ground(place.cloud_xyz_m), None, f"cloud-lp-{lp.lp_id}"))
+        parts.append(f"<figcaption>stored point cloud ({len(place.cloud_xyz_m)} points) from above, without the "
+                     "ground</figcaption>")
     parts += [_confirmation(c, t0_ns) for c in mine]
     laser = _laser_events(data, lp.lp_id)
     if laser:
