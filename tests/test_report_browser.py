@@ -108,6 +108,8 @@ def test_the_sample_log_reports_in_chromium(browser, sample_logs, tmp_path, name
     r = write_report(tmp_path / "ws", page, logs=[log], truth_path=sample_logs / f"{name}.truth.json")
     assert r.size_bytes < 5_000_000
     assert r.confirmations == r.confirmations_with_images  # every recognition drawn with its matches
+    if name == "campus":  # the loop closure: its candidate's cloud and the one seen then, registered
+        assert r.confirmations >= 1 and "registered onto it" in page.read_text(encoding="utf-8")
     check_page(browser, page, tmp_path / "ws", name)
 
 

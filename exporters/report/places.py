@@ -93,8 +93,8 @@ def link_point_detail(data: ReportData, lp, confs: list[Confirmation], t0_ns: in
     if laser:
         parts.append(f"<ul>{''.join(laser)}</ul>")
     if not mine:
-        why = "it was set at a door passage (no recognition)" if lp.from_candidate is None else \
-            "no PlaceRecognised event names it"
+        why = (f"it was set when map {lp.map_b} started (a door passage, or a set_linkpoint command), not at a "
+               "revisit") if lp.from_candidate is None else "no PlaceRecognised event names it"
         parts.append(f'<p class="note">not confirmed by a recognition: {why}</p>')
     parts.append("</div>")
     return "".join(parts)
