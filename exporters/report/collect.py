@@ -7,7 +7,7 @@ runs, the robot's trajectory and the topological graph as ``mapmgr.graphview`` g
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -50,8 +50,6 @@ class ReportData:
     runs: list[RunRow]
     trajectory: list[GlobalPoseRow]
     graph: GraphView
-    world_map_id: int | None = None
-    extra: dict = field(default_factory=dict)
 
 
 def _grid(db_path: Path) -> Grid:
@@ -80,6 +78,5 @@ def collect(workspace: str | Path) -> ReportData:
         lps, cands = ws.link_points(), ws.candidates(include_promoted=True)
         places = {("link_point", r.lp_id): _place(ws, "link_point", r.lp_id) for r in lps}
         places.update({("candidate", c.cand_id): _place(ws, "candidate", c.cand_id) for c in cands})
-        world = ws.meta("world_map_id")
         return ReportData(ws.folder, maps, grids, problems, lps, cands, places, ws.events(), ws.runs(),
-                          ws.global_poses(), graph_view(ws), None if world is None else int(world))
+                          ws.global_poses(), graph_view(ws))

@@ -68,7 +68,7 @@ def _world(data: ReportData, truth) -> str:
                                 f"largest link-point gap {o.discrepancy_before_m:.3f} → "
                                 f"{o.discrepancy_after_m:.3f} m ({o.iterations} iterations)</p>")
     return (f'<h2 id="graph">Topological graph in the world frame (origin of map {data.graph.world_map_id})</h2>{opt}'
-            + world_drawing(data, truth).replace('class="panzoom"', 'class="panzoom world"', 1)
+            + world_drawing(data, truth)
             + '<div class="readout" data-readout-for="world-svg"></div>'
             + ("<p>black dashed: the true trajectory; green: the true doors</p>" if truth is not None else ""))
 

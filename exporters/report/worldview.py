@@ -125,4 +125,4 @@ def world_drawing(data: ReportData, truth=None) -> str:
     body = _origins(data, colours, bounds) + _truth(truth, bounds) + _trajectories(data, colours, bounds)
     body += _places(data, colours, bounds)
     body.append('<circle class="here" r="0.6" cx="0" cy="0" style="display:none"/>')
-    return svg.drawing(body, bounds, frame="world", ident="world-svg")
+    return svg.drawing(body, bounds, frame="world", css_class="panzoom world", ident="world-svg")
