@@ -34,6 +34,19 @@ Promise.all(srcs.map(s => new Promise(ok => { const im = new Image(); im.onload 
   im.onerror = () => ok(false); im.src = s; }))).then(r => done([r.length, r.filter(x => !x).length]));
 """
 
+# the wheel zooms the world drawing (its viewBox shrinks); hovering a link point shows its values
+ZOOM_AND_HOVER_JS = """
+const svg = document.getElementById('world-svg'), before = svg.getAttribute('viewBox').split(' ').map(Number);
+const r = svg.getBoundingClientRect();
+svg.dispatchEvent(new WheelEvent('wheel', {deltaY: -100, clientX: r.x + r.width / 2, clientY: r.y + r.height / 2,
+                                           bubbles: true, cancelable: true}));
+const after = svg.getAttribute('viewBox').split(' ').map(Number);
+const lp = svg.querySelector('circle.lp');
+lp.dispatchEvent(new MouseEvent('mouseover', {bubbles: true}));
+const tip = document.getElementById('tip');
+return [after[2] < before[2], tip.style.display === 'block' && tip.textContent.startsWith('link point L')];
+"""
+
 
 def _browser():
     chromium, driver = shutil.which("chromium"), shutil.which("chromedriver")
@@ -84,6 +97,7 @@ def check_page(browser, page: Path, workspace: Path, name: str) -> None:
     assert all(browser.execute_script("return arguments[0].complete && arguments[0].naturalWidth > 0", i) for i in shown)
     browser.save_screenshot(str(ARTIFACTS / f"{name}_linkpoint.png"))
     browser.find_element("id", "lp-close").click()
+    assert browser.execute_script(ZOOM_AND_HOVER_JS) == [True, True]
     link = browser.find_elements("css selector", "li.event a.where")[-1]
     browser.execute_script("arguments[0].scrollIntoView({block: 'center'})", link)
     time.sleep(0.2)
