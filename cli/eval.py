@@ -108,7 +108,9 @@ def _sweeps(result, plot_dir: str | None) -> None:
               help="Write a PNG per sweep here (precision against recall, error against speed).")
 @click.option("--live/--no-live", default=None,
               help="Redraw a table of the cases on stderr as they run (default: when stderr is a terminal).")
-def suite(suite_file, workers, scheduler, json_path, junit_path, compare_path, plot_dir, live):
+@click.option("--report", "report_dir", type=click.Path(file_okay=False, path_type=Path),
+              help="Keep each replay case's workspace in this folder and write its HTML report beside it.")
+def suite(suite_file, workers, scheduler, json_path, junit_path, compare_path, plot_dir, live, report_dir):
     """Run the evaluation suite SUITE_FILE (YAML; see mapmgr.evaluation.suite_schema): every
     case's pipeline (slam, replay, detect, eapd build, eapd explore), its metrics against its
     truth, its thresholds. Exit 1 when a threshold fails or a case crashes, 2 on bad input
@@ -124,6 +126,9 @@ def suite(suite_file, workers, scheduler, json_path, junit_path, compare_path, p
     for p in (json_path, junit_path):
         if p is not None:
             refuse_overwrite(Path(p))
+    if report_dir is not None:
+        from cli.report import keep_workspaces
+        s = keep_workspaces(s, report_dir)
     click.echo(f"suite {s.name}: {len(s.cases)} cases on "
                f"{'Dask scheduler ' + scheduler if scheduler else str(workers) + ' worker(s)'}", err=True)
     table = LiveTable([c.name for c in s.cases], sys.stderr, live)
@@ -139,6 +144,10 @@ def suite(suite_file, workers, scheduler, json_path, junit_path, compare_path, p
     _sweeps(result, plot_dir)
     if compare_path:
         _compare(compare_path, report)
+    if report_dir is not None:
+        from cli.report import write_case_reports
+        for line in write_case_reports(s, result):
+            click.echo(line)
     click.echo(f"{len(result.cases)}/{len(s.cases)} cases finished in {result.wall_s:.1f} s; "
                f"{result.n_failed_thresholds} failed thresholds, {result.n_errors} crashed cases")
     if result.interrupted:

@@ -32,6 +32,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "maps": ("cli.workspace:maps", "List, show or delete the maps of a workspace."),
     "localise": ("cli.localise:localise_cmd", "Find where a log starts in a workspace's stored maps."),
     "linkpoints": ("cli.workspace:linkpoints", "List, show or delete the link points of a workspace."),
+    "report": ("cli.report:report", "Write one self-contained HTML page of a workspace (maps, graph, timeline)."),
 }
 
 

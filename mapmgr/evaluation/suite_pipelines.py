@@ -101,7 +101,7 @@ def run_replay_case(case: Case) -> Figures:
     if sim is not None:
         figures["_log_s"] = {"s": float(json.loads(Path(sim).read_text()).get("duration_s", 0.0))}
     with tempfile.TemporaryDirectory(prefix="mapmgr-eval-") as tmp:
-        ws = Path(tmp) / "ws"
+        ws = case.workspace or Path(tmp) / "ws"
         replay([case.log], ws, config=case.config)
         if "replay_truth" in case.metrics:
             rep = evaluate_replay(ws, [case.log], sim).to_dict()

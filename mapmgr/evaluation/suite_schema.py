@@ -159,6 +159,7 @@ class Case:
     metrics: dict[str, dict[str, Any]]  # metric -> options (defaults filled in)
     thresholds: tuple[Threshold, ...]
     sweep: Sweep | None = None
+    workspace: Path | None = None  # a replay case keeps its workspace here (eval suite --report)
 
 
 @dataclass(frozen=True)
