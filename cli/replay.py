@@ -62,14 +62,19 @@ def _total_records(logs, cfg, options: ReplayOptions) -> int | None:
 @click.option("--on-map", "on_map", type=int, help="Mapping on an old map: continue map ID of the workspace.")
 @click.option("--scan-topic", help="LaserScan topic for the SLAM.")
 @click.option("--cloud-topic", help="PointCloud topic for the door detector, candidates and ICP.")
-@click.option("--odom-topic", help="Odometry topic.")
+@click.option("--odom-topic", help="Odometry topic (an Odometry or, with --odom-source pose2d, a Pose2D topic).")
+@click.option("--odom-source", type=click.Choice(["auto", "odometry", "pose2d", "tf", "none"]), default="auto",
+              show_default=True,
+              help="Where the robot's motion comes from: an Odometry topic, the log's own poses (Pose2D, e.g. "
+                   "CARMEN's robot_pose), /tf (odom -> base), or none (the SLAM scan-only). auto: the first "
+                   "the log has, in that order.")
 @click.option("--front-camera-topic", help="Front camera Image topic (link-point matcher).")
 @click.option("--rear-camera-topic", help="Rear camera Image topic.")
 @click.option("--depth-topic", help="Depth image topic (config_criterion psnr/ssim).")
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
 @click.option("--progress/--no-progress", default=None, help="Progress bar on stderr (default: on a terminal).")
 def replay(logs, workspace, config_path, manual, resume, force, on_map, scan_topic, cloud_topic, odom_topic,
-           front_camera_topic, rear_camera_topic, depth_topic, as_json, progress) -> None:
+           odom_source, front_camera_topic, rear_camera_topic, depth_topic, as_json, progress) -> None:
     """Replay logs through the Map Manager into a workspace: door passages end maps, the SLAM
     configuration of each new map is chosen, link points and candidates are set, known places
     are recognised (loop closures, then a gtsam optimisation of the topological graph) and the
@@ -86,11 +91,12 @@ def replay(logs, workspace, config_path, manual, resume, force, on_map, scan_top
     mode = "manual" if manual else cfg.map_manager.mode  # the config's mode: manual needs --manual FILE
     options = ReplayOptions(mode, manual, on_map, resume, force,
                             TopicChoice(scan_topic, cloud_topic, odom_topic, front_camera_topic,
-                                        rear_camera_topic, depth_topic))
+                                        rear_camera_topic, depth_topic, odom_source))
     show = sys.stderr.isatty() if progress is None else progress
     total = _total_records(logs, cfg, options) if show else None
     with progress_bar(total, "replaying", show) as update:
-        result = run_replay(logs, workspace, config=cfg, options=options, progress=lambda r: update(1))
+        result = run_replay(logs, workspace, config=cfg, options=options, progress=lambda r: update(1),
+                            on_plan=lambda plan: click.echo(plan.render(), err=True))
     if as_json:
         click.echo(json.dumps(result.to_dict(), indent=2, default=str))
     else:

@@ -4,7 +4,9 @@
 (``Machine.trigger``), at once, in log time:
 
 - ``Transform``: the static sensor mounts (``Mapping.frames``);
-- ``Odometry``: dead reckoning and the SLAM session (``Mapping``), the door detector's yaw;
+- ``Odometry`` (or what the log carries the motion in, converted by ``odometry.py``: Pose2D,
+  ``/tf``): dead reckoning and the SLAM session (``Mapping``), the door detector's yaw; without
+  odometry the SLAM runs scan-only and its motion is the odometry of the other stages;
 - ``PointCloud``: the door detector (door passages, candidates), the configuration choice, the
   ICP check of a recognised candidate (``PlaceRecognition``), and, without a 2D laser, projected
   to a scan for the SLAM;
@@ -28,6 +30,7 @@ from mapmgr.replay.errors import ReplayError
 from mapmgr.replay.journal import Journal
 from mapmgr.replay.machine import Machine
 from mapmgr.replay.mapping import Mapping
+from mapmgr.replay.odometry import OdometryAdapter
 from mapmgr.replay.recognition import PlaceRecognition
 from mapmgr.replay.sensors import Recent
 from mapmgr.replay.timing import StageTimes
@@ -42,6 +45,7 @@ class RecordLoop:
                  projection: LaserProjConfig, choice: ConfigChoice, mapping: Mapping,
                  recognition: PlaceRecognition, tracking: Tracking, recent: Recent, journal: Journal,
                  times: StageTimes, *, on_map: int | None, cnn_choice: bool) -> None:
+        self.adapter = OdometryAdapter(topics.odometry)
         self.topics, self.machine, self.detector, self.projection = topics, machine, detector, projection
         self.choice, self.mapping, self.recognition, self.tracking = choice, mapping, recognition, tracking
         self.recent, self.journal, self.times = recent, journal, times
@@ -62,8 +66,9 @@ class RecordLoop:
             return
         if isinstance(rec, Transform):
             self.mapping.frames.add(rec)
-        elif isinstance(rec, Odometry):
-            self._odometry(rec)
+        odo = self.adapter.convert(rec)
+        if odo is not None:
+            self._odometry(odo)
         elif isinstance(rec, PointCloud):
             self._cloud(rec)
         elif isinstance(rec, LaserScan):
@@ -137,6 +142,10 @@ class RecordLoop:
             self.machine.trigger(self.choice.decide(scan.log_time_ns), scan)
         if not self.mapping.add_scan(scan):
             return
+        odo = self.mapping.slam_odometry(scan)
+        if odo is not None:  # scan-only: the detector follows the SLAM's motion
+            with self.times.timed("detector"):
+                self.detector.update(odo)
         sample = self.tracking.sample(scan.log_time_ns, self.machine.accepts_poses)
         if sample is not None:
             with self.journal.tx("GlobalPoseUpdated", scan.log_time_ns, sample.payload()) as tx:

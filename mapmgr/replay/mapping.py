@@ -20,7 +20,7 @@ import numpy as np
 from mapmgr.replay.frames import Frames, T_base_from_laser
 from mapmgr.replay.sessions import MapRecord, MapSession
 from mapmgr.replay.timing import StageTimes
-from readers.core.geometry import se2_compose
+from readers.core.geometry import quat_from_yaw, se2_between, se2_compose, se2_inverse
 from readers.core.poses import GapPolicy, PoseSeries
 from readers.records import LaserScan, Odometry
 
@@ -38,8 +38,9 @@ class PoseAt:
 
 class Mapping:
     def __init__(self, initial_cov: np.ndarray, local_covariance: str, scan_period_s: float,
-                 times: StageTimes) -> None:
+                 times: StageTimes, *, scan_only: bool = False) -> None:
         self.initial_cov = initial_cov
+        self.scan_only = scan_only  # no odometry in the log: the SLAM's own motion stands in
         self.local_covariance = local_covariance  # "slam": SLAM marginal + initial; "initial"
         self.scan_period_ns = int(scan_period_s * 1e9)
         self.times = times
@@ -56,6 +57,8 @@ class Mapping:
         self.laser_frame: str | None = None  # the SLAM's scans' frame (the first scan's)
         self._opened_at: PoseAt | None = None  # the robot's pose in the map opened (None: its origin)
         self._starting = False  # START_SLAM: the session begins at the next scan
+        self._slam_odom = np.zeros(3)  # scan-only: the SLAM's scan-to-scan motion chained (base)
+        self._prev_laser: tuple[int, np.ndarray] | None = None  # (session id, last laser pose)
 
     # --- records in ------------------------------------------------------------------------
     def add_odometry(self, odo: Odometry) -> None:
@@ -87,6 +90,22 @@ class Mapping:
             self.session.add_scan(scan)
         return True
 
+    def slam_odometry(self, scan: LaserScan) -> Odometry | None:
+        """Scan-only: the robot's motion by the SLAM, chained over sessions into one odometry
+        (for dead reckoning and the door detector); None with real odometry or no new pose."""
+        s = self.session
+        if not self.scan_only or s is None or s.last_T_map_laser is None:
+            return None
+        cur = (id(s), np.asarray(s.last_T_map_laser, dtype=np.float64))
+        prev, self._prev_laser = self._prev_laser, cur
+        if prev is not None and prev[0] == cur[0]:
+            T_bl = self.T_base_laser()
+            step = se2_between(prev[1], cur[1])
+            self._slam_odom = se2_compose(self._slam_odom, se2_compose(se2_compose(T_bl, step), se2_inverse(T_bl)))
+        odo = odometry_record(scan, self._slam_odom)
+        self.odometry.append(odo.stamp_ns, odo.pose2d())
+        return odo
+
     # --- sessions ----------------------------------------------------------------------------
     def open_map(self, record: MapRecord, at: PoseAt | None) -> None:
         """Map ``record``'s map next, the robot at ``at`` in it (None: at the map's origin)."""
@@ -101,7 +120,7 @@ class Mapping:
         self._starting = False
         at = self._opened_at
         T0 = np.zeros(3) if at is None else se2_compose(self.dead_reckon(at, scan.stamp_ns), self.T_base_laser())
-        self.session = MapSession(self.records[self.current_map], T0)
+        self.session = MapSession(self.records[self.current_map], T0, scan_only=self.scan_only)
         for odo in self.recent_odometry:
             self.session.add_odometry(odo, self.T_base_laser())
 
@@ -152,3 +171,10 @@ class Mapping:
             if marg is not None:
                 return self.initial_cov + marg
         return self.initial_cov
+
+
+def odometry_record(scan: LaserScan, pose: np.ndarray) -> Odometry:
+    """An Odometry record of the base pose ``pose`` (x, y, yaw) at the scan's times."""
+    z6 = np.zeros((6, 6))
+    return Odometry("/slam_odometry", scan.stamp_ns, scan.log_time_ns, "odom", "base_link",
+                    np.array([pose[0], pose[1], 0.0]), quat_from_yaw(float(pose[2])), z6, np.zeros(3), np.zeros(3), z6)

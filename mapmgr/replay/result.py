@@ -27,6 +27,7 @@ class ReplayResult:
     stage_s: dict[str, float] = field(default_factory=dict)
     outputs: dict[str, str] = field(default_factory=dict)
     ignored_triggers: dict[str, int] = field(default_factory=dict)
+    sensors: dict = field(default_factory=dict)  # the sensor plan: present, missing, replaced
 
     def to_dict(self) -> dict:
         d = dataclasses.asdict(self)

@@ -10,6 +10,7 @@ change the topology, the per-map SLAM (``mapping``, ``sessions``), the place che
 """
 from __future__ import annotations
 
+import dataclasses
 import heapq
 from pathlib import Path
 from typing import Callable, Iterable, Iterator, Sequence
@@ -31,7 +32,7 @@ from mapmgr.replay.recognition import PlaceRecognition
 from mapmgr.replay.result import ReplayResult, outputs_of
 from mapmgr.replay.sensors import Recent
 from mapmgr.replay.timing import StageTimes, timed_records
-from mapmgr.replay.topics import Topics, select_topics
+from mapmgr.replay.topics import SensorPlan, Topics, select_topics
 from mapmgr.replay.tracking import Tracking
 from mapmgr.statemachine import StateMachine
 from mapmgr.store import Workspace
@@ -43,16 +44,20 @@ from readers.records import Command, Record
 
 def replay(logs: Sequence[str | Path], workspace: str | Path, *, config: mmconfig.EffectiveConfig | None = None,
            options: ReplayOptions = ReplayOptions(),
-           progress: Callable[[Record], None] | None = None) -> ReplayResult:
-    """Replay ``logs`` into ``workspace``; see the module docstring. ``progress`` is called
-    with every record read."""
+           progress: Callable[[Record], None] | None = None,
+           on_plan: Callable[[SensorPlan], None] | None = None) -> ReplayResult:
+    """Replay ``logs`` into ``workspace``; see the module docstring. ``on_plan`` is called once
+    with the sensor summary before any work; ``progress`` with every record read."""
     cfg = config if config is not None else mmconfig.load_config()
     options.check()
     logs = [str(p) for p in logs]
     commands = read_commands(options.commands_file) if options.mode == "manual" else []
-    run = Run(" ".join(logs), options.mode, mmconfig.dump(cfg), options.on_map)
     with open_log(logs) as log:
         topics = select_topics(log, cfg, options.mode, options.topics)
+        cfg = with_criterion(cfg, topics.plan.criterion)
+        if on_plan is not None:
+            on_plan(topics.plan)
+        run = Run(" ".join(logs), options.mode, mmconfig.dump(cfg), options.on_map)
         ws = open_workspace(Path(workspace), options)
         try:
             committed, run_id = committed_run(ws, run) if options.resume else ([], None)
@@ -66,7 +71,7 @@ def replay(logs: Sequence[str | Path], workspace: str | Path, *, config: mmconfi
                 if progress is not None:
                     progress(rec)
             loop.finish()
-            return _result(ws, logs, options, loop, actions, journal, times)
+            return _result(ws, logs, options, loop, actions, journal, times, topics.plan)
         finally:
             ws.close()
 
@@ -78,6 +83,14 @@ def with_commands(records: Iterator[Record], commands: Sequence[Command]) -> Ite
     return heapq.merge(records, commands, key=lambda r: r.log_time_ns)
 
 
+def with_criterion(cfg: mmconfig.EffectiveConfig, criterion: str) -> mmconfig.EffectiveConfig:
+    """``cfg`` with the configuration criterion the sensor plan runs (range when the log lacks
+    the configured criterion's images)."""
+    if cfg.map_manager.config_criterion == criterion:
+        return cfg
+    return dataclasses.replace(cfg, map_manager=dataclasses.replace(cfg.map_manager, config_criterion=criterion))
+
+
 def build(ws: Workspace, cfg: mmconfig.EffectiveConfig, topics: Topics, options: ReplayOptions,
           journal: Journal, times: StageTimes) -> tuple[RecordLoop, Actions]:
     """The stages of one replay, wired: each gets the parts it reads or changes, nothing more.
@@ -87,7 +100,8 @@ def build(ws: Workspace, cfg: mmconfig.EffectiveConfig, topics: Topics, options:
     det_cfg = cfg.sections["environment_detector"]
     topo = Topology() if journal.resuming else ws.topology()
     ids = Ids() if journal.resuming else Ids.after(ws)
-    mapping = Mapping(initial_cov(mm), rc.local_covariance, rc.slam_scan_period_s, times)
+    mapping = Mapping(initial_cov(mm), rc.local_covariance, rc.slam_scan_period_s, times,
+                      scan_only=topics.odometry.scan_only)
     memory = PlaceMemory(ws, cfg.sections["feature_matching"])
     recognition = PlaceRecognition(topo, mapping, memory, rc, cfg.sections["feature_matching"],
                                    cfg.sections["icp"], topics.front, times)
@@ -108,10 +122,10 @@ def initial_cov(mm: mmconfig.MapManagerConfig) -> np.ndarray:
 
 
 def _result(ws: Workspace, logs: list[str], options: ReplayOptions, loop: RecordLoop, actions: Actions,
-            journal: Journal, times: StageTimes) -> ReplayResult:
+            journal: Journal, times: StageTimes, plan: SensorPlan) -> ReplayResult:
     maps = [{"map_id": m.map_id, "profile": m.profile} for m in ws.maps()]
     dur_s = (loop.last_time_ns - (loop.first_time_ns or loop.last_time_ns)) * 1e-9
     return ReplayResult(ws.folder, list(logs), options.mode, int(journal.run_id or 0), loop.n_records, dur_s,
                         maps, len(ws.link_points()), len(ws.candidates()), actions.tally.loop_closures,
                         actions.tally.configurations, ws.optimisations(), journal.n_written, len(journal.committed),
-                        times.rounded(), outputs_of(ws), loop.machine.ignored)
+                        times.rounded(), outputs_of(ws), loop.machine.ignored, plan.to_dict())

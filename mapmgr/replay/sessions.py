@@ -2,7 +2,8 @@
 in a map, and one record per map of everything its database holds.
 
 ``MapSession`` wraps ``Slam2D`` for one map: odometry is fed as the laser's motion (``Pose2D``
-records of T_odom_laser), so that the SLAM's prediction and its poses refer to the same frame.
+records of T_odom_laser), so that the SLAM's prediction and its poses refer to the same frame;
+without odometry in the log the session is the SLAM's scan-only mode.
 A resumed map (a recognised place, ``--on-map``) gets a new session that starts at the robot's
 pose in that map, with node ids after the map's existing ones. ``MapRecord`` accumulates every
 session's keyframes so that the map's database (``map_<id>.db``) can be (re)written whole.
@@ -82,10 +83,12 @@ class MapRecord:
 class MapSession:
     """One stretch of SLAM in one map; poses are the laser's, in the map's frame."""
 
-    def __init__(self, record: MapRecord, T_map_laser0=(0.0, 0.0, 0.0)) -> None:
+    def __init__(self, record: MapRecord, T_map_laser0=(0.0, 0.0, 0.0), *, scan_only: bool = False) -> None:
         self.record = record
         self.map_id = record.map_id
-        self.slam = Slam2D(record.config, odometry_type=Pose2D, first_node_id=record.next_node,
+        # scan-only (the log has no odometry): the SLAM predicts at constant velocity and searches
+        self.slam = Slam2D(record.config, odometry_type=None if scan_only else Pose2D,
+                           first_node_id=record.next_node,
                            initial_global=tuple(float(v) for v in T_map_laser0))
         self._scans: dict[int, LaserScan] = {}
         self._n = 0
