@@ -141,9 +141,29 @@ class ReplayConfig:
     icp_wait_s: float = 8.0  # ... or after this long
     icp_ground_clearance_m: float = 0.2  # ground returns (up to this above the floor) are left out of
     # the ICP: the lidar's ground rings move with the robot and pull the fit (needs the lidar's mount)
-    link_point_margin_m: float = 3.0  # added to the tracker's search-radius floor: a door's link point
-    # lies where the next map starts, up to this far past the door line (the config choice takes ~3 s)
+    link_point_margin_m: float = 0.0  # added to the tracker's search-radius floor (link points sit at the
+    # door crossing now; a margin was needed when they lay where the next map started, ~3 s later)
     slam_scan_period_s: float = 0.2  # scans closer than this to the last one fed are not mapped
+    # places checked by the laser (no front camera; and every link point recognised by images):
+    laser_place_thr: float = 0.72  # fraction of the current points within laser_place_inlier_m of the
+    # place's stored scan + submap after ICP, at least: recognised
+    laser_place_inlier_m: float = 0.15
+    laser_place_window_m: float = 2.0  # correlative search half width around the tracker's guess
+    laser_place_window_yaw_deg: float = 25.0
+    laser_place_delay_s: float = 1.0  # after the crossing: the robot sees the space it entered
+    place_check: Literal["auto", "laser"] = "auto"  # auto: images when there is a front camera, else
+    # the laser; laser: the laser even with cameras
+
+    def __post_init__(self) -> None:
+        checks = (("laser_place_thr", 0.0 < self.laser_place_thr <= 1.0),
+                  ("laser_place_inlier_m", self.laser_place_inlier_m > 0.0),
+                  ("laser_place_window_m", self.laser_place_window_m > 0.0),
+                  ("laser_place_window_yaw_deg", 0.0 < self.laser_place_window_yaw_deg <= 180.0),
+                  ("laser_place_delay_s", self.laser_place_delay_s >= 0.0),
+                  ("link_point_margin_m", self.link_point_margin_m >= 0.0))
+        bad = [k for k, ok in checks if not ok]
+        if bad:
+            raise ConfigError(f"replay.{bad[0]}: value out of range, got {getattr(self, bad[0])!r}")
 
 
 def sections() -> dict[str, Any]:

@@ -37,7 +37,7 @@ from mapmgr.slam.config import config_from_json, profile_config
 from mapmgr.statemachine import Action, Step, menu_choice_after
 from mapmgr.store import Tx, Workspace
 from mapmgr.topology import Candidate, LinkPoint, MapNode, Topology, TopologyError
-from readers.core.geometry import se2_compose, se2_inverse
+from readers.core.geometry import se2_between, se2_compose, se2_inverse
 from readers.records import Command, Image, LaserScan
 
 
@@ -179,11 +179,13 @@ class Actions:
         cand = Candidate(c_id, here.map_id, pc.PoseCov(here.T_map_base, self.mapping.local_cov()), step.log_time_ns)
         self.topo.add_candidate(cand)
         tx.add_candidate(cand, self._global_or_none(lambda: self.topo.candidate_global(c_id)))
+        if self.recognition.by_laser:  # the place's laser view: the scan and local submap
+            self._store_laser_view(tx, "candidate", c_id, here, step.log_time_ns)
         if self.mm.record_imgs_and_pc:
             front, rear = self.recent.front, self.recent.rear
             self._store_images(tx, "candidate", c_id, front[-1] if front else None, rear[-1] if rear else None)
             cloud = self.recent.cloud
-            if cloud is not None:
+            if cloud is not None and not self.recognition.by_laser:
                 xyz = np.asarray(cloud.xyz_m)
                 tx.add_point_cloud("candidate", c_id, xyz, cloud.stamp_ns)
                 self.memory.keep_cloud(place_key("candidate", c_id), xyz)
@@ -204,10 +206,14 @@ class Actions:
         if begun is None:
             return
         t_scan = scan.stamp_ns if scan is not None else step.log_time_ns
-        pose_a = self.mapping.dead_reckon(begun.at, t_scan)
-        pose_b = se2_inverse(self.mapping.T_base_laser())  # the base when the laser is at the new origin
-        lp_id = self.ids.new_link_point()
         current = self.mapping.current_map
+        # the link point is the robot's pose at the crossing, in both maps: dead reckoned back
+        # from where the robot was in the map left, and from the new map's first scan
+        t_at = self._crossing_stamp(scan, t_scan)
+        pose_a = self.mapping.dead_reckon(begun.at, t_at)
+        origin_base = PoseAt(current, se2_inverse(self.mapping.T_base_laser()), t_scan)  # laser at the origin
+        pose_b = self.mapping.dead_reckon(origin_base, t_at)
+        lp_id = self.ids.new_link_point()
         lp = LinkPoint(lp_id, begun.at.map_id, pc.PoseCov(pose_a, begun.cov), current,
                        pc.PoseCov(pose_b, self.mapping.initial_cov), step.log_time_ns)
         self.topo.add_link_point(lp)
@@ -215,9 +221,28 @@ class Actions:
         origin = self._global_or_none(lambda: self.topo.T_world_map(current))
         if origin is not None:
             tx.set_map_origin(current, origin)
+        self._store_laser_view(tx, "link_point", lp_id, PoseAt(begun.at.map_id, pose_a, t_at), step.log_time_ns)
         if self.mm.record_imgs_and_pc:
             self._store_images(tx, "link_point", lp_id, *self._link_point_images())
         self._saved_rear = None
+
+    def _crossing_stamp(self, scan: LaserScan | None, t_default: int) -> int:
+        """The door crossing's time (the last CHECK_PLACE's, in log time) on the scans' stamp
+        clock (a log's header stamps may run on another clock than its record times)."""
+        if self._crossing_ns is None:
+            return t_default
+        offset = self.mapping.stamp_offset_ns if scan is None else int(scan.stamp_ns) - int(scan.log_time_ns)
+        return int(self._crossing_ns) + offset
+
+    def _store_laser_view(self, tx, kind: str, ident: int, at: PoseAt, t_ns: int) -> None:
+        """Keep the laser's view of a place (scan + local submap in its frame) for the laser
+        check; the store keeps it as the place's point cloud (z = 0)."""
+        xy = self.recognition.local.around(at.map_id, at.T_map_base)
+        if len(xy) == 0:
+            return
+        self.memory.keep_laser_cloud(place_key(kind, ident), xy)
+        if self.mm.record_imgs_and_pc:
+            tx.add_point_cloud(kind, ident, np.column_stack([xy, np.zeros(len(xy))]).astype(np.float32), int(t_ns))
 
     def _link_point_images(self) -> tuple[Image | None, Image | None]:
         """Front: ``front_image_lag_s`` after the crossing; rear: the one SAVE_REAR_IMAGE kept
@@ -240,9 +265,7 @@ class Actions:
         trig = step.trigger
         self._crossing_ns = trig.crossing_time_ns if isinstance(trig, DoorPassed) else step.log_time_ns
         here = self.mapping.pose_now(step.log_time_ns)
-        hits = []
-        if here is not None and self.recognition.has_camera:
-            hits = self.tracking.places_near(self.topo, here)
+        hits = self.tracking.places_near(self.topo, here) if here is not None else []
         if not hits:
             return [PlaceNotRecognised(step.log_time_ns, 0, 0.0)]
         self.recognition.start(hits, here.map_id, max(step.log_time_ns, int(self._crossing_ns)))
@@ -254,15 +277,40 @@ class Actions:
             self._promoted_now = False
             return
         r = self.recognition.recognised
-        pose_in_cur = se2_compose(r.seen_from.T_map_base, se2_inverse(r.rel_base))
+        cand = self.topo.candidates[ident]
+        # the link point is the robot's pose at the crossing: in the map being left dead reckoned
+        # from the recognition, in the candidate's map from the robot's pose relative to it
+        t_at = self._crossing_stamp(None, r.seen_from.stamp_ns)
+        robot_cand = PoseAt(cand.map_id, se2_compose(cand.pose.mean, r.rel_base), r.seen_from.stamp_ns)
+        at_cand = self.mapping.dead_reckon(robot_cand, t_at)
+        pose_in_cur = self.mapping.dead_reckon(r.seen_from, t_at)
+        closes_loop = self._connected(cand.map_id, r.seen_from.map_id)
+        self.topo.candidates[ident] = dataclasses.replace(cand, pose=pc.PoseCov(at_cand, cand.pose.cov))
         lp_id = self.ids.new_link_point()
         lp = self.topo.promote_candidate(ident, lp_id, r.seen_from.map_id,
                                          pc.PoseCov(pose_in_cur, self.mapping.initial_cov), step.log_time_ns)
         tx.promote_candidate(ident, lp, self._global_or_none(lambda: self.topo.link_point_global(lp_id)))
-        self.memory.promoted(place_key("candidate", ident), place_key("link_point", lp_id))
-        self.recognition.promoted(lp_id)
+        moved = se2_between(at_cand, cand.pose.mean)  # the candidate's frame in the link point's
+        self.memory.promoted(place_key("candidate", ident), place_key("link_point", lp_id), moved)
+        self.recognition.promoted(lp_id, se2_between(at_cand, robot_cand.T_map_base))
         self._promoted_now = True
-        self.tally.loop_closures += 1
+        if closes_loop:
+            self.tally.loop_closures += 1
+
+    def _connected(self, map_x: int, map_y: int) -> bool:
+        """The two maps are joined already (through link points): a new link closes a loop."""
+        if map_x == map_y:
+            return True
+        seen, todo = {map_x}, [map_x]
+        while todo:
+            m = todo.pop()
+            for lp in self.topo.link_points.values():
+                if m in (lp.map_a, lp.map_b):
+                    o = lp.other_map(m)
+                    if o not in seen:
+                        seen.add(o)
+                        todo.append(o)
+        return map_y in seen
 
     def _optimize_graph(self, step, tx, scan) -> None:
         if not (self._promoted_now and self.mm.graph_optimization.optimize_on_loop_closure):

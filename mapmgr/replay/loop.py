@@ -108,6 +108,7 @@ class RecordLoop:
             self._map_scan(cloud_to_scan(cloud, self.projection))
 
     def _scan(self, scan: LaserScan) -> None:
+        self._answer(self.recognition.update(scan))  # the local submap; a laser place check due
         if self.topics.cloud is None:
             with self.times.timed("detector"):
                 events = self.detector.update(scan)

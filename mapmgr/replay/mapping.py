@@ -55,6 +55,7 @@ class Mapping:
         self.left: PoseAt | None = None  # the last SLAM pose of the map left at the last kill
         self.left_cov: np.ndarray | None = None  # the local covariance then
         self.laser_frame: str | None = None  # the SLAM's scans' frame (the first scan's)
+        self.stamp_offset_ns = 0  # the last scan's header stamp minus its log time
         self._opened_at: PoseAt | None = None  # the robot's pose in the map opened (None: its origin)
         self._starting = False  # START_SLAM: the session begins at the next scan
         self._slam_odom = np.zeros(3)  # scan-only: the SLAM's scan-to-scan motion chained (base)
@@ -74,6 +75,7 @@ class Mapping:
         """The SLAM's laser frame is the first scan's (known before that scan's events run)."""
         if self.laser_frame is None:
             self.laser_frame = scan.frame_id
+        self.stamp_offset_ns = int(scan.stamp_ns) - int(scan.log_time_ns)
 
     def add_scan(self, scan: LaserScan) -> bool:
         """Feed a scan to the SLAM (starting a session that waits for it); False when it is not

@@ -26,6 +26,7 @@ from mapmgr.perception.feature_matcher import (FeatureMatchingConfig, Features, 
                                                match_features)
 from mapmgr.store import Workspace, decode_image
 from mapmgr.tracker import SearchHit
+from readers.core.geometry import se2_transform_points
 from readers.records import Image
 
 
@@ -139,6 +140,7 @@ class PlaceMemory:
         self.features = FeatureCache(matcher_cfg)
         self._images: dict[str, dict[str, np.ndarray]] = {}
         self._clouds: dict[str, np.ndarray | None] = {}
+        self._laser: dict[str, np.ndarray] = {}
 
     def keep_image(self, key: str, side: str, pixels: np.ndarray) -> None:
         self._images.setdefault(key, {})[side] = pixels
@@ -160,8 +162,20 @@ class PlaceMemory:
             self._clouds[key] = self.ws.point_cloud(*parse_place_key(key))
         return self._clouds[key]
 
-    def promoted(self, old_key: str, new_key: str) -> None:
-        """A candidate became a link point: its images are the link point's now."""
+    def keep_laser_cloud(self, key: str, xy_m: np.ndarray) -> None:
+        self._laser[key] = np.asarray(xy_m, dtype=np.float64)[:, :2]
+
+    def laser_cloud(self, key: str) -> np.ndarray | None:
+        """The place's laser view (scan + local submap, (N, 2) in its frame); None without one.
+        Only this run's places have one: the store keeps them as the place's point cloud."""
+        return self._laser.get(key)
+
+    def promoted(self, old_key: str, new_key: str, T_new_old: np.ndarray | None = None) -> None:
+        """A candidate became a link point: its images and laser view are the link point's now
+        (the view moved into the link point's frame by ``T_new_old``, the candidate's pose in it)."""
         if old_key in self._images:
             self._images[new_key] = self._images.pop(old_key)
+        if old_key in self._laser:
+            xy = self._laser.pop(old_key)
+            self._laser[new_key] = xy if T_new_old is None else se2_transform_points(T_new_old, xy)
         self.features.forget(old_key)

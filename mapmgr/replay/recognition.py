@@ -33,7 +33,8 @@ from mapmgr.replay.timing import StageTimes
 from mapmgr.topology import Topology, TopologyError
 from mapmgr.tracker import SearchHit
 from readers.core.geometry import matrix_to_se2, se2_between, se2_compose, se2_inverse, se2_to_matrix
-from readers.records import Image, PointCloud
+from mapmgr.replay.laserplaces import LaserMatch, LocalCloud, laser_match
+from readers.records import Image, LaserScan, PointCloud
 
 CLOUDS_KEPT = 8  # clouds since the door passage, replayed to a verification that starts late
 
@@ -45,7 +46,8 @@ class Recognition:
     key: str  # the place recognised (candidate:<id> or link_point:<id>)
     side: str | None  # the stored image that matched best (front or rear)
     seen_from: PoseAt  # the robot's base pose in the map being left, at the recognition
-    rel_base: np.ndarray | None = None  # a candidate: the robot's base pose relative to it
+    rel_base: np.ndarray | None = None  # the robot's base pose relative to the place (a candidate;
+    # a link point when the laser measured it)
     candidate_map: int | None = None  # a candidate: the map it was stored in
     promoted_to: int | None = None  # a candidate: the link point it became
 
@@ -72,7 +74,9 @@ class Recognition:
                 place = topo.candidates[parse_place_key(self.key)[1]].pose.mean
             return PoseAt(m, se2_compose(place, self.rel_base), here.stamp_ns)
         lp = topo.link_points[parse_place_key(self.key)[1]]
-        if here.map_id in (lp.map_a, lp.map_b):
+        if self.rel_base is not None:  # measured by the laser: the link point's frame is one pose
+            rel = self.rel_base
+        elif here.map_id in (lp.map_a, lp.map_b):
             rel = se2_between(lp.pose_in(here.map_id).mean, here.T_map_base)
         else:  # seen from a third map: relative to the link point by their global poses
             g_lp = topo.link_point_global(lp.lp_id).mean
@@ -99,25 +103,38 @@ class _Verifying:
     nearest: _Nearest | None = None
 
 
+@dataclass
+class _LaserPending:
+    """CHECK_PLACE by the laser: the places to compare, from when on."""
+
+    hits: list[SearchHit]
+    crossed_ns: int  # the door crossing (log time): the current view is the scans since
+    started_ns: int
+
+
 class PlaceRecognition:
     def __init__(self, topo: Topology, mapping: Mapping, memory: PlaceMemory, rc: ReplayConfig,
-                 matcher_cfg: FeatureMatchingConfig, icp_cfg: IcpConfig, front_topic: str | None, times: StageTimes) -> None:
+                 matcher_cfg: FeatureMatchingConfig, icp_cfg: IcpConfig, front_topic: str | None, times: StageTimes,
+                 *, by_laser: bool = False) -> None:
         self.topo, self.mapping, self.memory = topo, mapping, memory
         self.rc, self.matcher_cfg, self.icp_cfg = rc, matcher_cfg, icp_cfg
         self.front_topic, self.times = front_topic, times
+        self.by_laser = by_laser or front_topic is None  # no camera: places are checked by the laser
+        self.local = LocalCloud()
+        self._last_local_ns: int | None = None
+        self._laser_pending: _LaserPending | None = None
+        self.last_laser: dict[str, float] = {}  # the last laser check's score per place (for the events)
         self.recognised: Recognition | None = None  # kept until RESUME_MAP takes it
         self._checking: PlaceCheck | None = None  # comparing images
         self._decided: PlaceCheck | None = None  # the check whose verdict is being verified
         self._verifying: _Verifying | None = None
         self._clouds: deque[PointCloud] = deque(maxlen=CLOUDS_KEPT)
 
-    @property
-    def has_camera(self) -> bool:
-        """Places are compared by front-camera images: without that camera nothing is recognised."""
-        return self.front_topic is not None
-
     def start(self, hits: list[SearchHit], current_map: int, started_ns: int) -> None:
-        """Compare the front images from ``started_ns`` on with the places ``hits``."""
+        """Compare the front images (or the laser) from ``started_ns`` on with the places ``hits``."""
+        if self.by_laser:
+            self._laser_pending = _LaserPending(hits, started_ns, started_ns + int(self.rc.laser_place_delay_s * 1e9))
+            return
         with self.times.timed("matcher"):
             images = {place_key(h.kind, h.place_id): self.memory.images(place_key(h.kind, h.place_id))
                       for h in hits}
@@ -129,12 +146,14 @@ class PlaceRecognition:
         r, self.recognised = self.recognised, None
         return r
 
-    def promoted(self, lp_id: int) -> None:
-        """The recognised candidate is link point ``lp_id`` now."""
-        self.recognised = dataclasses.replace(self.recognised, promoted_to=lp_id)
+    def promoted(self, lp_id: int, rel_base: np.ndarray) -> None:
+        """The recognised candidate is link point ``lp_id`` now, the robot at ``rel_base`` from it."""
+        self.recognised = dataclasses.replace(self.recognised, promoted_to=lp_id, rel_base=rel_base)
 
     # --- the stage ---------------------------------------------------------------------------
     def update(self, record) -> list[Event]:
+        if isinstance(record, LaserScan):
+            return self._laser_scan(record)
         if isinstance(record, PointCloud):
             self._clouds.append(record)
             return self._verify(record) if self._verifying is not None else []
@@ -148,8 +167,15 @@ class PlaceRecognition:
         return []
 
     def _resolve(self, d: PlaceDecision, t_ns: int) -> list[Event]:
-        """A recognised candidate waits for ICP (fed the clouds kept since the check began);
-        anything else is answered."""
+        """A recognised candidate waits for ICP (fed the clouds kept since the check began); a
+        recognised link point is checked by the laser at once (refused: decided anew without
+        it); anything else is answered."""
+        if d.stored_id is not None and parse_place_key(d.stored_id)[0] == "link_point":
+            m = self._laser_check(d.stored_id, t_ns, self._decided.started_ns)
+            if m is not None and m.score < self.rc.laser_place_thr:
+                self._decided.excluded.add(d.stored_id)
+                return self._resolve(self._decided.decision(t_ns), t_ns)
+            return self._answer(d, t_ns, laser=m)
         if d.stored_id is None or not self._needs_icp(d.stored_id):
             return self._answer(d, t_ns)
         v = _Verifying(d, t_ns)
@@ -162,16 +188,21 @@ class PlaceRecognition:
                 events += self._verify(cloud)
         return events
 
-    def _answer(self, d: PlaceDecision, t_ns: int, icp: tuple[np.ndarray, PoseAt] | None = None) -> list[Event]:
+    def _answer(self, d: PlaceDecision, t_ns: int, icp: tuple[np.ndarray, PoseAt] | None = None,
+                laser: LaserMatch | None = None) -> list[Event]:
         if d.stored_id is None:
             return [PlaceNotRecognised(t_ns, d.places_compared, d.best_median)]
-        self.recognised = self._recognition(d, t_ns, icp)
+        self.recognised = self._recognition(d, t_ns, icp, laser)
         return [PlaceRecognised(t_ns, d.stored_id, d.median_score, d.threshold)]
 
-    def _recognition(self, d: PlaceDecision, t_ns: int, icp: tuple[np.ndarray, PoseAt] | None) -> Recognition:
+    def _recognition(self, d: PlaceDecision, t_ns: int, icp: tuple[np.ndarray, PoseAt] | None,
+                     laser: LaserMatch | None = None) -> Recognition:
         kind, ident = parse_place_key(d.stored_id)
+        if laser is not None and icp is None:
+            icp = (laser.rel_base, self.mapping.pose_now(t_ns))
         if kind != "candidate":
-            return Recognition(d.stored_id, d.side, self.mapping.pose_now(t_ns))
+            return Recognition(d.stored_id, d.side, self.mapping.pose_now(t_ns),
+                               None if laser is None else laser.rel_base)
         cand_map = self.topo.candidates[ident].map_id
         if icp is not None:
             rel_base, here = icp
@@ -180,9 +211,80 @@ class PlaceRecognition:
             rel_base = self._relative_guess(ident, here)
         return Recognition(d.stored_id, d.side, here, rel_base, cand_map)
 
+    # --- the laser check -----------------------------------------------------------------------
+    def laser_cloud_here(self, t_ns: int, since_ns: int | None = None) -> tuple[PoseAt, np.ndarray] | None:
+        """The robot's pose now and its recent scans (from ``since_ns``: the space behind the
+        door) in its base frame (None: no pose)."""
+        here = self.mapping.pose_now(t_ns)
+        if here is None:
+            return None
+        return here, self.local.around(here.map_id, here.T_map_base, since_ns)
+
+    def _laser_scan(self, scan: LaserScan) -> list[Event]:
+        """Keep the scan in the local submap (one per ``slam_scan_period_s``); answer a laser
+        CHECK_PLACE once the robot has been ``laser_place_delay_s`` past the door."""
+        t = int(scan.stamp_ns)
+        if self._last_local_ns is None or t - self._last_local_ns >= self.mapping.scan_period_ns:
+            here = self.mapping.pose_now(t)
+            if here is not None:
+                self._last_local_ns = t
+                self.local.add(here.map_id, here.T_map_base, scan, self.mapping.frames.T_base_sensor(scan.frame_id))
+        p = self._laser_pending
+        if p is None or scan.log_time_ns < p.started_ns:
+            return []
+        self._laser_pending = None
+        return self._laser_decide(p.hits, scan.log_time_ns, p.crossed_ns)
+
+    def _laser_decide(self, hits: list[SearchHit], t_ns: int, since_ns: int | None) -> list[Event]:
+        """The best place by the laser: recognised at ``laser_place_thr``, else not recognised."""
+        best: tuple[float, str, LaserMatch] | None = None
+        for h in hits:
+            key = place_key(h.kind, h.place_id)
+            m = self._laser_check(key, t_ns, since_ns)
+            if m is not None and (best is None or m.score > best[0]):
+                best = (m.score, key, m)
+        thr = float(self.rc.laser_place_thr)
+        if best is None or best[0] < thr:
+            score = 0.0 if best is None else best[0]
+            return [PlaceNotRecognised(t_ns, len(hits), score)]
+        d = PlaceDecision(t_ns, best[1], "laser", best[0], thr, len(hits), best[0])
+        return self._answer(d, t_ns, laser=best[2])
+
+    def _laser_check(self, key: str, t_ns: int, since_ns: int | None = None) -> LaserMatch | None:
+        """The laser's match of ``key`` (accepted when its score reaches ``laser_place_thr``);
+        None when there is nothing to compare (no cloud stored with the place, or none here)."""
+        stored = self.memory.laser_cloud(key)
+        now = self.laser_cloud_here(t_ns, since_ns)
+        if stored is None or now is None:
+            return None
+        here, current = now
+        guess = self._guess(key, here)
+        with self.times.timed("icp"):
+            m = laser_match(current, stored, guess, self.rc.laser_place_window_m,
+                            np.deg2rad(self.rc.laser_place_window_yaw_deg), self.rc.laser_place_inlier_m)
+        if m is None:
+            return None
+        self.last_laser[key] = m.score
+        return m
+
+    def _guess(self, key: str, here: PoseAt) -> np.ndarray:
+        """The robot's pose relative to the place: by the link point's pose in the robot's map,
+        else by the global poses (the tracker's)."""
+        kind, ident = parse_place_key(key)
+        if kind == "candidate":
+            return self._relative_guess(ident, here)
+        lp = self.topo.link_points[ident]
+        if here.map_id in (lp.map_a, lp.map_b):
+            return se2_between(lp.pose_in(here.map_id).mean, here.T_map_base)
+        try:
+            g_lp = self.topo.link_point_global(ident).mean
+            return se2_between(g_lp, self.topo.global_pose(here.map_id, pc.PoseCov.exact(here.T_map_base)).mean)
+        except TopologyError:
+            return np.zeros(3)
+
     # --- the ICP check -------------------------------------------------------------------------
     def _needs_icp(self, key: str) -> bool:
-        return (parse_place_key(key)[0] == "candidate" and self.rc.verify_candidates_by_icp
+        return (parse_place_key(key)[0] == "candidate" and not self.by_laser and self.rc.verify_candidates_by_icp
                 and self.memory.cloud(key) is not None)
 
     def _verify(self, cloud: PointCloud) -> list[Event]:

@@ -104,7 +104,8 @@ def build(ws: Workspace, cfg: mmconfig.EffectiveConfig, topics: Topics, options:
                       scan_only=topics.odometry.scan_only)
     memory = PlaceMemory(ws, cfg.sections["feature_matching"])
     recognition = PlaceRecognition(topo, mapping, memory, rc, cfg.sections["feature_matching"],
-                                   cfg.sections["icp"], topics.front, times)
+                                   cfg.sections["icp"], topics.front, times,
+                                   by_laser=topics.places_by_laser or rc.place_check == "laser")
     tracking = Tracking(mm, rc, mapping, times)
     choice = ConfigChoice(ConfigChooser(mmconfig.choice_config(cfg), det_cfg.projection), rc.settle_s, times)
     recent = Recent()
