@@ -24,6 +24,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "icp": ("cli.icp:icp", "Register two point clouds with ICP: link-point verification."),
     "eapd": ("cli.eapd:eapd", "EAPD polygon maps: build from a log, explore a simulated world."),
     "replay": ("cli.replay:replay", "Replay logs through the Map Manager into a workspace."),
+    "events": ("cli.events:events", "List a workspace's replay decisions: door passages, place checks, map switches."),
     "save-maps": ("cli.savemaps:save_maps", "Write each map of a workspace as map_server .pgm/.yaml."),
     "graph": ("cli.graph:graph", "Show, optimise and plot a workspace's topological graph."),
     "export-mcap": ("cli.exportmcap:export_mcap",

@@ -15,7 +15,8 @@ from mapmgr.events import PlaceNotRecognised, PlaceRecognised
 from mapmgr.perception.detectlog import pick_sources
 from mapmgr.perception.icp import IcpConfig
 from mapmgr.perception.feature_matcher import FeatureMatchingConfig
-from mapmgr.replay import ReplayInputError, ReplayOptions, select_topics
+from mapmgr.replay import ReplayInputError, ReplayOptions, TopicChoice, select_topics
+from mapmgr.replay.topics import OdometrySource
 from mapmgr.replay.journal import Journal, Run, SkippedTx
 from mapmgr.replay.mapping import Mapping, PoseAt
 from mapmgr.replay.places import PlaceMemory
@@ -85,13 +86,48 @@ def test_select_topics_picks_the_rear_camera_apart_from_the_front_one_and_depth_
                  ("/ground_truth/odom", "Odometry"), ("/front_camera/image", "Image"),
                  ("/back_camera/image", "Image"), ("/depth/image", "DepthImage"), ("/tf_static", "Transform"))
     t = select_topics(log, load_config(), "automated")
-    assert (t.scan, t.cloud, t.odom, t.front, t.rear, t.tf_static) == (
-        "/scan", "/velodyne_points", "/odom", "/front_camera/image", "/back_camera/image", "/tf_static")
+    assert (t.scan, t.cloud, t.odometry, t.front, t.rear, t.tf_static) == (
+        "/scan", "/velodyne_points", OdometrySource("odometry", "/odom"), "/front_camera/image",
+        "/back_camera/image", "/tf_static")
     assert t.depth is None  # config_criterion range measures no depth image
     assert select_topics(log, load_config(values={"config_criterion": "ssim"}), "automated").depth == "/depth/image"
     no_odom = log_of(*[(i.name, i.record_type) for i in log.topics() if i.record_type != "Odometry"])
-    with pytest.raises(ReplayInputError, match="no odometry topic.*--odom-topic"):
-        select_topics(no_odom, load_config(), "automated")
+    assert select_topics(no_odom, load_config(), "automated").odometry == OdometrySource("none")
+
+
+def test_odometry_comes_from_odometry_then_the_logs_poses_then_tf_then_none():
+    carmen = log_of(("/carmen/FLASER", "LaserScan"), ("/carmen/FLASER/laser_pose", "Pose2D"),
+                    ("/carmen/FLASER/robot_pose", "Pose2D"))
+    assert select_topics(carmen, load_config(), "automated").odometry == OdometrySource(
+        "pose2d", "/carmen/FLASER/robot_pose")
+    with_odom = log_of(*[(i.name, i.record_type) for i in carmen.topics()], ("/carmen/ODOM", "Odometry"))
+    assert select_topics(with_odom, load_config(), "automated").odometry.kind == "odometry"
+    assert select_topics(with_odom, load_config(), "automated",
+                         TopicChoice(odom_source="pose2d")).odometry.topic == "/carmen/FLASER/robot_pose"
+    tf = log_of(("/scan", "LaserScan"), ("/tf", "Transform"))
+    assert select_topics(tf, load_config(), "automated").odometry == OdometrySource("tf", "/tf")
+    bare = select_topics(log_of(("/scan", "LaserScan")), load_config(), "automated")
+    assert bare.odometry.scan_only and bare.places_by_laser
+    lines = {ln.sensor: ln for ln in bare.plan.lines}
+    assert lines["odometry"].topic is None and "scan-only" in lines["odometry"].use
+    assert lines["front camera"].topic is None and "laser" in lines["front camera"].use
+    assert "scan-only" in bare.plan.render()
+
+
+def test_every_unmet_requirement_is_named_in_one_message():
+    log = log_of(("/odom", "Odometry"), ("/a/image", "Image"), ("/b/image", "Image"), ("/c/image", "Image"))
+    with pytest.raises(ReplayInputError) as e:
+        select_topics(log, load_config(), "automated", TopicChoice(depth="/nope"))
+    msg = str(e.value)
+    assert "no LaserScan or PointCloud" in msg and "/nope" in msg and "--front-camera-topic" in msg
+    assert "--rear-camera-topic" in msg and msg.count("\n  - ") == 4
+
+
+def test_without_depth_images_the_criterion_falls_back_to_range_and_says_so():
+    log = log_of(("/scan", "LaserScan"), ("/odom", "Odometry"))
+    t = select_topics(log, load_config(values={"config_criterion": "psnr"}), "automated")
+    assert t.plan.criterion == "range" and "depth" in t.plan.criterion_fallback
+    assert "configuration criterion: range" in t.plan.render()
 
 
 def test_the_door_detector_reads_its_topics_by_the_same_rule():
