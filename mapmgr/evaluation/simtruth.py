@@ -7,7 +7,7 @@ Figures: maps (the area and its kind at each map's start; one map per area drive
 link points (the door crossed last before each link point's pose was taken; one per door,
 none without a door), the loop (the truth's 'loop' revisit closes a candidate, no map is
 started after it), link points' global positions (after optimisation) against the true pose at
-the moment that defines them, and the tracker's consistency (share of stored global poses
+the moment that defines them (the true crossing of their door), and the tracker's consistency (share of stored global poses
 whose true position error lies inside the 3-sigma ellipse: Mahalanobis² ≤ 9).
 """
 from __future__ import annotations
@@ -84,7 +84,6 @@ def evaluate(workspace: str | Path, log_paths, truth_path: str | Path, *, laser_
     rep = TruthReport()
     with Workspace.open(workspace, writable=False) as ws:
         maps, lps = ws.maps(), ws.link_points()
-        cands = ws.candidates(include_promoted=True)
         samples = [s for s in ws.global_poses() if s.global_pose is not None]
     t0 = maps[0].created_log_time_ns
     gt = _truth_series(stamps, poses)
@@ -101,11 +100,11 @@ def evaluate(workspace: str | Path, log_paths, truth_path: str | Path, *, laser_
                    and all(r["profile"] == r["kind"] for r in rep.maps))
     crossings = truth["door_crossings"]
     rep.doors_crossed = sorted({c["door"] for c in crossings})
-    cand_time = {c.cand_id: c.created_log_time_ns for c in cands}
     for lp in lps:
-        t_def = cand_time.get(lp.from_candidate, lp.created_log_time_ns)
         before = [c for c in crossings if c["stamp_ns"] <= lp.created_log_time_ns]
         door = before[-1]["door"] if before else None
+        # a link point is the robot's pose at the door crossing: judged against the true pose then
+        t_def = before[-1]["stamp_ns"] if before else lp.created_log_time_ns
         err = None
         if lp.global_pose is not None:
             err = float(np.hypot(*(lp.global_pose.mean[:2] - true_global(t_def)[:2])))
