@@ -151,6 +151,8 @@ class ReplayConfig:
     laser_place_window_m: float = 2.0  # correlative search half width around the tracker's guess
     laser_place_window_yaw_deg: float = 25.0
     laser_place_delay_s: float = 1.0  # after the crossing: the robot sees the space it entered
+    candidate_separation_m: float = 1.0  # a candidate this close to an open one of the same map is
+    # the same door seen again (at full sensor rates the detector fires at every approach): not stored
     place_check: Literal["auto", "laser"] = "auto"  # auto: images when there is a front camera, else
     # the laser; laser: the laser even with cameras
 
@@ -160,7 +162,8 @@ class ReplayConfig:
                   ("laser_place_window_m", self.laser_place_window_m > 0.0),
                   ("laser_place_window_yaw_deg", 0.0 < self.laser_place_window_yaw_deg <= 180.0),
                   ("laser_place_delay_s", self.laser_place_delay_s >= 0.0),
-                  ("link_point_margin_m", self.link_point_margin_m >= 0.0))
+                  ("link_point_margin_m", self.link_point_margin_m >= 0.0),
+                  ("candidate_separation_m", self.candidate_separation_m >= 0.0))
         bad = [k for k, ok in checks if not ok]
         if bad:
             raise ConfigError(f"replay.{bad[0]}: value out of range, got {getattr(self, bad[0])!r}")

@@ -101,9 +101,9 @@ def test_odometry_comes_from_odometry_then_the_logs_poses_then_tf_then_none():
     assert select_topics(carmen, load_config(), "automated").odometry == OdometrySource(
         "pose2d", "/carmen/FLASER/robot_pose")
     with_odom = log_of(*[(i.name, i.record_type) for i in carmen.topics()], ("/carmen/ODOM", "Odometry"))
-    assert select_topics(with_odom, load_config(), "automated").odometry.kind == "odometry"
+    assert select_topics(with_odom, load_config(), "automated").odometry.kind == "pose2d"  # the scans' clock
     assert select_topics(with_odom, load_config(), "automated",
-                         TopicChoice(odom_source="pose2d")).odometry.topic == "/carmen/FLASER/robot_pose"
+                         TopicChoice(odom_source="odometry")).odometry == OdometrySource("odometry", "/carmen/ODOM")
     tf = log_of(("/scan", "LaserScan"), ("/tf", "Transform"))
     assert select_topics(tf, load_config(), "automated").odometry == OdometrySource("tf", "/tf")
     bare = select_topics(log_of(("/scan", "LaserScan")), load_config(), "automated")
@@ -284,3 +284,27 @@ def test_a_candidate_whose_cloud_disagrees_is_refused_and_the_check_answers_not_
 def test_other_images_are_not_recognised(stage):
     (ev,) = feed_images(stage, texture(2))
     assert isinstance(ev, PlaceNotRecognised)
+
+
+def test_a_candidate_at_an_open_candidates_door_is_the_same_door_and_is_not_stored_again(tmp_path):
+    from mapmgr.events import CandidateTriggered
+    from mapmgr.statemachine import State, Step
+    cfg = load_config()
+    with Workspace.create(tmp_path / "ws") as ws:
+        times = StageTimes()
+        journal = Journal(ws, Run("log", "automated", "", None), [], None, times)
+        topics = select_topics(log_of(("/scan", "LaserScan"), ("/odom", "Odometry")), cfg, "automated")
+        _, actions = build(ws, cfg, topics, ReplayOptions(), journal, times)
+        actions.topo.add_map(MapNode(0, "indoor", T0))
+
+        def trigger_at(x_m: float, t_ns: int) -> None:
+            actions.mapping.left = PoseAt(0, np.array([x_m, 2.0, 0.0]), t_ns)
+            step = Step(t_ns, CandidateTriggered(t_ns, 1.2, 0.0), State.MAPPING, State.MAPPING,
+                        (Action.STORE_CANDIDATE,))
+            actions.do(Action.STORE_CANDIDATE, step, SkippedTx(), None)
+
+        trigger_at(1.0, T0)
+        trigger_at(1.0 + 0.6, T0 + S)  # the same door approached again: 0.6 m < candidate_separation_m
+        assert len(actions.topo.candidates) == 1
+        trigger_at(1.0 + 2.5, T0 + 2 * S)  # another door
+        assert len(actions.topo.candidates) == 2

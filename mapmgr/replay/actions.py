@@ -173,7 +173,7 @@ class Actions:
     # --- link points and candidates ------------------------------------------------------------
     def _store_candidate(self, step, tx, scan) -> None:
         here = self.mapping.pose_now(step.log_time_ns)
-        if here is None:
+        if here is None or self._near_open_candidate(here):
             return
         c_id = self.ids.new_candidate()
         cand = Candidate(c_id, here.map_id, pc.PoseCov(here.T_map_base, self.mapping.local_cov()), step.log_time_ns)
@@ -189,6 +189,12 @@ class Actions:
                 xyz = np.asarray(cloud.xyz_m)
                 tx.add_point_cloud("candidate", c_id, xyz, cloud.stamp_ns)
                 self.memory.keep_cloud(place_key("candidate", c_id), xyz)
+
+    def _near_open_candidate(self, here: PoseAt) -> bool:
+        """An open candidate of this map within ``candidate_separation_m``: the same door."""
+        sep = self.rc.candidate_separation_m
+        return any(c.map_id == here.map_id and np.hypot(*(c.pose.mean[:2] - here.T_map_base[:2])) < sep
+                   for c in self.topo.candidates.values())
 
     def _save_rear_image(self, step, tx, scan) -> None:
         if self.recent.rear:

@@ -7,8 +7,9 @@ replaced where the Map Manager can do without it, and said so in the ``SensorPla
 summary, printed by the CLI before the replay starts):
 
 - laser: a LaserScan, or a PointCloud projected to one. Nothing replaces both: an error.
-- odometry: an ``Odometry`` topic, else the log's own poses (``Pose2D``: a CARMEN log's
-  ``robot_pose``), else ``/tf`` (the odom -> base transform), else none: the SLAM runs
+- odometry: the log's own poses on its laser lines (``Pose2D``: a CARMEN log's ``robot_pose``,
+  one per scan on the scans' clock; a CARMEN ODOM line's clock may disagree), else an
+  ``Odometry`` topic, else ``/tf`` (the odom -> base transform), else none: the SLAM runs
   scan-only (constant-velocity prediction, correlative search at every keyframe).
 - front camera: places (candidates, link points) are recognised by the laser instead
   (``laserplaces``: the scan and local submap against the ones stored with the place).
@@ -158,7 +159,7 @@ def select_topics(source, cfg: EffectiveConfig, mode: str, choice: TopicChoice =
 
 
 def _odometry_source(source, choice: TopicChoice, p: _Problems) -> OdometrySource:
-    """The first the log has of: Odometry, Pose2D (robot_pose preferred), /tf, none."""
+    """The first the log has of: Pose2D (robot_pose preferred), Odometry, /tf, none."""
     want = choice.odom_source
     if want not in ODOMETRY_SOURCES:
         p.messages.append(f"--odom-source {want!r}: expected one of {', '.join(ODOMETRY_SOURCES)}")
@@ -169,17 +170,17 @@ def _odometry_source(source, choice: TopicChoice, p: _Problems) -> OdometrySourc
         p.messages.append(f"--odom-topic {choice.odom!r} is not in the log (topics: "
                           f"{', '.join(sorted(t.name for t in source.topics()))})")
         return OdometrySource("none")
-    if want in ("auto", "odometry"):
-        explicit = choice.odom if want == "odometry" or _type_of(source, choice.odom) == "Odometry" else None
-        t = p.choose(source, Odometry, explicit, "--odom-topic", prefer=("odom",), exclude=("truth",))
-        if t is not None:
-            return OdometrySource("odometry", t)
-    if want in ("auto", "pose2d"):
+    if want in ("auto", "pose2d"):  # the poses on the laser lines: one per scan, on the scans' clock
         explicit = choice.odom if want == "pose2d" or _type_of(source, choice.odom) == "Pose2D" else None
         t = p.choose(source, Pose2D, explicit, "--odom-topic", prefer=("robot", "odom", "laser"),
                      exclude=("truth", "true"))
         if t is not None:
             return OdometrySource("pose2d", t)
+    if want in ("auto", "odometry"):
+        explicit = choice.odom if want == "odometry" or _type_of(source, choice.odom) == "Odometry" else None
+        t = p.choose(source, Odometry, explicit, "--odom-topic", prefer=("odom",), exclude=("truth",))
+        if t is not None:
+            return OdometrySource("odometry", t)
     if want in ("auto", "tf"):
         if any(t.name == "/tf" and t.record_type == "Transform" for t in source.topics()):
             return OdometrySource("tf", "/tf")
