@@ -9,6 +9,8 @@ import click
 
 from cli.progress import progress as progress_bar
 from mapmgr.config import load_config
+from mapmgr.perception.detectlog import detect_log
+from mapmgr.replay.template import commands_template
 from mapmgr.replay import ReplayOptions, ReplayResult, TopicChoice, replay as run_replay, select_topics
 from readers.core.errors import MapmgrError
 from readers.open import open_log
@@ -48,6 +50,15 @@ def _total_records(logs, cfg, options: ReplayOptions) -> int | None:
         return None
 
 
+def _write_template(logs, cfg, out: Path) -> None:
+    """The door detector over the log, its passages written as a commands file to edit."""
+    with open_log(list(logs)) as log:
+        res = detect_log(log, cfg.sections["environment_detector"])
+    out.write_text(commands_template(res.events, " ".join(logs)))
+    click.echo(f"wrote {out}: {len(res.passages())} door passage(s); edit it, then: mapmgr replay "
+               f"{' '.join(logs)} -w WS --manual {out}")
+
+
 @click.command("replay")
 @click.argument("logs", metavar="LOG...", nargs=-1, required=True, type=click.Path(path_type=str))
 @click.option("-w", "--workspace", required=True, type=click.Path(file_okay=False, path_type=Path),
@@ -71,23 +82,52 @@ def _total_records(logs, cfg, options: ReplayOptions) -> int | None:
 @click.option("--front-camera-topic", help="Front camera Image topic (link-point matcher).")
 @click.option("--rear-camera-topic", help="Rear camera Image topic.")
 @click.option("--depth-topic", help="Depth image topic (config_criterion psnr/ssim).")
+@click.option("--commands-template", "template_out", type=click.Path(dir_okay=False, path_type=Path),
+              help="Write a manual-mode commands file from the log's detected door passages to this file "
+                   "(for editing; see the commands file format above) and stop: nothing is replayed.")
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
 @click.option("--progress/--no-progress", default=None, help="Progress bar on stderr (default: on a terminal).")
 def replay(logs, workspace, config_path, manual, resume, force, on_map, scan_topic, cloud_topic, odom_topic,
-           odom_source, front_camera_topic, rear_camera_topic, depth_topic, as_json, progress) -> None:
+           odom_source, front_camera_topic, rear_camera_topic, depth_topic, template_out, as_json, progress) -> None:
     """Replay logs through the Map Manager into a workspace: door passages end maps, the SLAM
     configuration of each new map is chosen, link points and candidates are set, known places
     are recognised (loop closures, then a gtsam optimisation of the topological graph) and the
     global pose is tracked. One transaction per event: a killed replay continues with --resume.
+
+    Before any work the sensors are decided from the log and one summary is printed (stderr):
+    what is present, what is missing and what replaces it (no camera: places are recognised by
+    the laser; no odometry: the SLAM runs scan-only; no depth images: the range criterion).
+
+    \b
+    The commands file of --manual (YAML, or CSV with a header line) lists the seed's service
+    calls at log times: set_linkpoint_candidate (stand in front of a door: a candidate),
+    save_linkpoint_rear_img (keep the rear image for the next link point), set_linkpoint (the
+    robot passed a door: link point; args then: record_new_map | mapping_on_old_map (map_id: N)
+    | abort, default record_new_map, or the recognised map). Times: log_time_s (float seconds)
+    or log_time_ns (integer), on the log's record-time clock. Example (YAML):
+      commands:
+        - {log_time_s: 1700000006.0, action: set_linkpoint_candidate}
+        - {log_time_s: 1700000006.0, action: save_linkpoint_rear_img}
+        - {log_time_s: 1700000019.0, action: set_linkpoint, args: {then: record_new_map}}
+    The same as CSV:
+      log_time_s,action,then
+      1700000006.0,set_linkpoint_candidate,
+      1700000019.0,set_linkpoint,record_new_map
+    --commands-template FILE writes one from the log's detected doors, to edit.
 
     \b
     Examples:
       mapmgr replay sample_logs/campus.mcap -w ws/campus
       mapmgr replay sample_logs/campus.mcap -w ws/campus --resume
       mapmgr replay log.mcap -w ws/manual --manual commands.yaml --json
+      mapmgr replay log.mcap -w ws/manual --commands-template commands.yaml
       mapmgr replay second.mcap -w ws/campus --on-map 0
+      mapmgr replay freiburg-079-corrected.log.gz -w ws/fr079 --odom-source pose2d
     """
     cfg = load_config(config_path)
+    if template_out is not None:
+        _write_template(logs, cfg, template_out)
+        return
     mode = "manual" if manual else cfg.map_manager.mode  # the config's mode: manual needs --manual FILE
     options = ReplayOptions(mode, manual, on_map, resume, force,
                             TopicChoice(scan_topic, cloud_topic, odom_topic, front_camera_topic,

@@ -108,3 +108,24 @@ def test_events_lists_the_door_passage_the_place_check_and_the_new_maps(replayed
     text = subprocess.run([sys.executable, "-m", "cli.main", "events", str(replayed_small)],
                           capture_output=True, text=True, check=True).stdout
     assert "door passage" in text and "outdoor configuration" in text
+
+
+# --- the commands template ------------------------------------------------------------------------
+def test_the_commands_template_reads_back_as_the_detectors_doors_and_drives_a_manual_replay(small_log, tmp_path):
+    from mapmgr.events import CandidateTriggered, DoorPassed
+    from mapmgr.perception.detectlog import detect_log
+    from mapmgr.replay import ReplayOptions, replay
+    from mapmgr.replay.template import commands_template
+    from readers.commands import read_commands
+    from readers.open import open_log
+    with open_log([str(small_log)]) as log:
+        res = detect_log(log)
+    f = tmp_path / "commands.yaml"
+    f.write_text(commands_template(res.events, small_log.name))
+    cmds = read_commands(f)
+    want = sorted([(int(e.crossing_time_ns), "set_linkpoint") for e in res.events if isinstance(e, DoorPassed)]
+                  + [(e.log_time_ns, a) for e in res.events if isinstance(e, CandidateTriggered)
+                     for a in ("set_linkpoint_candidate", "save_linkpoint_rear_img")])
+    assert sorted((c.log_time_ns, c.action) for c in cmds) == want and want
+    r = replay([small_log], tmp_path / "ws", options=ReplayOptions(mode="manual", commands_file=f))
+    assert len(r.maps) == 1 + sum(isinstance(e, DoorPassed) for e in res.events)
