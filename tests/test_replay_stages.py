@@ -308,3 +308,55 @@ def test_a_candidate_at_an_open_candidates_door_is_the_same_door_and_is_not_stor
         assert len(actions.topo.candidates) == 1
         trigger_at(1.0 + 2.5, T0 + 2 * S)  # another door
         assert len(actions.topo.candidates) == 2
+
+
+# --- the laser's check: a link point recognised by images, and places without a camera -------------
+def laser_stage(tmp_path, *, by_laser: bool, room) -> PlaceRecognition:
+    """Link point 0 (map 0 -> map 1, at (2, 0, 0) in map 0) stored with the laser view of an L-shaped
+    room seen from it; the robot stands in map 0 at (1.4, 1.2, 0.1) having seen ``room``."""
+    from tests.support.eapd_world import cast_scan, l_room_walls
+    ws = Workspace.create(tmp_path / "ws")
+    topo = two_maps_and_a_door()
+    mapping = Mapping(np.eye(3) * 0.01, "initial", 0.2, StageTimes())
+    robot = np.array([1.4, 1.2, 0.1])
+    mapping.left = PoseAt(0, robot, T0)
+    memory = PlaceMemory(ws, FeatureMatchingConfig())
+    memory.keep_image("link_point:0", "front", texture(1))
+    rec = PlaceRecognition(topo, mapping, memory, load_config().sections["replay"], FeatureMatchingConfig(),
+                           IcpConfig(), None if by_laser else "/front", StageTimes())
+    walls_lp = l_room_walls() - [2.0, 1.5]  # the room drawn around the link point at (1, 1) of map 0
+    lp_pose = topo.link_points[0].pose_in(0).mean
+    from mapmgr.replay.laserplaces import LocalCloud
+    lc = LocalCloud()
+    lc.add(0, lp_pose, cast_scan(walls_lp, lp_pose), np.zeros(3))
+    memory.keep_laser_cloud("link_point:0", lc.around(0, lp_pose))
+    rec.update(cast_scan(room, robot, stamp_ns=T0))  # the robot's local submap
+    rec.start([SearchHit("link_point", 0, 0, 0.5)], current_map=0, started_ns=T0)
+    return rec, walls_lp, ws
+
+
+@pytest.mark.parametrize("same_room", [True, False])
+def test_a_link_point_recognised_by_images_is_checked_by_the_laser(tmp_path, same_room):
+    from tests.support.eapd_world import box_walls, l_room_walls
+    room = (l_room_walls() - [2.0, 1.5]) if same_room else box_walls(-3, -3, 4, 5)
+    rec, _, ws = laser_stage(tmp_path, by_laser=False, room=room)
+    out = feed_images(rec, texture(1))  # the images match in both cases
+    ws.close()
+    (ev,) = out
+    if same_room:
+        assert isinstance(ev, PlaceRecognised) and ev.stored_id == "link_point:0"
+        # the robot at (1.4, 1.2, 0.1) seen from the link point at (2, 0, 0): (-0.6, 1.2, 0.1)
+        np.testing.assert_allclose(rec.recognised.rel_base, [-0.6, 1.2, 0.1], atol=0.05)
+    else:  # the laser refuses what the images accepted: nothing else to compare, a new map
+        assert isinstance(ev, PlaceNotRecognised) and rec.recognised is None
+
+
+def test_without_a_camera_the_laser_decides_after_the_delay(tmp_path):
+    from tests.support.eapd_world import cast_scan, l_room_walls
+    rec, walls_lp, ws = laser_stage(tmp_path, by_laser=True, room=l_room_walls() - [2.0, 1.5])
+    delay = int(rec.rc.laser_place_delay_s * 1e9)
+    assert rec.update(cast_scan(walls_lp, (1.4, 1.2, 0.1), stamp_ns=T0 + delay // 2)) == []
+    (ev,) = rec.update(cast_scan(walls_lp, (1.4, 1.2, 0.1), stamp_ns=T0 + delay))
+    ws.close()
+    assert isinstance(ev, PlaceRecognised) and ev.threshold == rec.rc.laser_place_thr
+    assert ev.median_good_matches > 0.9
