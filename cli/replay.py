@@ -102,9 +102,10 @@ def replay(logs, workspace, config_path, manual, resume, force, on_map, scan_top
     The commands file of --manual (YAML, or CSV with a header line) lists the seed's service
     calls at log times: set_linkpoint_candidate (stand in front of a door: a candidate),
     save_linkpoint_rear_img (keep the rear image for the next link point), set_linkpoint (the
-    robot passed a door: link point; args then: record_new_map | mapping_on_old_map (map_id: N)
-    | abort, default record_new_map, or the recognised map). Times: log_time_s (float seconds)
-    or log_time_ns (integer), on the log's record-time clock. Example (YAML):
+    robot passed a door: link point; then the main-menu choice, args then: record_new_map |
+    mapping_on_old_map (with map_id: N) | abort; default: the recognised place's map, else a
+    new map). Times: log_time_s (float seconds) or log_time_ns (integer), on the log's
+    record-time clock; # starts a comment. Example (YAML):
       commands:
         - {log_time_s: 1700000006.0, action: set_linkpoint_candidate}
         - {log_time_s: 1700000006.0, action: save_linkpoint_rear_img}
