@@ -224,7 +224,9 @@ class PlaceRecognition:
         """Keep the scan in the local submap (one per ``slam_scan_period_s``); answer a laser
         CHECK_PLACE once the robot has been ``laser_place_delay_s`` past the door."""
         t = int(scan.stamp_ns)
-        if self._last_local_ns is None or t - self._last_local_ns >= self.mapping.scan_period_ns:
+        # scan-only, between two maps' SLAM sessions nothing measures the motion: no pose to keep
+        blind = self.mapping.scan_only and self.mapping.session is None
+        if not blind and (self._last_local_ns is None or t - self._last_local_ns >= self.mapping.scan_period_ns):
             here = self.mapping.pose_now(t)
             if here is not None:
                 self._last_local_ns = t
