@@ -360,3 +360,29 @@ def test_without_a_camera_the_laser_decides_after_the_delay(tmp_path):
     ws.close()
     assert isinstance(ev, PlaceRecognised) and ev.threshold == rec.rc.laser_place_thr
     assert ev.median_good_matches > 0.9
+
+
+@pytest.mark.parametrize("cand_x_m, loops", [(2.3, 0), (8.0, 1)])
+def test_a_promotion_is_a_loop_closure_only_through_another_door(tmp_path, cand_x_m, loops):
+    """Maps 0 and 1 joined by link point 0 at (2, 0) of map 0. A candidate of map 0 recognised from
+    map 1 at that same door is the same passage again; one at another door closes a loop."""
+    from mapmgr.statemachine import State, Step
+    cfg = load_config()
+    with Workspace.create(tmp_path / "ws") as ws:
+        times = StageTimes()
+        journal = Journal(ws, Run("log", "automated", "", None), [], None, times)
+        topics = select_topics(log_of(("/scan", "LaserScan"), ("/odom", "Odometry")), cfg, "automated")
+        _, actions = build(ws, cfg, topics, ReplayOptions(), journal, times)
+        topo = actions.topo
+        topo.add_map(MapNode(0))
+        topo.add_map(MapNode(1))
+        cov = np.eye(3) * 0.01
+        topo.add_link_point(LinkPoint(0, 0, pc.PoseCov([2.0, 0.0, 0.0], cov), 1, pc.PoseCov([0.0, 0.0, 0.0], cov)))
+        topo.add_candidate(Candidate(0, 0, pc.PoseCov([cand_x_m, 0.0, 0.0], cov)))
+        actions.ids.link_point = 1
+        actions.recognition.recognised = Recognition("candidate:0", "rear", PoseAt(1, np.array([5.0, 5.0, 0.0]), T0),
+                                                     rel_base=np.zeros(3), candidate_map=0)
+        ev = PlaceRecognised(T0, "candidate:0", 50.0, 15.0)
+        step = Step(T0, ev, State.KILL_MAPPING, State.MAPPING, (Action.PROMOTE_CANDIDATE,))
+        actions.do(Action.PROMOTE_CANDIDATE, step, SkippedTx(), None)
+        assert 1 in topo.link_points and actions.tally.loop_closures == loops

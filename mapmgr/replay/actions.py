@@ -290,7 +290,7 @@ class Actions:
         robot_cand = PoseAt(cand.map_id, se2_compose(cand.pose.mean, r.rel_base), r.seen_from.stamp_ns)
         at_cand = self.mapping.dead_reckon(robot_cand, t_at)
         pose_in_cur = self.mapping.dead_reckon(r.seen_from, t_at)
-        closes_loop = self._connected(cand.map_id, r.seen_from.map_id)
+        closes_loop = self._connected(cand.map_id, r.seen_from.map_id, at_cand)
         self.topo.candidates[ident] = dataclasses.replace(cand, pose=pc.PoseCov(at_cand, cand.pose.cov))
         lp_id = self.ids.new_link_point()
         lp = self.topo.promote_candidate(ident, lp_id, r.seen_from.map_id,
@@ -303,19 +303,24 @@ class Actions:
         if closes_loop:
             self.tally.loop_closures += 1
 
-    def _connected(self, map_x: int, map_y: int) -> bool:
-        """The two maps are joined already (through link points): a new link closes a loop."""
-        if map_x == map_y:
-            return True
+    def _connected(self, map_x: int, map_y: int, at_x: np.ndarray) -> bool:
+        """The two maps are joined already through other doors: the new link at ``at_x`` (in
+        ``map_x``) closes a loop. A link point at the same door (within twice
+        ``candidate_separation_m``) is the same passage again, not a loop."""
+        near_m = 2.0 * self.rc.candidate_separation_m
+
+        def same_door(lp) -> bool:
+            return map_x in (lp.map_a, lp.map_b) and bool(
+                np.hypot(*(lp.pose_in(map_x).mean[:2] - at_x[:2])) < near_m)
+
+        links = [lp for lp in self.topo.link_points.values() if not same_door(lp)]
         seen, todo = {map_x}, [map_x]
         while todo:
             m = todo.pop()
-            for lp in self.topo.link_points.values():
-                if m in (lp.map_a, lp.map_b):
-                    o = lp.other_map(m)
-                    if o not in seen:
-                        seen.add(o)
-                        todo.append(o)
+            for lp in links:
+                if m in (lp.map_a, lp.map_b) and lp.other_map(m) not in seen:
+                    seen.add(lp.other_map(m))
+                    todo.append(lp.other_map(m))
         return map_y in seen
 
     def _optimize_graph(self, step, tx, scan) -> None:
