@@ -172,7 +172,7 @@ class Actions:
 
     # --- link points and candidates ------------------------------------------------------------
     def _store_candidate(self, step, tx, scan) -> None:
-        here = self.mapping.pose_now(step.log_time_ns)
+        here = self.mapping.pose_at_log(step.log_time_ns)
         if here is None or self._near_open_candidate(here):
             return
         c_id = self.ids.new_candidate()
@@ -201,7 +201,7 @@ class Actions:
             self._saved_rear = self.recent.rear[-1]
 
     def _begin_linkpoint(self, step, tx, scan) -> None:
-        here = self.mapping.pose_now(step.log_time_ns)
+        here = self.mapping.pose_at_log(step.log_time_ns)
         if here is None:
             return
         cov = self.mapping.left_cov
@@ -270,7 +270,7 @@ class Actions:
     def _check_place(self, step, tx, scan) -> list[Event]:
         trig = step.trigger
         self._crossing_ns = trig.crossing_time_ns if isinstance(trig, DoorPassed) else step.log_time_ns
-        here = self.mapping.pose_now(step.log_time_ns)
+        here = self.mapping.pose_at_log(step.log_time_ns)
         hits = self.tracking.places_near(self.topo, here) if here is not None else []
         if not hits:
             return [PlaceNotRecognised(step.log_time_ns, 0, 0.0)]

@@ -158,6 +158,11 @@ class Mapping:
             return None
         return PoseAt(ref.map_id, self.dead_reckon(ref, t_ns), int(t_ns))
 
+    def pose_at_log(self, t_log_ns: int) -> PoseAt | None:
+        """``pose_now`` at a log time (an event's): moved onto the scans' stamp clock first (a
+        log's header stamps may run on another clock than its record times, e.g. CARMEN's)."""
+        return self.pose_now(int(t_log_ns) + self.stamp_offset_ns)
+
     def dead_reckon(self, ref: PoseAt, t_ns: int) -> np.ndarray:
         """``ref``'s pose moved by the odometry from its time to ``t_ns``. Before the first
         odometry sample the robot is taken to stand still (the log's odometry has not begun)."""

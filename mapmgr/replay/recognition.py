@@ -199,15 +199,15 @@ class PlaceRecognition:
                      laser: LaserMatch | None = None) -> Recognition:
         kind, ident = parse_place_key(d.stored_id)
         if laser is not None and icp is None:
-            icp = (laser.rel_base, self.mapping.pose_now(t_ns))
+            icp = (laser.rel_base, self.mapping.pose_at_log(t_ns))
         if kind != "candidate":
-            return Recognition(d.stored_id, d.side, self.mapping.pose_now(t_ns),
+            return Recognition(d.stored_id, d.side, self.mapping.pose_at_log(t_ns),
                                None if laser is None else laser.rel_base)
         cand_map = self.topo.candidates[ident].map_id
         if icp is not None:
             rel_base, here = icp
         else:  # no ICP check: the tracker's guess
-            here = self.mapping.pose_now(t_ns)
+            here = self.mapping.pose_at_log(t_ns)
             rel_base = self._relative_guess(ident, here)
         return Recognition(d.stored_id, d.side, here, rel_base, cand_map)
 
@@ -215,7 +215,7 @@ class PlaceRecognition:
     def laser_cloud_here(self, t_ns: int, since_ns: int | None = None) -> tuple[PoseAt, np.ndarray] | None:
         """The robot's pose now and its recent scans (from ``since_ns``: the space behind the
         door) in its base frame (None: no pose)."""
-        here = self.mapping.pose_now(t_ns)
+        here = self.mapping.pose_at_log(t_ns)
         if here is None:
             return None
         return here, self.local.around(here.map_id, here.T_map_base, since_ns)

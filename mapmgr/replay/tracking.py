@@ -64,7 +64,7 @@ class Tracking:
             return None
         if self._last_sample_ns is not None and t_ns - self._last_sample_ns < self.period_ns:
             return None
-        here = self.mapping.pose_now(t_ns)
+        here = self.mapping.pose_at_log(t_ns)
         if here is None or here.map_id != self.tracker.map_id:
             return None
         self._last_sample_ns = t_ns
