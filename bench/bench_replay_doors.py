@@ -44,7 +44,13 @@ def main() -> None:
     a = ap.parse_args()
     fr = DATA / "freiburg-079-corrected.log.gz"
     out = {"fr079": run(fr, a.out / "fr079", a.odom_source)}
-    out["fr079"]["vs_labels"] = evaluate_replay_doors(a.out / "fr079", fr, DATA / "freiburg-079.doors.yaml").to_dict()
+    rep = evaluate_replay_doors(a.out / "fr079", fr, DATA / "freiburg-079.doors.yaml")
+    out["fr079"]["splits"] = {k: v for k, v in rep.splits.items() if k != "missed_at"}
+    out["fr079"]["clean_maps"] = sum(m["clean"] for m in rep.maps)
+    out["fr079"]["spaces_without_clean_map"] = rep.spaces_without_map
+    out["fr079"]["link_points_at_doors"] = rep.link_point_summary
+    out["fr079"]["revisits"] = {k: (len(v) if isinstance(v, list) else v) for k, v in rep.revisits.items()}
+    out["fr079"]["vs_labels"] = rep.to_dict()
     cs = DATA / "mit-csail.clf"
     out["csail"] = run(cs, a.out / "csail", a.odom_source)
     out["csail"]["decisions"] = [f"{d.log_time_s:.1f} s {d.kind}: {d.text}" for d in decisions(a.out / "csail")

@@ -62,3 +62,17 @@ def test_automated_replay_runs_on_every_real_laser_log(shared_data, tmp_path, na
     r = json.loads(p.stdout)
     assert r["mode"] == "automated" and len(r["maps"]) >= 1
     assert r["sensors"]["sensors"][0]["topic"] is not None  # the laser
+    labels = (shared_data / name).with_name(Path(name).name.replace("-corrected.log.gz", ".doors.yaml"))
+    if name.endswith("-corrected.log.gz") and labels.exists():  # FR079: against its labelled doors
+        _check_against_labelled_doors(tmp_path / "ws", shared_data / name, labels)
+
+
+def _check_against_labelled_doors(ws: Path, log: Path, labels: Path) -> None:
+    """The link points the replay made at labelled doors lie at them (the detector's precision
+    and recall are the door detector's own tests): median within 0.5 m of the door line, in the
+    labels' frame by each link point's pose in its first map."""
+    from mapmgr.evaluation.replaydoors import evaluate_replay_doors
+    rep = evaluate_replay_doors(ws, log, labels)
+    assert rep.splits["hits"] >= 1 and rep.link_points
+    s = rep.link_point_summary
+    assert s["at_labelled_doors"] >= 1 and s["median_m"] <= 0.5, rep.link_points

@@ -11,9 +11,10 @@ space already mapped recognised as that map. Measured from the workspace's own r
 - **maps vs rooms**: for each map, the labelled spaces the robot was in while it mapped it
   (time shares, from the labelled crossings); a map is clean when one space has at least
   ``clean_share`` of its time. Spaces never given a clean map of their own are listed;
-- **link points**: each link point's global position put in the labels' frame (the log's own
-  laser poses: map 0's origin is the laser pose at map 0's first scan) and its distance to the
-  nearest labelled door line (jamb segment);
+- **link points**: each link point in the labels' frame (the log's own laser poses: a map's
+  origin is the laser pose at its first scan), by its pose in its first map and by its global
+  pose, and its distance to the line (jamb segment) of the door its passage matched (else the
+  nearest door);
 - **revisits**: clear crossings into a space entered before; recognised when the replay's next
   map decision after the crossing is a return into a known map (``PlaceRecognised``), missed
   when it is a new map, not split when the replay saw no door there.
@@ -41,12 +42,14 @@ class ReplayDoorReport:
     splits: dict = field(default_factory=dict)  # hits, false_splits, missed_splits, precision, recall
     maps: list[dict] = field(default_factory=list)  # map_id, main space, share, clean
     spaces_without_map: list[str] = field(default_factory=list)
-    link_points: list[dict] = field(default_factory=list)  # lp_id, nearest door, distance_m
+    link_points: list[dict] = field(default_factory=list)  # lp_id, door, distance_m (local), global
+    link_point_summary: dict = field(default_factory=dict)
     revisits: dict = field(default_factory=dict)  # recognised, missed, not_split, total
 
     def to_dict(self) -> dict:
         return {"splits": self.splits, "maps": self.maps, "spaces_without_map": self.spaces_without_map,
-                "link_points": self.link_points, "revisits": self.revisits}
+                "link_points": self.link_points, "link_point_summary": self.link_point_summary,
+                "revisits": self.revisits}
 
 
 def _space_timeline(labels: DoorLabels) -> list[tuple[float, str]]:
@@ -90,7 +93,8 @@ def evaluate_replay_doors(workspace: str | Path, log: str | Path, labels_path: s
                   "missed_at": [(c.door, round(c.t_s, 2)) for c in score.missed]}
     timeline = _space_timeline(labels)
     rep.maps, rep.spaces_without_map = _maps_vs_spaces(events, timeline, clean_share, sample_s)
-    rep.link_points = _link_points(lps, maps, labels, Path(log), pose_topic)
+    rep.link_points = _link_points(lps, maps, labels, events, Path(log), pose_topic, tol_s)
+    rep.link_point_summary = link_point_summary(rep.link_points)
     rep.revisits = _revisits(events, labels, tol_s)
     return rep
 
@@ -137,23 +141,56 @@ def _map_spans_from_state(events) -> list[tuple[int, float, float]]:
     return spans
 
 
-def _link_points(lps, maps, labels: DoorLabels, log: Path, pose_topic: str) -> list[dict]:
+def _link_points(lps, maps, labels: DoorLabels, events, log: Path, pose_topic: str, tol_s: float) -> list[dict]:
+    """Each link point in the labels' frame, twice: by its pose in its first map (that map's
+    origin is the laser pose at its first scan: the local error of SLAM and dead reckoning)
+    and by its global pose (through the chain of link points to map 0: the global error). Its
+    door is the labelled crossing its door passage matched (within ``tol_s``), if any."""
     if not lps or not maps:
         return []
     ts, poses = _laser_poses(log, pose_topic)
-    t0 = maps[0].created_log_time_ns
-    T_lab_map0 = poses[int(np.argmin(np.abs(ts - t0)))]
+
+    def lab_pose_at(t_ns: int) -> np.ndarray:
+        return poses[int(np.argmin(np.abs(ts - t_ns)))]
+
+    origin = {m.map_id: lab_pose_at(m.created_log_time_ns) for m in maps}
+    passages = [e.payload["crossing_time_ns"] for e in events if e.kind == "DoorPassed"]
+    clear = labels.clear()
     out = []
     for lp in lps:
-        if lp.global_pose is None:
-            continue
-        p = se2_compose(T_lab_map0, lp.global_pose.mean)[:2]
-        d = {k: float(point_segment_distance(p, np.array(w.jambs_m[0]), np.array(w.jambs_m[1])))
-             for k, w in labels.doorways.items()}
-        door = min(d, key=d.get)
-        out.append({"lp_id": lp.lp_id, "maps": [lp.map_a, lp.map_b], "xy": [round(float(v), 3) for v in p],
-                    "door": door, "distance_m": round(d[door], 3), "ambiguous_door": labels.doorways[door].ambiguous})
+        local = se2_compose(origin[lp.map_a], lp.pose_a.mean)[:2]
+        before = [t for t in passages if t <= lp.created_log_time_ns]
+        t_pass = before[-1] * NS if before else None
+        match = (min(clear, key=lambda c: abs(c.t_s - t_pass)) if t_pass is not None and clear else None)
+        if match is not None and abs(match.t_s - t_pass) > tol_s:
+            match = None
+        row = {"lp_id": lp.lp_id, "maps": [lp.map_a, lp.map_b], "xy": [round(float(v), 3) for v in local],
+               "at_labelled_door": None if match is None else match.door}
+        row["door"], row["distance_m"] = _nearest_door(local, labels, match)
+        if lp.global_pose is not None:
+            g = se2_compose(origin[maps[0].map_id], lp.global_pose.mean)[:2]
+            row["global_distance_m"] = _nearest_door(g, labels, match)[1]
+        out.append(row)
     return out
+
+
+def _nearest_door(p: np.ndarray, labels: DoorLabels, match) -> tuple[str, float]:
+    """The matched crossing's door and the distance to its line; without a match the nearest door."""
+    d = {k: float(point_segment_distance(p, np.array(w.jambs_m[0]), np.array(w.jambs_m[1])))
+         for k, w in labels.doorways.items()}
+    door = match.door if match is not None else min(d, key=d.get)
+    return door, round(d[door], 3)
+
+
+def link_point_summary(rows: list[dict]) -> dict:
+    """Distances of the link points made at labelled doors (median, max, share within 0.5 m)."""
+    at = [r["distance_m"] for r in rows if r["at_labelled_door"] is not None]
+    g = [r["global_distance_m"] for r in rows if r["at_labelled_door"] is not None and "global_distance_m" in r]
+    if not at:
+        return {"at_labelled_doors": 0}
+    return {"at_labelled_doors": len(at), "of": len(rows), "median_m": round(float(np.median(at)), 3),
+            "max_m": round(float(np.max(at)), 3), "within_0_5_m": sum(d <= 0.5 for d in at),
+            "global_median_m": round(float(np.median(g)), 3) if g else None}
 
 
 def _revisits(events, labels: DoorLabels, tol_s: float) -> dict:
