@@ -6,13 +6,13 @@ import hashlib
 import sqlite3
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from mapmgr import config as mmconfig
 from mapmgr.config import load_config
 from mapmgr.replay import ReplayInputError, ReplayOptions, TopicChoice, replay
 from mapmgr.store import OverwriteError, SchemaError, Workspace, WorkspaceLockedError
-from readers.core.errors import TopicError
 
 def filtered_log(src: Path, out: Path, drop: tuple[str, ...]) -> Path:
     from exporters.logwriter import write_log
@@ -70,23 +70,30 @@ def test_result_summary_and_stage_times(tmp_path, small_log):
     assert Path(r.outputs["map_1_db"]).is_file()
 
 
-def test_missing_camera_is_refused_before_any_work(tmp_path, small_log):
+def test_without_cameras_places_are_checked_by_the_laser_and_the_plan_says_so(tmp_path, small_log):
     no_cam = filtered_log(small_log, tmp_path / "nocam.mcap", ("/front_camera/image_raw/compressed",
                                                          "/rear_camera/image_raw/compressed"))
-    with pytest.raises(ReplayInputError, match="front camera.*--front-camera-topic"):
-        replay([no_cam], tmp_path / "ws")
-    assert not (tmp_path / "ws").exists()
+    plans = []
+    r = replay([no_cam], tmp_path / "ws", on_plan=plans.append)
+    (plan,) = plans  # one summary, before any work
+    front = next(ln for ln in plan.lines if ln.sensor == "front camera")
+    assert front.topic is None and "laser" in front.use
+    assert [m["profile"] for m in r.maps] == ["indoor", "outdoor"] and r.link_points == 1
+    assert r.sensors["sensors"][3]["topic"] is None
 
 
-def test_missing_cloud_with_record_imgs_and_pc_names_the_option(tmp_path, small_log):
+def test_without_a_point_cloud_the_scan_is_the_candidates_cloud(tmp_path, small_log):
     no_cloud = filtered_log(small_log, tmp_path / "nocloud.mcap", ("/velodyne_points",))
-    with pytest.raises(ReplayInputError, match="record_imgs_and_pc.*--cloud-topic"):
-        replay([no_cloud], tmp_path / "ws")
-    assert not (tmp_path / "ws").exists()
+    r = replay([no_cloud], tmp_path / "ws")
+    assert [m["profile"] for m in r.maps] == ["indoor", "outdoor"]
+    with Workspace.open(tmp_path / "ws", writable=False) as ws:
+        (cand,) = ws.candidates()
+        xyz = ws.point_cloud("candidate", cand.cand_id)
+    assert xyz is not None and len(xyz) > 100 and np.all(xyz[:, 2] == 0.0)  # the laser's 2D view
 
 
 def test_explicit_topic_that_is_not_in_the_log_is_named(tmp_path, small_log):
-    with pytest.raises(TopicError, match="'/nope'.*--scan-topic"):
+    with pytest.raises(ReplayInputError, match="'/nope'.*--scan-topic"):
         replay([small_log], tmp_path / "ws", options=ReplayOptions(topics=TopicChoice(scan="/nope")))
     assert not (tmp_path / "ws").exists()
 

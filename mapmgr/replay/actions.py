@@ -179,13 +179,14 @@ class Actions:
         cand = Candidate(c_id, here.map_id, pc.PoseCov(here.T_map_base, self.mapping.local_cov()), step.log_time_ns)
         self.topo.add_candidate(cand)
         tx.add_candidate(cand, self._global_or_none(lambda: self.topo.candidate_global(c_id)))
-        if self.recognition.by_laser:  # the place's laser view: the scan and local submap
+        laser_view = self.recognition.by_laser or self.recent.cloud is None  # no cloud: the scan is the cloud
+        if laser_view:  # the place's laser view: the scan and local submap
             self._store_laser_view(tx, "candidate", c_id, here, step.log_time_ns)
         if self.mm.record_imgs_and_pc:
             front, rear = self.recent.front, self.recent.rear
             self._store_images(tx, "candidate", c_id, front[-1] if front else None, rear[-1] if rear else None)
             cloud = self.recent.cloud
-            if cloud is not None and not self.recognition.by_laser:
+            if cloud is not None and not laser_view:
                 xyz = np.asarray(cloud.xyz_m)
                 tx.add_point_cloud("candidate", c_id, xyz, cloud.stamp_ns)
                 self.memory.keep_cloud(place_key("candidate", c_id), xyz)

@@ -167,10 +167,12 @@ class PlaceRecognition:
         return []
 
     def _resolve(self, d: PlaceDecision, t_ns: int) -> list[Event]:
-        """A recognised candidate waits for ICP (fed the clouds kept since the check began); a
-        recognised link point is checked by the laser at once (refused: decided anew without
-        it); anything else is answered."""
-        if d.stored_id is not None and parse_place_key(d.stored_id)[0] == "link_point":
+        """A recognised candidate with a point cloud waits for ICP (fed the clouds kept since the
+        check began); a recognised link point, or a candidate without a cloud (the scan is its
+        cloud), is checked by the laser at once (refused: decided anew without it; no laser view
+        stored: answered as the images say)."""
+        if d.stored_id is not None and (parse_place_key(d.stored_id)[0] == "link_point"
+                                        or not self._needs_icp(d.stored_id)):
             m = self._laser_check(d.stored_id, t_ns, self._decided.started_ns)
             if m is not None and m.score < self.rc.laser_place_thr:
                 self._decided.excluded.add(d.stored_id)
