@@ -25,7 +25,7 @@ import numpy as np
 from mapmgr.slam.likelihood import LikelihoodField
 from mapmgr.slam.scan_matcher import SearchLevels, correlative_search
 from mapmgr.slam.scan_points import voxel_downsample
-from readers.core.geometry import se2_between, se2_compose, se2_inverse, se2_transform_points
+from readers.core.geometry import se2_between, se2_compose, se2_transform_points
 from readers.core.scan import hits_xy
 from readers.records import LaserScan
 
@@ -146,7 +146,3 @@ def laser_match(current: np.ndarray, stored: np.ndarray, guess: np.ndarray, wind
     ok = dist < inlier_m
     rmse = float(np.sqrt(np.mean(dist[ok] ** 2))) if ok.any() else float("inf")
     return LaserMatch(pose, float(ok.mean()), float(corr), rmse)
-
-
-def inverse_rel(rel: np.ndarray) -> np.ndarray:
-    return se2_inverse(rel)

@@ -29,7 +29,7 @@ from mapmgr.config import EffectiveConfig
 from mapmgr.replay.errors import ReplayInputError
 from readers.core.errors import TopicError
 from readers.open import choose_topic
-from readers.records import DepthImage, Image, LaserScan, Odometry, PointCloud, Pose2D, Transform
+from readers.records import DepthImage, Image, LaserScan, Odometry, PointCloud, Pose2D
 
 DEPTH_CRITERIA = ("psnr", "ssim")
 ODOMETRY_SOURCES = ("auto", "odometry", "pose2d", "tf", "none")
