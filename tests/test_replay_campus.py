@@ -38,3 +38,17 @@ def test_sample_log_replay_meets_the_truth_targets(tmp_path, name):
     assert rep.lp_error_max_m <= 0.3, rep.link_points
     # the tracker's covariance is consistent
     assert rep.tracker_samples > 50 and rep.tracker_inside_3sigma >= 0.95
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["campus", "corridor"])
+def test_every_link_point_lies_on_its_doors_line(tmp_path, name):
+    """A link point is the robot's pose at the door crossing (in both maps): measured against the
+    simulator's truth (``tests/support/doorline.py``), every one within 0.5 m of its door's line."""
+    from tests.support.doorline import link_point_door_distances
+    log = SAMPLES / f"{name}.mcap"
+    replay([log], tmp_path / "ws")
+    rows = link_point_door_distances(tmp_path / "ws", log, log.with_name(f"{name}.truth.json"))
+    truth = json.loads(log.with_name(f"{name}.truth.json").read_text())
+    assert sorted(d for _, d, _ in rows) == sorted({c["door"] for c in truth["door_crossings"]})
+    assert max(dist for _, _, dist in rows) <= 0.5, rows
