@@ -114,6 +114,6 @@ def test_replay_command_prints_the_summary(small_log, tmp_path):
     assert "link points:     1" in text and "loop closures:   0" in text and "configuration:   map 1 outdoor" in text
     assert str(tmp_path / "w" / "map_1.db") in text
     js = run(replay_cmd, [small_log, "-w", tmp_path / "w", "--no-progress", "--json", "--force"])
-    assert json.loads(js.output)["link_points"] == 1
+    assert json.loads(js.stdout)["link_points"] == 1  # the sensor summary went to stderr
     again = run(replay_cmd, [small_log, "-w", tmp_path / "w", "--no-progress"])
     assert again.exit_code != 0 and "--force" in str(again.exception)
