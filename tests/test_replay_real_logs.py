@@ -60,8 +60,10 @@ def test_automated_replay_runs_on_every_real_laser_log(shared_data, tmp_path, na
     assert p.returncode == 0, p.stderr[-2000:]
     assert p.stderr.lstrip().startswith("sensors:")  # the one summary, before any work
     r = json.loads(p.stdout)
-    # a map needs the configuration choice's window (settle_s + its scans): embag's 0.4 s of scans is too short
-    assert r["mode"] == "automated" and (len(r["maps"]) >= 1 or r["log_duration_s"] < 2.0), r
+    # a map needs the configuration choice's window (settle_s + its scans): embag's 5 scans are too few
+    with open_log([str(shared_data / name)]) as log:
+        n_scans = max(t.count for t in log.topics() if t.record_type == "LaserScan")
+    assert r["mode"] == "automated" and (len(r["maps"]) >= 1 or n_scans < 20), r
     assert r["sensors"]["sensors"][0]["topic"] is not None  # the laser
     labels = (shared_data / name).with_name(Path(name).name.replace("-corrected.log.gz", ".doors.yaml"))
     if name.endswith("-corrected.log.gz") and labels.exists():  # FR079: against its labelled doors
