@@ -14,7 +14,12 @@ A LaserScan's way through the files, from the log to the workspace:
 4. at the next door KILL_SLAM (``actions.py``) writes the map's record to ``map_<id>.db``.
 
 Front images and point clouds take the same road to ``recognition.py`` (with ``places.py``):
-after a door, is the place known (image comparison, then ICP for a candidate)?
+after a door, is the place known (image comparison, then ICP for a candidate and the laser's
+check for a link point)? Without a camera the laser decides (``laserplaces.py``: the scan and
+local submap against the ones stored with the place). ``topics.py`` decides the sensors before
+any work (the one summary; what replaces a missing one), ``odometry.py`` turns Pose2D or /tf
+into Odometry; ``decisions.py`` lists a workspace's decisions (``mapmgr events``) and
+``template.py`` writes a manual commands file from detected doors.
 ``options.py``, ``errors.py``, ``result.py``: what the caller asks, how it is refused, what it
 gets back; ``sensors.py`` and ``timing.py``: the recent images kept, the time per stage.
 """

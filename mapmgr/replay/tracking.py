@@ -5,8 +5,8 @@ of link points to the world has no global pose). While the state machine is Mapp
 sample per ``global_pose_period_s`` of log time composes the robot's pose in the current map
 (with its local covariance) onto the map's global pose; the record loop stores each sample as
 a ``GlobalPoseUpdated`` event. CHECK_PLACE asks it for the places inside its search radius.
-The search-radius floor is widened by ``link_point_margin_m``: a door's link point lies where
-the next map starts, up to that far past the door line.
+The search-radius floor can be widened by ``link_point_margin_m`` (default 0: link points lie at
+the door crossing, so the floor is the tracker's own ``search_radius_min_m``, 2 m).
 """
 from __future__ import annotations
 
