@@ -130,9 +130,20 @@ class ReplayConfig:
     icp_wait_s: float = ranged(8.0, ge=0.0)  # ... or after this long
     icp_ground_clearance_m: float = ranged(0.2, ge=0.0)  # ground returns (up to this above the floor) are left out of
     # the ICP: the lidar's ground rings move with the robot and pull the fit (needs the lidar's mount)
-    link_point_margin_m: float = ranged(3.0, ge=0.0)  # added to the tracker's search-radius floor: a door's link point
-    # lies where the next map starts, up to this far past the door line (the config choice takes ~3 s)
+    link_point_margin_m: float = ranged(0.0, ge=0.0)  # added to the tracker's search-radius floor (link points
+    # sit at the door crossing now; a margin was needed when they lay where the next map started, ~3 s later)
     slam_scan_period_s: float = ranged(0.2, ge=0.0)  # scans closer than this to the last one fed are not mapped
+    # places checked by the laser (no front camera; and every link point recognised by images):
+    laser_place_thr: float = ranged(0.72, gt=0.0, le=1.0)  # fraction of the current points within
+    # laser_place_inlier_m of the place's stored scan + submap after ICP, at least: recognised
+    laser_place_inlier_m: float = ranged(0.15, gt=0.0)
+    laser_place_window_m: float = ranged(2.0, gt=0.0)  # correlative search half width around the tracker's guess
+    laser_place_window_yaw_deg: float = ranged(25.0, gt=0.0, le=180.0)
+    laser_place_delay_s: float = ranged(1.0, ge=0.0)  # after the crossing: the robot sees the space it entered
+    candidate_separation_m: float = ranged(1.0, ge=0.0)  # a candidate this close to an open one of the same map
+    # is the same door seen again (at full sensor rates the detector fires at every approach): not stored
+    place_check: Literal["auto", "laser"] = "auto"  # auto: images when there is a front camera, else
+    # the laser; laser: the laser even with cameras
 
 
 def sections() -> dict[str, Any]:

@@ -15,7 +15,8 @@ from mapmgr.events import PlaceNotRecognised, PlaceRecognised
 from mapmgr.perception.detectlog import pick_sources
 from mapmgr.perception.icp import IcpConfig
 from mapmgr.perception.feature_matcher import FeatureMatchingConfig
-from mapmgr.replay import ReplayInputError, ReplayOptions, select_topics
+from mapmgr.replay import ReplayInputError, ReplayOptions, TopicChoice, select_topics
+from mapmgr.replay.topics import OdometrySource
 from mapmgr.replay.journal import Journal, Run, SkippedTx
 from mapmgr.replay.mapping import Mapping, PoseAt
 from mapmgr.replay.places import PlaceMemory
@@ -85,13 +86,48 @@ def test_select_topics_picks_the_rear_camera_apart_from_the_front_one_and_depth_
                  ("/ground_truth/odom", "Odometry"), ("/front_camera/image", "Image"),
                  ("/back_camera/image", "Image"), ("/depth/image", "DepthImage"), ("/tf_static", "Transform"))
     t = select_topics(log, load_config(), "automated")
-    assert (t.scan, t.cloud, t.odom, t.front, t.rear, t.tf_static) == (
-        "/scan", "/velodyne_points", "/odom", "/front_camera/image", "/back_camera/image", "/tf_static")
+    assert (t.scan, t.cloud, t.odometry, t.front, t.rear, t.tf_static) == (
+        "/scan", "/velodyne_points", OdometrySource("odometry", "/odom"), "/front_camera/image",
+        "/back_camera/image", "/tf_static")
     assert t.depth is None  # config_criterion range measures no depth image
     assert select_topics(log, load_config(values={"config_criterion": "ssim"}), "automated").depth == "/depth/image"
     no_odom = log_of(*[(i.name, i.record_type) for i in log.topics() if i.record_type != "Odometry"])
-    with pytest.raises(ReplayInputError, match="no odometry topic.*--odom-topic"):
-        select_topics(no_odom, load_config(), "automated")
+    assert select_topics(no_odom, load_config(), "automated").odometry == OdometrySource("none")
+
+
+def test_odometry_comes_from_odometry_then_the_logs_poses_then_tf_then_none():
+    carmen = log_of(("/carmen/FLASER", "LaserScan"), ("/carmen/FLASER/laser_pose", "Pose2D"),
+                    ("/carmen/FLASER/robot_pose", "Pose2D"))
+    assert select_topics(carmen, load_config(), "automated").odometry == OdometrySource(
+        "pose2d", "/carmen/FLASER/robot_pose")
+    with_odom = log_of(*[(i.name, i.record_type) for i in carmen.topics()], ("/carmen/ODOM", "Odometry"))
+    assert select_topics(with_odom, load_config(), "automated").odometry.kind == "pose2d"  # the scans' clock
+    assert select_topics(with_odom, load_config(), "automated",
+                         TopicChoice(odom_source="odometry")).odometry == OdometrySource("odometry", "/carmen/ODOM")
+    tf = log_of(("/scan", "LaserScan"), ("/tf", "Transform"))
+    assert select_topics(tf, load_config(), "automated").odometry == OdometrySource("tf", "/tf")
+    bare = select_topics(log_of(("/scan", "LaserScan")), load_config(), "automated")
+    assert bare.odometry.scan_only and bare.places_by_laser
+    lines = {ln.sensor: ln for ln in bare.plan.lines}
+    assert lines["odometry"].topic is None and "scan-only" in lines["odometry"].use
+    assert lines["front camera"].topic is None and "laser" in lines["front camera"].use
+    assert "scan-only" in bare.plan.render()
+
+
+def test_every_unmet_requirement_is_named_in_one_message():
+    log = log_of(("/odom", "Odometry"), ("/a/image", "Image"), ("/b/image", "Image"), ("/c/image", "Image"))
+    with pytest.raises(ReplayInputError) as e:
+        select_topics(log, load_config(), "automated", TopicChoice(depth="/nope"))
+    msg = str(e.value)
+    assert "no LaserScan or PointCloud" in msg and "/nope" in msg and "--front-camera-topic" in msg
+    assert "--rear-camera-topic" in msg and msg.count("\n  - ") == 4
+
+
+def test_without_depth_images_the_criterion_falls_back_to_range_and_says_so():
+    log = log_of(("/scan", "LaserScan"), ("/odom", "Odometry"))
+    t = select_topics(log, load_config(values={"config_criterion": "psnr"}), "automated")
+    assert t.plan.criterion == "range" and "depth" in t.plan.criterion_fallback
+    assert "configuration criterion: range" in t.plan.render()
 
 
 def test_the_door_detector_reads_its_topics_by_the_same_rule():
@@ -248,3 +284,105 @@ def test_a_candidate_whose_cloud_disagrees_is_refused_and_the_check_answers_not_
 def test_other_images_are_not_recognised(stage):
     (ev,) = feed_images(stage, texture(2))
     assert isinstance(ev, PlaceNotRecognised)
+
+
+def test_a_candidate_at_an_open_candidates_door_is_the_same_door_and_is_not_stored_again(tmp_path):
+    from mapmgr.events import CandidateTriggered
+    from mapmgr.statemachine import State, Step
+    cfg = load_config()
+    with Workspace.create(tmp_path / "ws") as ws:
+        times = StageTimes()
+        journal = Journal(ws, Run("log", "automated", "", None), [], None, times)
+        topics = select_topics(log_of(("/scan", "LaserScan"), ("/odom", "Odometry")), cfg, "automated")
+        _, actions = build(ws, cfg, topics, ReplayOptions(), journal, times)
+        actions.topo.add_map(MapNode(0, "indoor", T0))
+
+        def trigger_at(x_m: float, t_ns: int) -> None:
+            actions.mapping.left = PoseAt(0, np.array([x_m, 2.0, 0.0]), t_ns)
+            step = Step(t_ns, CandidateTriggered(t_ns, 1.2, 0.0), State.MAPPING, State.MAPPING,
+                        (Action.STORE_CANDIDATE,))
+            actions.do(Action.STORE_CANDIDATE, step, SkippedTx(), None)
+
+        trigger_at(1.0, T0)
+        trigger_at(1.0 + 0.6, T0 + S)  # the same door approached again: 0.6 m < candidate_separation_m
+        assert len(actions.topo.candidates) == 1
+        trigger_at(1.0 + 2.5, T0 + 2 * S)  # another door
+        assert len(actions.topo.candidates) == 2
+
+
+# --- the laser's check: a link point recognised by images, and places without a camera -------------
+def laser_stage(tmp_path, *, by_laser: bool, room) -> PlaceRecognition:
+    """Link point 0 (map 0 -> map 1, at (2, 0, 0) in map 0) stored with the laser view of an L-shaped
+    room seen from it; the robot stands in map 0 at (1.4, 1.2, 0.1) having seen ``room``."""
+    from tests.support.eapd_world import cast_scan, l_room_walls
+    ws = Workspace.create(tmp_path / "ws")
+    topo = two_maps_and_a_door()
+    mapping = Mapping(np.eye(3) * 0.01, "initial", 0.2, StageTimes())
+    robot = np.array([1.4, 1.2, 0.1])
+    mapping.left = PoseAt(0, robot, T0)
+    memory = PlaceMemory(ws, FeatureMatchingConfig())
+    memory.keep_image("link_point:0", "front", texture(1))
+    rec = PlaceRecognition(topo, mapping, memory, load_config().sections["replay"], FeatureMatchingConfig(),
+                           IcpConfig(), None if by_laser else "/front", StageTimes())
+    walls_lp = l_room_walls() - [2.0, 1.5]  # the room drawn around the link point at (1, 1) of map 0
+    lp_pose = topo.link_points[0].pose_in(0).mean
+    from mapmgr.replay.laserplaces import LocalCloud
+    lc = LocalCloud()
+    lc.add(0, lp_pose, cast_scan(walls_lp, lp_pose), np.zeros(3))
+    memory.keep_laser_cloud("link_point:0", lc.around(0, lp_pose))
+    rec.update(cast_scan(room, robot, stamp_ns=T0))  # the robot's local submap
+    rec.start([SearchHit("link_point", 0, 0, 0.5)], current_map=0, started_ns=T0)
+    return rec, walls_lp, ws
+
+
+@pytest.mark.parametrize("same_room", [True, False])
+def test_a_link_point_recognised_by_images_is_checked_by_the_laser(tmp_path, same_room):
+    from tests.support.eapd_world import box_walls, l_room_walls
+    room = (l_room_walls() - [2.0, 1.5]) if same_room else box_walls(-3, -3, 4, 5)
+    rec, _, ws = laser_stage(tmp_path, by_laser=False, room=room)
+    out = feed_images(rec, texture(1))  # the images match in both cases
+    ws.close()
+    (ev,) = out
+    if same_room:
+        assert isinstance(ev, PlaceRecognised) and ev.stored_id == "link_point:0"
+        # the robot at (1.4, 1.2, 0.1) seen from the link point at (2, 0, 0): (-0.6, 1.2, 0.1)
+        np.testing.assert_allclose(rec.recognised.rel_base, [-0.6, 1.2, 0.1], atol=0.05)
+    else:  # the laser refuses what the images accepted: nothing else to compare, a new map
+        assert isinstance(ev, PlaceNotRecognised) and rec.recognised is None
+
+
+def test_without_a_camera_the_laser_decides_after_the_delay(tmp_path):
+    from tests.support.eapd_world import cast_scan, l_room_walls
+    rec, walls_lp, ws = laser_stage(tmp_path, by_laser=True, room=l_room_walls() - [2.0, 1.5])
+    delay = int(rec.rc.laser_place_delay_s * 1e9)
+    assert rec.update(cast_scan(walls_lp, (1.4, 1.2, 0.1), stamp_ns=T0 + delay // 2)) == []
+    (ev,) = rec.update(cast_scan(walls_lp, (1.4, 1.2, 0.1), stamp_ns=T0 + delay))
+    ws.close()
+    assert isinstance(ev, PlaceRecognised) and ev.threshold == rec.rc.laser_place_thr
+    assert ev.median_good_matches > 0.9
+
+
+@pytest.mark.parametrize("cand_x_m, loops", [(2.3, 0), (8.0, 1)])
+def test_a_promotion_is_a_loop_closure_only_through_another_door(tmp_path, cand_x_m, loops):
+    """Maps 0 and 1 joined by link point 0 at (2, 0) of map 0. A candidate of map 0 recognised from
+    map 1 at that same door is the same passage again; one at another door closes a loop."""
+    from mapmgr.statemachine import State, Step
+    cfg = load_config()
+    with Workspace.create(tmp_path / "ws") as ws:
+        times = StageTimes()
+        journal = Journal(ws, Run("log", "automated", "", None), [], None, times)
+        topics = select_topics(log_of(("/scan", "LaserScan"), ("/odom", "Odometry")), cfg, "automated")
+        _, actions = build(ws, cfg, topics, ReplayOptions(), journal, times)
+        topo = actions.topo
+        topo.add_map(MapNode(0))
+        topo.add_map(MapNode(1))
+        cov = np.eye(3) * 0.01
+        topo.add_link_point(LinkPoint(0, 0, pc.PoseCov([2.0, 0.0, 0.0], cov), 1, pc.PoseCov([0.0, 0.0, 0.0], cov)))
+        topo.add_candidate(Candidate(0, 0, pc.PoseCov([cand_x_m, 0.0, 0.0], cov)))
+        actions.ids.link_point = 1
+        actions.recognition.recognised = Recognition("candidate:0", "rear", PoseAt(1, np.array([5.0, 5.0, 0.0]), T0),
+                                                     rel_base=np.zeros(3), candidate_map=0)
+        ev = PlaceRecognised(T0, "candidate:0", 50.0, 15.0)
+        step = Step(T0, ev, State.KILL_MAPPING, State.MAPPING, (Action.PROMOTE_CANDIDATE,))
+        actions.do(Action.PROMOTE_CANDIDATE, step, SkippedTx(), None)
+        assert 1 in topo.link_points and actions.tally.loop_closures == loops
