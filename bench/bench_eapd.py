@@ -28,7 +28,8 @@ from eapd.config import ExploreConfig, MapConfig  # noqa: E402
 from eapd.grid import iou, rasterize_region  # noqa: E402
 from eapd.polymap import PolygonMap  # noqa: E402
 from eapd.polygons import count_self_intersections  # noqa: E402
-from eapd.visgraph import VisibilityGraph  # noqa: E402
+from eapd.planning import VisibilityPlanner  # noqa: E402
+from eapd.planning_reference import VisibilityGraph  # noqa: E402
 from exporters.geojson import to_binary, to_geojson  # noqa: E402
 from readers.carmen import CarmenReader  # noqa: E402
 from readers.core.grid import GridGeometry, OccupancyGrid  # noqa: E402
@@ -146,27 +147,45 @@ def _merge_again(merge, scans, poses, k):
           f"last tenth {1e3 * first[-k:].mean():.2f} ms/scan; final assembly {t_final:.2f} s")
 
 
-def bench_plan(snap=None, poses=None):
+def bench_plan(snap=None, poses=None, n_queries=20):
+    """The fast planner against the reference (all-pairs) one on the final FR079 map: build
+    and query CPU time, their ratios, and whether the path lengths agree."""
     if snap is None:
         recs, scans, poses = load("FR079")
         b, _, _ = build_timed(recs)
         snap = b.map.snapshot()
-    print("\n== planning on the final FR079 map ==")
-    t = time.perf_counter()
+    print("\n== planning on the final FR079 map (CPU time) ==")
+    t = time.process_time()
     cs = snap.cspace()
-    print(f"C-space: {time.perf_counter() - t:.2f} s, {cs.n_vertices()} vertices, {len(cs.paths)} rings")
-    t = time.perf_counter()
-    vg = VisibilityGraph(cs)
-    print(f"visibility graph: {time.perf_counter() - t:.2f} s, {vg.graph.number_of_nodes()} nodes, "
-          f"{vg.graph.number_of_edges()} edges")
+    print(f"C-space: {time.process_time() - t:.2f} s, {cs.n_vertices()} vertices, {len(cs.paths)} rings")
+    t = time.process_time()
+    fast = VisibilityPlanner(cs)
+    t_fast = time.process_time() - t
+    t = time.process_time()
+    ref = VisibilityGraph(cs)
+    t_ref = time.process_time() - t
+    print(f"build: fast {t_fast:.3f} s ({fast.n_nodes} nodes, {fast.n_edges} edges), reference {t_ref:.2f} s "
+          f"({ref.graph.number_of_nodes()} nodes, {ref.graph.number_of_edges()} edges): ratio {t_ref / t_fast:.1f}x")
     xy = np.array([[p.x_m, p.y_m] for p in poses])
     inside = [i for i in range(0, len(xy), 10) if cs.contains_xy(*xy[i])]
-    a = inside[0]
-    bidx = max(inside, key=lambda i: np.hypot(*(xy[i] - xy[a])))
-    t = time.perf_counter()
-    path = vg.plan(xy[a], xy[bidx])
-    print(f"one query {np.round(xy[a], 2)} -> {np.round(xy[bidx], 2)}: {1e3 * (time.perf_counter() - t):.0f} ms, "
-          f"{len(path.points_m)} points, {path.length_m:.1f} m (straight line {np.hypot(*(xy[bidx] - xy[a])):.1f} m)")
+    rng = np.random.default_rng(0)
+    pairs = rng.choice(inside, size=(n_queries, 2))
+    q_fast, q_ref, worst = [], [], 0.0
+    for a, b in pairs:
+        t = time.process_time()
+        pf = fast.plan(xy[a], xy[b])
+        q_fast.append(time.process_time() - t)
+        t = time.process_time()
+        pr = ref.plan(xy[a], xy[b])
+        q_ref.append(time.process_time() - t)
+        worst = max(worst, abs(pf.length_m - pr.length_m))
+    t = time.process_time()
+    fast.distances_from(xy[inside[0]])
+    t_all = time.process_time() - t
+    print(f"{n_queries} queries between logged poses: fast median {1e3 * np.median(q_fast):.1f} ms "
+          f"(max {1e3 * max(q_fast):.1f}), reference median {1e3 * np.median(q_ref):.0f} ms: ratio "
+          f"{np.median(q_ref) / np.median(q_fast):.1f}x; largest length difference {worst:.2e} m; "
+          f"Dijkstra to every node {1e3 * t_all:.1f} ms")
 
 
 GAP_WORLD = """name: gap_world

@@ -20,10 +20,20 @@ import numpy as np
 from eapd.clipper import Region
 from eapd.config import ExploreConfig
 from eapd.errors import ExplorationFinished, PlanningError
-from eapd.frontiers import select_frontier
+from eapd.frontiers import rank_frontiers, summarise
+from eapd.planning import VisibilityPlanner
 from eapd.polymap import PolygonMap
-from eapd.visgraph import VisibilityGraph
 from readers.records import LaserScan
+
+
+@dataclass(frozen=True)
+class Plan:
+    points_m: np.ndarray  # float64[K,2], the robot's position first
+    look_at_xy: np.ndarray | None = None  # where to face on arrival (the frontier)
+
+
+_TURN_STEP_RAD = 0.6  # turning on the spot, per scan period
+_FACING_RAD = 0.3  # closer than this to the frontier's bearing counts as facing it
 
 
 class Strategy(Protocol):
@@ -31,7 +41,9 @@ class Strategy(Protocol):
 
     def integrate(self, scan: LaserScan, pose_xyyaw: np.ndarray) -> None: ...
 
-    def plan(self, robot_xy: np.ndarray, exclude_xy: list) -> np.ndarray: ...
+    def plan(self, robot_xy: np.ndarray, exclude_xy: list) -> Plan: ...
+
+    def dropped_frontiers(self) -> list[dict]: ...
 
     def covered_m2(self, truth: Region) -> float: ...
 
@@ -39,20 +51,33 @@ class Strategy(Protocol):
 
 
 class PolygonStrategy:
+    """EAPD: the polygon map, its C-space, the visibility planner and the frontier verdicts.
+    ``bounds`` is the area to explore (frontiers wholly outside it are "beyond the world")."""
+
     name = "eapd-polygon"
 
-    def __init__(self, cfg: ExploreConfig) -> None:
+    def __init__(self, cfg: ExploreConfig, bounds: Region | None = None) -> None:
         self.cfg = cfg
+        self.bounds = bounds
         self.map = PolygonMap(cfg.map)
+        self._verdicts: tuple = ()
 
     def integrate(self, scan, pose_xyyaw) -> None:
         self.map.add_scan(scan, pose_xyyaw)
 
-    def plan(self, robot_xy, exclude_xy) -> np.ndarray:
+    def plan(self, robot_xy, exclude_xy) -> Plan:
         snap = self.map.snapshot()
-        graph = VisibilityGraph(snap.cspace())
-        _, path = select_frontier(snap, robot_xy, self.cfg.planner, graph, exclude_xy)
-        return path.points_m
+        sel = rank_frontiers(snap, robot_xy, self.cfg.planner, VisibilityPlanner(snap.cspace()),
+                             exclude_xy, bounds=self.bounds)
+        self._verdicts = sel.verdicts
+        if sel.goal is None:
+            raise ExplorationFinished(f"no reachable frontier left ({summarise(sel.verdicts)})")
+        line = snap.frontier_lines_m[sel.goal.frontier_index]
+        near = line[np.argmin(np.hypot(*(line - sel.goal.goal_xy).T))]
+        return Plan(sel.path.points_m, near)
+
+    def dropped_frontiers(self) -> list[dict]:
+        return [v.to_dict() for v in self._verdicts if v.reason != "goal"]
 
     def covered_m2(self, truth: Region) -> float:
         return self.map.raw_free().intersection(truth).area_m2()
@@ -81,6 +106,7 @@ class ExploreResult:
     path_to_95_m: float | None = None
     time_to_95_s: float | None = None
     memory: dict = field(default_factory=dict)
+    dropped_frontiers: list = field(default_factory=list)  # at the end: each left frontier and why
 
 
 class _Run:
@@ -147,11 +173,11 @@ def run_exploration(strategy: Strategy, sensor: Callable, clearance: Callable, s
     failures_in_row = 0
     while run.t_s < cfg.max_time_s:
         try:
-            path = run.timed(strategy.plan, run.pose[:2].copy(), run.excluded)
+            plan = run.timed(strategy.plan, run.pose[:2].copy(), run.excluded)
             run.res.n_plans += 1
             failures_in_row = 0
-        except ExplorationFinished:
-            run.res.finished, run.res.stop_reason = True, "no frontier qualifies"
+        except ExplorationFinished as e:
+            run.res.finished, run.res.stop_reason = True, str(e)
             break
         except PlanningError as e:
             run.res.n_plan_failures += 1
@@ -162,7 +188,7 @@ def run_exploration(strategy: Strategy, sensor: Callable, clearance: Callable, s
             run.t_s += cfg.scan_period_s
             run.scan()
             continue
-        _follow(run, path)
+        _follow(run, plan)
         run.log_coverage()
     else:
         run.res.stop_reason = f"time limit {cfg.max_time_s} s"
@@ -170,6 +196,7 @@ def run_exploration(strategy: Strategy, sensor: Callable, clearance: Callable, s
     res.time_s, res.coverage = run.t_s, run.log_coverage()
     res.track_xyyaw = np.vstack(run.track)
     res.memory = strategy.memory_bytes()
+    res.dropped_frontiers = strategy.dropped_frontiers()
     return res
 
 
@@ -178,12 +205,16 @@ def cfg_max_failures(cfg: ExploreConfig) -> int:
     return cfg.max_plan_failures_in_row
 
 
-def _follow(run: _Run, path: np.ndarray) -> None:
-    """Drive along the path until its end or ``replan_period_s``; a blocked step blacklists
-    the goal (the simulated robot cannot fit)."""
+def _follow(run: _Run, plan: Plan) -> None:
+    """Drive along the path until its end or ``replan_period_s``, then face the frontier; a
+    blocked step blacklists the goal (the simulated robot cannot fit)."""
+    path = plan.points_m
     t_end = run.t_s + run.cfg.replan_period_s
     if float(np.hypot(*np.diff(path, axis=0).T).sum()) < 0.05:
-        # at the goal and its frontier is still there: looking from here does not clear it
+        if plan.look_at_xy is not None and _turn_to(run, plan.look_at_xy):
+            return  # it had not looked that way yet
+        # at the goal, facing its frontier, and the frontier is still there: looking from
+        # here does not clear it
         run.excluded.append(path[-1].copy())
         run.t_s += run.cfg.scan_period_s
         run.scan()
@@ -196,3 +227,21 @@ def _follow(run: _Run, path: np.ndarray) -> None:
                 return
             if run.t_s >= t_end:
                 return
+    if plan.look_at_xy is not None:
+        _turn_to(run, plan.look_at_xy)
+
+
+def _turn_to(run: _Run, xy: np.ndarray) -> bool:
+    """Turn on the spot to face xy, scanning at every step; False if already facing it."""
+    d = np.asarray(xy, dtype=float) - run.pose[:2]
+    target = float(np.arctan2(d[1], d[0]))
+    err = (target - run.pose[2] + np.pi) % (2 * np.pi) - np.pi
+    if abs(err) < _FACING_RAD:
+        return False
+    n = int(np.ceil(abs(err) / _TURN_STEP_RAD))
+    for k in range(1, n + 1):
+        run.pose = np.array([run.pose[0], run.pose[1], run.pose[2] + err / n])
+        run.t_s += run.cfg.scan_period_s
+        run.track.append(run.pose.copy())
+        run.scan()
+    return True

@@ -39,7 +39,7 @@ class StrategyRun:
                 "path_to_95pct_m": None if r.path_to_95_m is None else round(r.path_to_95_m, 2),
                 "time_s": round(r.time_s, 1), "compute_s": round(r.compute_s, 2),
                 "plans": r.n_plans, "blocked": r.n_blocked, "plan_failures": r.n_plan_failures,
-                "memory": r.memory}
+                "memory": r.memory, "dropped_frontiers": r.dropped_frontiers}
 
     def iter_records(self) -> Iterator[Record]:
         """The run as a replayable log: each scan after the robot's true pose at its stamp."""
@@ -78,8 +78,8 @@ def explore_world(world_path: str | Path, cfg: ExploreConfig | None = None, *, b
     ``on_start(strategy_name)`` is told when each strategy starts (a long run's progress)."""
     cfg = cfg or ExploreConfig()
     robot = SimRobot.load(world_path)
-    truth = robot.truth()
-    strategies = {"eapd": PolygonStrategy(cfg)}
+    truth = robot.truth(cfg.map.robot_radius)
+    strategies = {"eapd": PolygonStrategy(cfg, robot.bounds())}
     if baseline:
         strategies["grid"] = GridStrategy(cfg, robot.grid_geometry(cfg.grid_resolution_m))
     runs = []

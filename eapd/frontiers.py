@@ -9,21 +9,22 @@ frontier (the robot can get there and look) and a path leads to it. Strategies:
 * ``information_gain``: maximise ``gain * exp(-lambda * path_length)``, where ``gain`` is
   the area within ``map_laser_range`` of the goal not yet known as free space.
 
-No qualifying frontier raises ``ExplorationFinished``.
+``rank_frontiers`` gives the verdict on every frontier (a goal, or why it was dropped);
+``select_frontier`` raises ``ExplorationFinished`` when none qualifies.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Sequence
 
 import numpy as np
 
-from eapd.clipper import Region
+from eapd.clipper import Region, clip_polylines_outside
 from eapd.config import PlannerConfig
 from eapd.errors import ExplorationFinished, PlanningError, StartNotFreeError
-from eapd.polygons import polyline_length_m
-from eapd.polymap import MapSnapshot
-from eapd.visgraph import Path, VisibilityGraph
+from eapd.planning import Path, VisibilityPlanner
+from eapd.polygons import point_along, polyline_length_m
+from eapd.polymap import MapSnapshot, join_polylines
 
 _SAMPLE_STEP_M = 0.1
 _INWARD_M = 0.005  # goals sit this far inside the C-space boundary
@@ -122,39 +123,108 @@ def information_gain_m2(snapshot: MapSnapshot, goal_xy, n_rays: int = 90) -> flo
     return max(0.0, fan.area_m2() - fan.intersection(snapshot.free).area_m2())
 
 
-def select_frontier(snapshot: MapSnapshot, robot_xy, cfg: PlannerConfig | None = None,
-                    graph: VisibilityGraph | None = None,
-                    exclude_xy: Sequence = (), exclude_radius_m: float = 0.5) -> tuple[FrontierGoal, Path]:
-    """The next exploration goal and the path to it; ``ExplorationFinished`` if none qualifies.
+DROP_REASONS = ("too small", "unreachable in C-space", "beyond the world", "failed before")
 
-    Goals within ``exclude_radius_m`` of a point of ``exclude_xy`` (goals that failed before)
-    do not qualify.
+
+@dataclass(frozen=True)
+class FrontierVerdict:
+    """What became of one frontier at one planning step: a goal, or why it was dropped."""
+
+    midpoint_xy: np.ndarray
+    length_m: float
+    reason: str  # "goal" or one of DROP_REASONS
+
+    def to_dict(self) -> dict:
+        return {"x_m": round(float(self.midpoint_xy[0]), 2), "y_m": round(float(self.midpoint_xy[1]), 2),
+                "length_m": round(self.length_m, 2), "reason": self.reason}
+
+
+@dataclass(frozen=True)
+class Selection:
+    """The outcome of one planning step: the chosen goal and path (None when exploration is
+    finished) and the verdict on every frontier of the map, short ones included."""
+
+    goal: FrontierGoal | None
+    path: Path | None
+    verdicts: tuple[FrontierVerdict, ...]
+
+
+def rank_frontiers(snapshot: MapSnapshot, robot_xy, cfg: PlannerConfig | None = None,
+                   planner: VisibilityPlanner | None = None, exclude_xy: Sequence = (),
+                   exclude_radius_m: float = 0.5, bounds: Region | None = None) -> Selection:
+    """Score every frontier from the robot's position; the best qualifying one is the goal.
+
+    A frontier is dropped when it is shorter than ``min_frontier_length_m`` ("too small"),
+    lies wholly outside ``bounds`` (the area to explore; "beyond the world"), has its goal
+    within ``exclude_radius_m`` of a goal that failed before, or cannot be reached through the
+    robot's piece of the C-space ("unreachable in C-space").
     """
     cfg = cfg or PlannerConfig()
-    graph = graph or VisibilityGraph(snapshot.cspace())
-    start = _snap_start(graph, np.asarray(robot_xy, dtype=float), cfg.start_snap_m)
-    lengths, s = graph.distances_from(start)
-    piece = graph.component_of(start)
-    own = graph.cspace.components()[piece] if piece is not None else graph.cspace
+    planner = planner or VisibilityPlanner(snapshot.cspace())
+    start = _snap_start(planner, np.asarray(robot_xy, dtype=float), cfg.start_snap_m)
+    lengths, s = planner.distances_from(start)
+    piece = planner.component_of(start)
+    own = planner.cspace.components()[piece] if piece is not None else planner.cspace
     reachable = _optimistic_piece(snapshot, start)
-    scored = []
+    goals = {g.frontier_index: g for g in frontier_goals(snapshot, cfg, own)}
     bad = np.asarray(exclude_xy, dtype=float).reshape(-1, 2)
-    for g in frontier_goals(snapshot, cfg, own):
-        if len(bad) and np.hypot(*(bad - g.goal_xy).T).min() < exclude_radius_m:
-            continue
-        if not _touches(reachable, snapshot.frontier_lines_m[g.frontier_index]):
-            continue  # behind a gap narrower than 2 * robot_radius: the robot cannot fit
-        L = graph.path_length_to(lengths, s, g.goal_xy)
-        if not np.isfinite(L):
-            continue  # unreachable: another piece of the C-space
-        gain = information_gain_m2(snapshot, g.goal_xy) if cfg.strategy == "information_gain" else 0.0
-        util = gain * np.exp(-cfg.information_gain_lambda * L) if cfg.strategy == "information_gain" else -L
-        scored.append(FrontierGoal(g.frontier_index, g.goal_xy, g.frontier_length_m, g.reach_m, L, gain, util))
+    verdicts = [FrontierVerdict(_midpoint(l), polyline_length_m(l), "too small")
+                for l in short_frontier_lines(snapshot)]
+    scored = []
+    for i, line in enumerate(snapshot.frontier_lines_m):
+        reason, g = _judge(snapshot, planner, line, goals.get(i), reachable, lengths, s, bad,
+                           exclude_radius_m, bounds)
+        verdicts.append(FrontierVerdict(_midpoint(line), polyline_length_m(line), reason))
+        if reason == "goal":
+            gain = information_gain_m2(snapshot, g.goal_xy) if cfg.strategy == "information_gain" else 0.0
+            util = (gain * np.exp(-cfg.information_gain_lambda * g.path_length_m)
+                    if cfg.strategy == "information_gain" else -g.path_length_m)
+            scored.append(replace(g, gain_m2=gain, utility=util))
     if not scored:
-        raise ExplorationFinished(f"exploration finished: none of {len(snapshot.frontier_lines_m)} "
-                                  "frontiers is large enough and reachable in the C-space")
+        return Selection(None, None, tuple(verdicts))
     best = max(scored, key=lambda g: g.utility)
-    return best, graph.plan(start, best.goal_xy)
+    return Selection(best, planner.plan(start, best.goal_xy), tuple(verdicts))
+
+
+def _judge(snapshot, planner, line, goal, reachable, lengths, start, bad, exclude_radius_m, bounds):
+    """(reason, goal with its path length) for one frontier long enough to be a goal."""
+    if bounds is not None and not _touches(bounds, line, 0.0):
+        return "beyond the world", None
+    if goal is None or not _touches(reachable, line):
+        return "unreachable in C-space", None  # no C-space point near it, or behind a narrow gap
+    if len(bad) and np.hypot(*(bad - goal.goal_xy).T).min() < exclude_radius_m:
+        return "failed before", None
+    L = planner.path_length_to(lengths, start, goal.goal_xy)
+    if not np.isfinite(L):
+        return "unreachable in C-space", None  # another piece of the C-space
+    return "goal", replace(goal, path_length_m=L)
+
+
+def select_frontier(snapshot: MapSnapshot, robot_xy, cfg: PlannerConfig | None = None,
+                    planner: VisibilityPlanner | None = None, exclude_xy: Sequence = (),
+                    exclude_radius_m: float = 0.5, bounds: Region | None = None) -> tuple[FrontierGoal, Path]:
+    """The next exploration goal and the path to it; ``ExplorationFinished`` if none qualifies
+    (its message counts the frontiers dropped for each reason)."""
+    sel = rank_frontiers(snapshot, robot_xy, cfg, planner, exclude_xy, exclude_radius_m, bounds)
+    if sel.goal is None:
+        raise ExplorationFinished(f"exploration finished: no frontier qualifies ({summarise(sel.verdicts)})")
+    return sel.goal, sel.path
+
+
+def summarise(verdicts) -> str:
+    counts = {r: sum(v.reason == r for v in verdicts) for r in DROP_REASONS}
+    return ", ".join(f"{n} {r}" for r, n in counts.items() if n) or "no frontiers"
+
+
+def short_frontier_lines(snapshot: MapSnapshot) -> list[np.ndarray]:
+    """Frontier pieces the map left out for being shorter than ``min_frontier_length_m``."""
+    boundary = snapshot.free.boundary_polylines_m()
+    pieces = join_polylines(clip_polylines_outside(boundary, snapshot.obstacles))
+    return [p for p in pieces if 0 < polyline_length_m(p) < snapshot.config.min_frontier_length_m]
+
+
+def _midpoint(line: np.ndarray) -> np.ndarray:
+    return point_along(line, 0.5 * polyline_length_m(line))
 
 
 def _optimistic_piece(snapshot: MapSnapshot, xy: np.ndarray) -> Region:
@@ -182,7 +252,7 @@ def _touches(piece: Region, line: np.ndarray, tol_m: float = 0.05) -> bool:
                 or any(piece.contains_xy(*p) for p in samples[:: max(1, len(samples) // 8)]))
 
 
-def _snap_start(graph: VisibilityGraph, xy: np.ndarray, snap_m: float) -> np.ndarray:
+def _snap_start(graph: VisibilityPlanner, xy: np.ndarray, snap_m: float) -> np.ndarray:
     """The robot's position, moved onto the C-space when it is slightly outside it."""
     if graph.cspace.contains_xy(*xy):
         return xy

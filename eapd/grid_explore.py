@@ -17,6 +17,7 @@ import numpy as np
 from eapd.clipper import Region
 from eapd.config import ExploreConfig
 from eapd.errors import ExplorationFinished, NoPathError
+from eapd.explore import Plan
 from eapd.grid import rasterize_region
 from readers.core.grid import GridGeometry, OccupancyGrid
 
@@ -64,7 +65,7 @@ class GridStrategy:
             raise ExplorationFinished("exploration finished: no frontier cluster left on the grid")
         _, goal = min(cands, key=lambda c: c[0])
         try:
-            return self._astar(np.asarray(robot_xy, float), goal)
+            return Plan(self._astar(np.asarray(robot_xy, float), goal))
         except NoPathError:
             exclude_xy.append(goal.copy())  # explore_lite blacklists a goal move_base aborts
             raise
@@ -97,6 +98,9 @@ class GridStrategy:
         return np.vstack([start_xy, pts[1:]]) if len(pts) > 1 else np.vstack([start_xy, pts])
 
     # ---- reporting ------------------------------------------------------------------------
+    def dropped_frontiers(self) -> list[dict]:
+        return []
+
     def covered_m2(self, truth: Region) -> float:
         if self._truth_mask is None:
             self._truth_mask = rasterize_region(truth, self.grid.geometry)

@@ -4,8 +4,9 @@ Wraps a ``readers.sim`` world through the simulator's public API (``load_world``
 ``scan_at``, ``LaserConfig``): ``sensor(pose, t_s)`` is the simulated 2D laser (the laser pose
 is taken as the robot pose; the world file's ``sensors.laser`` settings, always enabled),
 ``clearance(xy)`` the distance to the nearest wall, box or pillar (the simulated robot's
-bumper), ``truth`` the union of the world's areas minus its obstacles (what 100 % coverage
-means). People are left out of the clearance check (they walk away).
+bumper), ``truth`` the free space a robot of a given radius can reach from the start through
+open doors (what 100 % coverage means), ``bounds`` the world's extent (frontiers beyond it
+are not goals). People are left out of the clearance check (they walk away).
 """
 from __future__ import annotations
 
@@ -13,12 +14,14 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from eapd.clipper import Region
+from eapd.clipper import Region, buffer_polylines
+from eapd.errors import EapdError
 from readers.core.grid import GridGeometry
 from readers.sim import LaserConfig, World, load_world, scan_at
 
 
 _ROBOT_HEIGHT_M = 0.5
+_WALL_HALF_M = 0.01  # walls are lines in the simulator: as free space they are 2 cm thick
 
 
 @dataclass(frozen=True)
@@ -53,37 +56,37 @@ class SimRobot:
             d = min(d, float((np.hypot(*(c.center - p).T) - c.radius_m).min()))
         return float(d)
 
-    def reachable_area_ids(self, min_door_width_m: float = 0.0) -> set:
-        """Areas connected to the start's area through open doors at least this wide."""
-        start = self.start_xyyaw[:2]
-        first = next(a.id for a in self.world.spec.areas
-                     if Region.from_rings([np.asarray(a.vertices, dtype=float)]).contains_xy(*start))
-        seen, todo = {first}, [first]
-        while todo:
-            cur = todo.pop()
-            for d in self.world.doors:
-                a, b = d.between
-                if d.is_passable and d.width_m >= min_door_width_m and cur in (a, b):
-                    other = b if cur == a else a
-                    if other not in seen:
-                        seen.add(other)
-                        todo.append(other)
-        return seen
+    def free_space(self) -> Region:
+        """The world's free space: its areas minus every wall, closed door, glass pane, box and
+        pillar low enough to stop the robot (door openings stay open, people are left out)."""
+        areas = Region.from_rings([np.asarray(a.vertices, dtype=float) for a in self.world.spec.areas])
+        seg = self.world.segments
+        low = (seg.z_min_m < _ROBOT_HEIGHT_M) & np.array(["person" not in o for o in seg.owner])
+        walls = buffer_polylines([np.vstack([a, b]) for a, b in zip(seg.p0[low], seg.p1[low])], _WALL_HALF_M)
+        c = self.world.static_circles
+        ang = np.linspace(0, 2 * np.pi, 24, endpoint=False)
+        rings = [np.column_stack([x + (r + 0.01) * np.cos(ang), y + (r + 0.01) * np.sin(ang)])
+                 for (x, y), r in zip(c.center, c.radius_m)]
+        return areas.difference(walls.union(Region.from_rings(rings)) if rings else walls)
 
-    def truth(self, min_door_width_m: float = 0.0) -> Region:
-        """Free space of the areas the robot can reach (closed doors, and doors narrower than
-        ``min_door_width_m``, keep rooms out)."""
-        ids = self.reachable_area_ids(min_door_width_m)
-        areas = Region.from_rings([np.asarray(a.vertices, dtype=float) for a in self.world.spec.areas
-                                   if a.id in ids])
-        holes = [np.asarray(o.polygon[:-1], dtype=float) for o in self.world.spec.obstacles
-                 if o.kind == "box" and o.polygon]
-        for o in self.world.spec.obstacles:
-            if o.kind != "box" and o.center is not None:
-                ang = np.linspace(0, 2 * np.pi, 24, endpoint=False)
-                holes.append(np.column_stack([o.center[0] + o.radius_m * np.cos(ang),
-                                              o.center[1] + o.radius_m * np.sin(ang)]))
-        return areas.difference(Region.from_rings(holes)) if holes else areas
+    def truth(self, robot_radius_m: float) -> Region:
+        """What 100 % coverage means: the free space a robot of ``robot_radius_m`` can reach
+        from the start through open doors, i.e. every point its body can cover (the free space
+        eroded by the radius, the start's piece of it, grown back by the radius)."""
+        free = self.free_space()
+        start = self.start_xyyaw[:2]
+        pieces = free.offset(-robot_radius_m).components()
+        own = [p for p in pieces if p.contains_xy(*start)]
+        if not own:
+            raise EapdError(f"the world's start ({start[0]:.2f}, {start[1]:.2f}) is closer than "
+                            f"robot_radius={robot_radius_m} m to a wall: move the route's start")
+        return own[0].offset(robot_radius_m).intersection(free)
+
+    def bounds(self, margin_m: float = 0.25) -> Region:
+        """The area to explore: the world's areas, grown by ``margin_m`` (frontiers wholly
+        outside it are beyond the world)."""
+        return Region.from_rings([np.asarray(a.vertices, dtype=float) for a in self.world.spec.areas]
+                                 ).offset(margin_m, round_joins=False)
 
     def grid_geometry(self, resolution_m: float, margin_m: float = 6.0) -> GridGeometry:
         pts = np.vstack([np.asarray(a.vertices, dtype=float) for a in self.world.spec.areas])

@@ -46,7 +46,7 @@ def polygon_run():
 
 def test_eapd_explores_everything_it_can_reach_and_reports_finished(polygon_run):
     res, strat = polygon_run
-    assert res.finished and res.stop_reason == "no frontier qualifies"
+    assert res.finished and res.stop_reason.startswith("no reachable frontier left")
     assert res.coverage > 0.95 and res.path_to_95_m is not None
     assert res.n_blocked == 0  # the C-space kept the robot clear of every wall
     assert count_self_intersections(strat.map.snapshot().free.rings_m()) == 0

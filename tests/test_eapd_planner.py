@@ -9,7 +9,7 @@ from eapd.errors import ExplorationFinished, GoalNotFreeError, MapmgrError, NoPa
 from eapd.frontiers import frontier_goals, select_frontier
 from eapd.polygons import count_self_intersections
 from eapd.polymap import PolygonMap
-from eapd.visgraph import VisibilityGraph
+from eapd.planning import VisibilityPlanner
 from tests.support.eapd_world import (box_walls, cast_scan, densify, l_room_walls, min_wall_distance,
                                       two_rooms_walls)
 
@@ -39,7 +39,7 @@ def test_cspace_keeps_robot_radius_from_every_wall_and_is_valid():
 def test_path_around_the_corner_is_collision_free_and_shorter_than_a_detour():
     walls = l_room_walls()
     snap = _map(walls, [(1.5, 1.5, 0), (5, 1.5, 0), (1.5, 4.5, 0)])
-    vg = VisibilityGraph(snap.cspace())
+    vg = VisibilityPlanner(snap.cspace())
     start, goal = np.array([7.0, 1.0]), np.array([1.5, 5.5])
     path = vg.plan(start, goal)
     assert len(path.points_m) >= 3  # no straight line: it bends at the inner corner
@@ -54,7 +54,7 @@ def test_path_around_the_corner_is_collision_free_and_shorter_than_a_detour():
 def test_goal_in_unknown_space_raises_never_returns_an_empty_path():
     walls = l_room_walls()
     snap = _map(walls, [(1.5, 1.5, 0)])
-    vg = VisibilityGraph(snap.cspace())
+    vg = VisibilityPlanner(snap.cspace())
     with pytest.raises(GoalNotFreeError):
         vg.plan((1.5, 1.5), (6.0, 5.0))  # outside the building
     with pytest.raises(GoalNotFreeError):
@@ -66,7 +66,7 @@ def test_goal_in_unknown_space_raises_never_returns_an_empty_path():
 def test_gap_narrower_than_the_robot_splits_the_cspace(gap_m, passable):
     walls = two_rooms_walls(gap_m)
     snap = _map(walls, [(2, 2, 0), (6, 2, 0)])  # both rooms seen
-    vg = VisibilityGraph(snap.cspace())
+    vg = VisibilityPlanner(snap.cspace())
     if passable:
         path = vg.plan((2, 2), (6, 2))
         assert min_wall_distance(walls, densify(path.points_m)).min() >= R - 0.01
@@ -99,12 +99,12 @@ def _cross_walls(arm_m=12.0):
 def test_nearest_strategy_picks_the_shortest_path_of_all_qualifying_frontiers():
     # a cross-shaped junction: corridors leave in four directions
     snap = _map(_cross_walls(), [(0.5, 0.3, 0), (-2.5, 0.0, 0)])
-    vg = VisibilityGraph(snap.cspace())
+    vg = VisibilityPlanner(snap.cspace())
     goals = frontier_goals(snap, PlannerConfig())
     assert len(goals) >= 4
     robot = (0.2, 0.7)  # off-centre: the corridor going up is the nearest
     lengths = [vg.plan(robot, g.goal_xy).length_m for g in goals]
-    best, path = select_frontier(snap, robot, graph=vg)
+    best, path = select_frontier(snap, robot, planner=vg)
     assert best.path_length_m == pytest.approx(min(lengths), abs=1e-6)
     assert path.length_m == pytest.approx(min(lengths), abs=1e-6)
     assert sorted(lengths)[1] > min(lengths) + 0.3  # the choice is not a tie

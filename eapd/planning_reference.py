@@ -1,4 +1,9 @@
-"""Visibility graph over the C-space and Dijkstra on it (the seed's planner node, 2.2.1).
+"""The first planner, kept as the reference ``eapd.planning`` is tested and benchmarked against.
+
+The same reduced visibility graph as ``eapd.planning.VisibilityPlanner``, built the simple way:
+every tangent node pair is tested against every C-space edge (O(n^2 * edges): 14 s on the
+whole FR079 map), and each query copies the networkx graph. Its paths are the optimal lengths
+the fast planner must match on small maps.
 
 Nodes are the C-space polygon vertices where a shortest path can bend: reflex vertices (the
 free space turns right there). Two nodes are joined when the segment between them stays in
@@ -8,22 +13,15 @@ query. Dijkstra runs in networkx. A goal that cannot be reached raises; a path i
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import networkx as nx
 import numpy as np
 
 from eapd.clipper import Region
 from eapd.errors import GoalNotFreeError, NoPathError, StartNotFreeError
+from eapd.planning import Path, consecutive, edges_with_prev, is_reflex, tangent
 from readers.core.geometry import segments_cross
 
 _CHUNK = 4096
-
-
-@dataclass(frozen=True)
-class Path:
-    points_m: np.ndarray  # float64[K,2], K >= 2 (start ... goal)
-    length_m: float
 
 
 class VisibilityGraph:
@@ -31,10 +29,10 @@ class VisibilityGraph:
         self.cspace = cspace
         rings = cspace.rings_m()
         self._comp_of_ring = cspace.ring_component_ids()
-        a, b, prev, ring_id = _edges_with_prev(rings)
+        a, b, prev, ring_id = edges_with_prev(rings)
         self._ea, self._eb = a, b
-        reflex = _is_reflex(prev, a, b)
-        self._boundary_pairs = _consecutive(np.flatnonzero(reflex), ring_id)
+        reflex = is_reflex(prev, a, b)
+        self._boundary_pairs = consecutive(np.flatnonzero(reflex), ring_id)
         self.nodes_m = a[reflex]
         self._prev = prev[reflex]
         self._next = b[reflex]
@@ -52,8 +50,8 @@ class VisibilityGraph:
         same = self._comp[ii] == self._comp[jj]
         ii, jj = ii[same], jj[same]
         P = self.nodes_m
-        ok = _tangent(P[ii], P[jj], self._prev[ii], self._next[ii]) & \
-            _tangent(P[jj], P[ii], self._prev[jj], self._next[jj])
+        ok = tangent(P[ii], P[jj], self._prev[ii], self._next[ii]) & \
+            tangent(P[jj], P[ii], self._prev[jj], self._next[jj])
         ii, jj = ii[ok], jj[ok]
         vis = self._visible(P[ii], P[jj])
         ii, jj = ii[vis], jj[vis]
@@ -90,7 +88,7 @@ class VisibilityGraph:
             return np.zeros(0, dtype=int), np.zeros(0)
         P = self.nodes_m
         src = np.broadcast_to(xy, P.shape)
-        ok = _tangent(P, src, self._prev, self._next)
+        ok = tangent(P, src, self._prev, self._next)
         idx = np.flatnonzero(ok)
         vis = self._visible(src[idx], P[idx])
         idx = idx[vis]
@@ -141,54 +139,6 @@ class VisibilityGraph:
         for i, w in zip(idx.tolist(), d.tolist()):
             best = min(best, lengths.get(i, np.inf) + w)
         return best
-
-
-def _consecutive(reflex_idx: np.ndarray, ring_id: np.ndarray) -> np.ndarray:
-    """Pairs (node i, node i+1) of reflex vertices that follow each other on one ring."""
-    if len(reflex_idx) < 2:
-        return np.zeros((0, 2), dtype=int)
-    k = np.arange(len(reflex_idx) - 1)
-    adjacent = (np.diff(reflex_idx) == 1) & (ring_id[reflex_idx[:-1]] == ring_id[reflex_idx[1:]])
-    pairs = [np.column_stack([k[adjacent], k[adjacent] + 1])]
-    # wrap-around: last vertex of a ring followed by its first
-    for r in np.unique(ring_id):
-        on = np.flatnonzero(ring_id == r)
-        first, last = on[0], on[-1]
-        ia = np.searchsorted(reflex_idx, first)
-        ib = np.searchsorted(reflex_idx, last)
-        if (ia < len(reflex_idx) and reflex_idx[ia] == first and ib < len(reflex_idx)
-                and reflex_idx[ib] == last and ia != ib):
-            pairs.append(np.array([[ib, ia]]))
-    return np.vstack(pairs).astype(int)
-
-
-def _edges_with_prev(rings):
-    a, b, prev, rid = [], [], [], []
-    for k, r in enumerate(rings):
-        a.append(r)
-        b.append(np.roll(r, -1, axis=0))
-        prev.append(np.roll(r, 1, axis=0))
-        rid.append(np.full(len(r), k))
-    if not a:
-        z = np.zeros((0, 2))
-        return z, z, z, np.zeros(0, dtype=int)
-    return np.vstack(a), np.vstack(b), np.vstack(prev), np.concatenate(rid)
-
-
-def _cross(o, a, b):
-    return (a[..., 0] - o[..., 0]) * (b[..., 1] - o[..., 1]) - (a[..., 1] - o[..., 1]) * (b[..., 0] - o[..., 0])
-
-
-def _is_reflex(prev, cur, nxt) -> np.ndarray:
-    """Free space lies left of every edge (outer CCW, holes CW): a right turn is reflex."""
-    return _cross(prev, cur, nxt) < 0
-
-
-def _tangent(u, v, prev_u, next_u) -> np.ndarray:
-    """Line u-v does not split the obstacle wedge at u (both neighbours on one side)."""
-    c1 = _cross(u, v, prev_u)
-    c2 = _cross(u, v, next_u)
-    return c1 * c2 >= 0
 
 
 def _crosses_any(p, q, ea, eb) -> np.ndarray:
