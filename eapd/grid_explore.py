@@ -1,11 +1,20 @@
-"""The grid baseline users pick today: explore_lite-style nearest frontier on an occupancy grid.
+"""The grid baseline users pick today: an explore_lite-style frontier explorer on an occupancy grid.
 
-Like explore_lite (frontier search on the costmap, goal at the frontier centroid, blacklist a
-goal that fails) with move_base's usual global planner: A* on the grid at ``plan_resolution``,
-8-connected, through free and unknown cells (navfn ``allow_unknown``), cells closer than
-``robot_radius`` to an occupied cell are lethal (the inscribed-radius inflation). The goal may
-be moved to the nearest non-lethal cell within ``goal_tolerance_m`` (the planner's tolerance).
-Frontier choice: the cluster nearest to the robot (Euclidean, as explore_lite measures it).
+What explore_lite (m-explore) and move_base do, kept so that the comparison with EAPD is fair:
+
+* a costmap with the same ``robot_radius``: cells closer than it to an occupied cell are lethal
+  (the inscribed-radius inflation), at ``plan_factor`` times the mapping resolution;
+* frontier search by breadth-first search from the robot through reachable free cells (a
+  frontier seen through glass or a narrow slit is not found); frontier cells are reachable free
+  cells next to unknown ones, clustered 8-connected, clusters shorter than
+  ``min_frontier_length_m`` dropped;
+* frontier cost ``potential_scale * distance - gain_scale * size`` (explore_lite's defaults 3
+  and 1; the distance is the BFS path length in 8-connected steps, which explore_lite
+  approximates by the straight line); the goal is the cluster cell nearest its centroid;
+* the global planner is A* (navfn's ``allow_unknown``: unknown cells are traversable), and a
+  goal is blacklisted when no path reaches it or when the robot makes no progress towards it
+  for ``progress_timeout_s`` (explore_lite's 30 s);
+* the goal is kept across replans while it stays the best (explore_lite does not resend it).
 """
 from __future__ import annotations
 
@@ -21,85 +30,124 @@ from eapd.explore import Plan
 from eapd.grid import rasterize_region
 from readers.core.grid import GridGeometry, OccupancyGrid
 
-_NB8 = [(-1, -1), (-1, 0), (-1, 1), (0, -1), (0, 1), (1, -1), (1, 0), (1, 1)]
+_NB8 = [(-1, -1, 1.4142135623730951), (-1, 0, 1.0), (-1, 1, 1.4142135623730951), (0, -1, 1.0),
+        (0, 1, 1.0), (1, -1, 1.4142135623730951), (1, 0, 1.0), (1, 1, 1.4142135623730951)]
+POTENTIAL_SCALE = 3.0  # explore_lite's defaults
+GAIN_SCALE = 1.0
 
 
 class GridStrategy:
-    name = "grid-nearest-frontier"
+    name = "grid-explore-lite"
 
     def __init__(self, cfg: ExploreConfig, geometry: GridGeometry, plan_factor: int = 2,
-                 goal_tolerance_m: float = 0.3) -> None:
+                 progress_timeout_s: float = 30.0) -> None:
         self.cfg = cfg
         self.grid = OccupancyGrid(geometry)
         self.plan_factor = plan_factor
-        self.goal_tolerance_m = goal_tolerance_m
+        self.progress_timeout_s = progress_timeout_s
         self._truth_mask = None
+        self._goal = None  # [goal_xy, best distance so far, seconds since it improved]
+        self._costmap = None
+        self._left: list = []
 
     def integrate(self, scan, pose_xyyaw) -> None:
         self.grid.integrate_scan(scan, np.asarray(pose_xyyaw), self.cfg.map.map_laser_range)
 
-    # ---- frontiers ------------------------------------------------------------------------
-    def frontier_clusters(self) -> list[np.ndarray]:
-        free, unknown = self.grid.free_mask(), self.grid.unknown_mask()
-        near_unknown = np.zeros_like(free)
-        near_unknown[1:] |= unknown[:-1]
-        near_unknown[:-1] |= unknown[1:]
-        near_unknown[:, 1:] |= unknown[:, :-1]
-        near_unknown[:, :-1] |= unknown[:, 1:]
-        cells = free & near_unknown
-        min_cells = max(1, int(self.cfg.map.min_frontier_length_m / self.grid.geometry.resolution_m))
-        return [c for c in _clusters(cells) if len(c) >= min_cells]
-
-    def plan(self, robot_xy, exclude_xy) -> np.ndarray:
-        g = self.grid.geometry
-        bad = np.asarray(exclude_xy, dtype=float).reshape(-1, 2)
-        cands = []
-        for c in self.frontier_clusters():
-            xy = np.column_stack([g.centres_x()[c[:, 1]], g.centres_y()[c[:, 0]]])
-            centroid = xy.mean(axis=0)
-            goal = xy[np.argmin(np.hypot(*(xy - centroid).T))]
-            if len(bad) and np.hypot(*(bad - goal).T).min() < 0.5:
-                continue
-            cands.append((float(np.hypot(*(xy - robot_xy).T).min()), goal))
-        if not cands:
-            raise ExplorationFinished("exploration finished: no frontier cluster left on the grid")
-        _, goal = min(cands, key=lambda c: c[0])
-        try:
-            return Plan(self._astar(np.asarray(robot_xy, float), goal))
-        except NoPathError:
-            exclude_xy.append(goal.copy())  # explore_lite blacklists a goal move_base aborts
-            raise
-
-    # ---- global planner -------------------------------------------------------------------
-    def _plan_grid(self):
+    # ---- costmap --------------------------------------------------------------------------
+    def costmap(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+        """(lethal, free, unknown) at the planning resolution, and that resolution."""
         f = self.plan_factor
-        occ = self.grid.occupied_mask()
+        occ, free, unk = self.grid.occupied_mask(), self.grid.free_mask(), self.grid.unknown_mask()
         rows, cols = occ.shape
-        occ = occ[: rows - rows % f, : cols - cols % f].reshape(rows // f, f, cols // f, f).any(axis=(1, 3))
+        crop = lambda m: m[: rows - rows % f, : cols - cols % f].reshape(rows // f, f, cols // f, f)  # noqa: E731
+        occ, free, unk = crop(occ).any(axis=(1, 3)), crop(free).all(axis=(1, 3)), crop(unk).all(axis=(1, 3))
         res = self.grid.geometry.resolution_m * f
         r_cells = int(np.ceil(self.cfg.map.robot_radius / res))
         lethal = np.zeros_like(occ)
         yy, xx = np.mgrid[-r_cells:r_cells + 1, -r_cells:r_cells + 1]
         for dy, dx in zip(*np.nonzero(np.hypot(yy, xx) * res <= self.cfg.map.robot_radius)):
             lethal |= _shift(occ, dy - r_cells, dx - r_cells)
-        return lethal, res
+        return lethal, free & ~lethal, unk & ~lethal, res
 
-    def _astar(self, start_xy, goal_xy) -> np.ndarray:
-        lethal, res = self._plan_grid()
+    def _cell(self, xy, res) -> tuple[int, int]:
         o = self.grid.geometry.origin_xy_m
-        to_cell = lambda p: (int((p[1] - o[1]) / res), int((p[0] - o[0]) / res))  # noqa: E731
-        s, g = to_cell(start_xy), to_cell(goal_xy)
-        g = _nearest_free(lethal, g, int(self.goal_tolerance_m / res))
-        if g is None:
-            raise NoPathError("grid goal is inside the inflated obstacles")
+        return int((xy[1] - o[1]) / res), int((xy[0] - o[0]) / res)
+
+    def _xy(self, cells, res) -> np.ndarray:
+        o = self.grid.geometry.origin_xy_m
+        c = np.asarray(cells, dtype=float).reshape(-1, 2)
+        return np.column_stack([o[0] + (c[:, 1] + 0.5) * res, o[1] + (c[:, 0] + 0.5) * res])
+
+    # ---- frontiers ------------------------------------------------------------------------
+    def frontiers(self, robot_xy) -> list[tuple[float, np.ndarray, int]]:
+        """(cost, goal xy, size in cells) of every frontier cluster reachable from the robot."""
+        lethal, free, unknown, res = self._costmap = self.costmap()
+        s = self._cell(robot_xy, res)
+        dist = _bfs(free, s)
+        near_unknown = np.zeros_like(free)
+        near_unknown[1:] |= unknown[:-1]
+        near_unknown[:-1] |= unknown[1:]
+        near_unknown[:, 1:] |= unknown[:, :-1]
+        near_unknown[:, :-1] |= unknown[:, 1:]
+        cells = np.isfinite(dist) & near_unknown
+        min_cells = max(1, int(self.cfg.map.min_frontier_length_m / res))
+        out = []
+        for c in _clusters(cells):
+            if len(c) < min_cells:
+                continue
+            xy = self._xy(c, res)
+            k = int(np.argmin(np.hypot(*(xy - xy.mean(axis=0)).T)))
+            d_m = float(dist[c[:, 0], c[:, 1]].min()) * res
+            out.append((POTENTIAL_SCALE * d_m - GAIN_SCALE * len(c) * res, xy[k], len(c)))
+        return out
+
+    def plan(self, robot_xy, exclude_xy) -> Plan:
+        robot_xy = np.asarray(robot_xy, dtype=float)
+        self._progress(robot_xy, exclude_xy)
+        bad = np.asarray(exclude_xy, dtype=float).reshape(-1, 2)
+        found = self.frontiers(robot_xy)
+        cands = [(c, g) for c, g, _ in found if not (len(bad) and np.hypot(*(bad - g).T).min() < 0.5)]
+        self._left = [{"x_m": round(float(g[0]), 2), "y_m": round(float(g[1]), 2), "reason": "failed before"}
+                      for c, g, _ in found]
+        if not cands:
+            self._goal = None
+            raise ExplorationFinished("no reachable frontier cluster left on the grid")
+        _, goal = min(cands, key=lambda c: c[0])
+        if self._goal is None or np.hypot(*(self._goal[0] - goal)) > 1e-9:
+            self._goal = [goal, np.inf, 0.0]
+        try:
+            return Plan(self._astar(robot_xy, goal))
+        except NoPathError:
+            exclude_xy.append(goal.copy())  # explore_lite blacklists a goal move_base aborts
+            self._goal = None
+            raise
+
+    def _progress(self, robot_xy, exclude_xy) -> None:
+        """Blacklist the current goal when the robot got no closer to it for the timeout."""
+        if self._goal is None:
+            return
+        d = float(np.hypot(*(self._goal[0] - robot_xy)))
+        if d < self._goal[1] - 0.05:
+            self._goal[1], self._goal[2] = d, 0.0
+            return
+        self._goal[2] += self.cfg.replan_period_s
+        if self._goal[2] >= self.progress_timeout_s:
+            exclude_xy.append(self._goal[0].copy())
+            self._goal = None
+
+    # ---- global planner -------------------------------------------------------------------
+    def _astar(self, start_xy, goal_xy) -> np.ndarray:
+        lethal, _, _, res = self._costmap  # made by frontiers() in this plan()
+        lethal = lethal.copy()
+        s, g = self._cell(start_xy, res), self._cell(goal_xy, res)
         lethal[s] = False  # the robot's own cell
         cells = _astar_cells(lethal, s, g)
-        pts = np.array([[o[0] + (c + 0.5) * res, o[1] + (r + 0.5) * res] for r, c in cells])
+        pts = self._xy(cells, res)
         return np.vstack([start_xy, pts[1:]]) if len(pts) > 1 else np.vstack([start_xy, pts])
 
     # ---- reporting ------------------------------------------------------------------------
     def dropped_frontiers(self) -> list[dict]:
-        return []
+        return list(self._left)
 
     def covered_m2(self, truth: Region) -> float:
         if self._truth_mask is None:
@@ -119,6 +167,30 @@ def _shift(a: np.ndarray, dy: int, dx: int) -> np.ndarray:
     return out
 
 
+def _bfs(passable: np.ndarray, s) -> np.ndarray:
+    """Steps (8-connected) from s through passable cells, inf where unreachable: a numpy
+    wavefront, one ring of cells per iteration. The robot's own cell counts as passable."""
+    H, W = passable.shape
+    dist = np.full(passable.shape, np.inf)
+    if not (0 <= s[0] < H and 0 <= s[1] < W):
+        return dist
+    reached = np.zeros_like(passable)
+    reached[s] = True
+    front, step = reached.copy(), 0
+    dist[s] = 0.0
+    while front.any():
+        step += 1
+        grown = front.copy()
+        grown[1:] |= front[:-1]
+        grown[:-1] |= front[1:]
+        grown[:, 1:] |= grown[:, :-1].copy()
+        grown[:, :-1] |= grown[:, 1:].copy()
+        front = grown & passable & ~reached
+        reached |= front
+        dist[front] = step
+    return dist
+
+
 def _clusters(mask: np.ndarray) -> list[np.ndarray]:
     """8-connected components of the True cells, as arrays of (row, col)."""
     seen = np.zeros_like(mask)
@@ -132,7 +204,7 @@ def _clusters(mask: np.ndarray) -> list[np.ndarray]:
         while q:
             r, c = q.popleft()
             comp.append((r, c))
-            for dr, dc in _NB8:
+            for dr, dc, _ in _NB8:
                 rr, cc = r + dr, c + dc
                 if 0 <= rr < H and 0 <= cc < W and mask[rr, cc] and not seen[rr, cc]:
                     seen[rr, cc] = True
@@ -141,23 +213,12 @@ def _clusters(mask: np.ndarray) -> list[np.ndarray]:
     return out
 
 
-def _nearest_free(lethal: np.ndarray, cell, radius: int):
-    H, W = lethal.shape
-    best = None
-    for dr in range(-radius, radius + 1):
-        for dc in range(-radius, radius + 1):
-            r, c = cell[0] + dr, cell[1] + dc
-            if 0 <= r < H and 0 <= c < W and not lethal[r, c]:
-                d = dr * dr + dc * dc
-                if best is None or d < best[0]:
-                    best = (d, (r, c))
-    return None if best is None else best[1]
-
-
 def _astar_cells(lethal: np.ndarray, s, g) -> list:
     H, W = lethal.shape
     if not (0 <= s[0] < H and 0 <= s[1] < W):
         raise NoPathError("start outside the grid")
+    if lethal[g]:
+        raise NoPathError("grid goal is inside the inflated obstacles")
     h = lambda c: np.hypot(c[0] - g[0], c[1] - g[1])  # noqa: E731
     dist = {s: 0.0}
     prev = {}
@@ -172,10 +233,10 @@ def _astar_cells(lethal: np.ndarray, s, g) -> list:
             return path[::-1]
         if d > dist.get(c, np.inf):
             continue
-        for dr, dc in _NB8:
+        for dr, dc, w in _NB8:
             n = (c[0] + dr, c[1] + dc)
             if 0 <= n[0] < H and 0 <= n[1] < W and not lethal[n]:
-                nd = d + (1.4142135623730951 if dr and dc else 1.0)
+                nd = d + w
                 if nd < dist.get(n, np.inf):
                     dist[n] = nd
                     prev[n] = c
