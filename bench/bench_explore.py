@@ -20,7 +20,7 @@ import sys
 import tempfile
 import time
 from collections import Counter
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
@@ -86,17 +86,23 @@ def main() -> None:
     args = ap.parse_args()
     seeds = EVALUATION_SEEDS if args.set == "evaluation" else TUNING_SEEDS
     with tempfile.TemporaryDirectory() as d:
-        jobs = [(kind, f"{kind} {seed}", str(write_world(seed, Path(d) / f"{kind}_{seed}.yaml", kind=kind)))
-                for kind, seed in members(seeds) if kind in args.kinds]
-        if not args.no_hand_written:
-            jobs += [("hand-written", name, str(p)) for name, p in HAND_WRITTEN.items()]
+        jobs = [] if args.no_hand_written else [("hand-written", n, str(p)) for n, p in HAND_WRITTEN.items()]
+        jobs += [(kind, f"{kind} {seed}", str(write_world(seed, Path(d) / f"{kind}_{seed}.yaml", kind=kind)))
+                 for kind, seed in members(seeds) if kind in args.kinds]
         t0 = time.perf_counter()
-        with ProcessPoolExecutor(args.workers) as pool:
-            results = list(pool.map(run_one, jobs))
-    print(f"{args.set} set, {len(results)} worlds, {time.perf_counter() - t0:.0f} s wall\n")
+        results = []
+        with ProcessPoolExecutor(args.workers) as pool:  # rows printed as worlds finish
+            futures = [pool.submit(run_one, job) for job in jobs]
+            for f in as_completed(futures):
+                results.append(f.result())
+                r = results[-1]
+                print(f"done {r['name']}: eapd {row(r, 'eapd')} | grid {row(r, 'grid')}", flush=True)
+                if args.json:
+                    args.json.write_text(json.dumps(results, indent=1))
+    order = {job[1]: k for k, job in enumerate(jobs)}
+    results.sort(key=lambda r: order[r["name"]])
+    print(f"\n{args.set} set, {len(results)} worlds, {time.perf_counter() - t0:.0f} s wall\n")
     print_table(results)
-    if args.json:
-        args.json.write_text(json.dumps(results, indent=1))
 
 
 if __name__ == "__main__":

@@ -83,7 +83,11 @@ def frontier_goals(snapshot: MapSnapshot, cfg: PlannerConfig,
     goals = []
     for i, line in enumerate(snapshot.frontier_lines_m):
         samples = _resample(line, _SAMPLE_STEP_M)
-        proj, dist, edge = nearest_on_edges(samples, a, b)
+        near = _near_box(a, b, samples, reach_max)
+        if not near.any():
+            continue
+        proj, dist, edge = nearest_on_edges(samples, a[near], b[near])
+        edge = np.flatnonzero(near)[edge]
         j = int(np.argmin(dist))
         if dist[j] > reach_max:
             continue
@@ -248,8 +252,16 @@ def _touches(piece: Region, line: np.ndarray, tol_m: float = 0.05) -> bool:
     if len(a) == 0:
         return False
     samples = _resample(line, _SAMPLE_STEP_M)
-    return bool(nearest_on_edges(samples, a, b)[1].min() <= tol_m
+    near = _near_box(a, b, samples, tol_m)
+    return bool((near.any() and nearest_on_edges(samples, a[near], b[near])[1].min() <= tol_m)
                 or any(piece.contains_xy(*p) for p in samples[:: max(1, len(samples) // 8)]))
+
+
+def _near_box(a: np.ndarray, b: np.ndarray, pts: np.ndarray, margin_m: float) -> np.ndarray:
+    """Edges whose bounding box comes within ``margin_m`` of the points' bounding box (the
+    only ones that can be that close to a point)."""
+    lo, hi = pts.min(axis=0) - margin_m, pts.max(axis=0) + margin_m
+    return ((np.maximum(a, b) >= lo) & (np.minimum(a, b) <= hi)).all(axis=1)
 
 
 def _snap_start(graph: VisibilityPlanner, xy: np.ndarray, snap_m: float) -> np.ndarray:
