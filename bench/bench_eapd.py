@@ -4,7 +4,7 @@ and exploration against the grid baseline in the simulator.
     .venv/bin/python bench/bench_eapd.py                 # everything (several minutes)
     .venv/bin/python bench/bench_eapd.py --only maps     # FR079 + ACES size / IoU / speed
     .venv/bin/python bench/bench_eapd.py --only merge    # tree vs naive union
-    .venv/bin/python bench/bench_eapd.py --only plan     # visibility graph on the FR079 map
+    .venv/bin/python bench/bench_eapd.py --only plan     # fast vs reference planner on the FR079 map
     .venv/bin/python bench/bench_eapd.py --only explore  # simulated exploration vs grid baseline
 
 Every figure is printed with the baseline measured in the same run.
@@ -219,9 +219,9 @@ def bench_explore(max_time_s=600.0):
         cfg = ExploreConfig(max_time_s=max_time_s)
         for wname, path in worlds.items():
             robot = SimRobot.load(path)
-            truth = robot.truth(min_door_width_m=2 * cfg.body_radius_m)  # the closet is out of reach
+            truth = robot.truth(cfg.map.robot_radius)  # the closet behind the slit is out of reach
             print(f"\n== exploration: {wname}, reachable free {truth.area_m2():.1f} m2 ==")
-            for strat in (PolygonStrategy(cfg), GridStrategy(cfg, robot.grid_geometry(cfg.grid_resolution_m))):
+            for strat in (PolygonStrategy(cfg, robot.bounds()), GridStrategy(cfg, robot.grid_geometry(cfg.grid_resolution_m))):
                 r = run_exploration(strat, robot.sensor, robot.clearance, robot.start_xyyaw, truth, cfg,
                                     clock=time.perf_counter)
                 p95 = "not reached" if r.path_to_95_m is None else f"{r.path_to_95_m:.1f} m"

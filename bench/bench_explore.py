@@ -31,6 +31,7 @@ from eapd.explore_world import explore_world  # noqa: E402
 from readers.sim.generate import KINDS, write_world  # noqa: E402
 from readers.sim.worldsets import EVALUATION_SEEDS, TUNING_SEEDS, members  # noqa: E402
 
+_RUN_ORDER = ("indoor", "open_space", "indoor_outdoor")
 HAND_WRITTEN = {"corridor (sample_logs)": REPO / "sample_logs" / "corridor.yaml",
                 "campus (sample_logs)": REPO / "sample_logs" / "campus.yaml"}
 
@@ -87,8 +88,9 @@ def main() -> None:
     seeds = EVALUATION_SEEDS if args.set == "evaluation" else TUNING_SEEDS
     with tempfile.TemporaryDirectory() as d:
         jobs = [] if args.no_hand_written else [("hand-written", n, str(p)) for n, p in HAND_WRITTEN.items()]
+        by_size = sorted(members(seeds), key=lambda m: _RUN_ORDER.index(m[0]))  # quick ones first
         jobs += [(kind, f"{kind} {seed}", str(write_world(seed, Path(d) / f"{kind}_{seed}.yaml", kind=kind)))
-                 for kind, seed in members(seeds) if kind in args.kinds]
+                 for kind, seed in by_size if kind in args.kinds]
         t0 = time.perf_counter()
         results = []
         with ProcessPoolExecutor(args.workers) as pool:  # rows printed as worlds finish
