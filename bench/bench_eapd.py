@@ -28,6 +28,7 @@ from eapd.config import ExploreConfig, MapConfig  # noqa: E402
 from eapd.grid import iou, rasterize_region  # noqa: E402
 from eapd.polymap import PolygonMap  # noqa: E402
 from eapd.polygons import count_self_intersections  # noqa: E402
+from eapd.errors import NoPathError  # noqa: E402
 from eapd.planning import VisibilityPlanner  # noqa: E402
 from eapd.planning_reference import VisibilityGraph  # noqa: E402
 from exporters.geojson import to_binary, to_geojson  # noqa: E402
@@ -170,21 +171,26 @@ def bench_plan(snap=None, poses=None, n_queries=20):
     inside = [i for i in range(0, len(xy), 10) if cs.contains_xy(*xy[i])]
     rng = np.random.default_rng(0)
     pairs = rng.choice(inside, size=(n_queries, 2))
-    q_fast, q_ref, worst = [], [], 0.0
+    q_fast, q_ref, worst, disagree = [], [], 0.0, 0
     for a, b in pairs:
-        t = time.process_time()
-        pf = fast.plan(xy[a], xy[b])
-        q_fast.append(time.process_time() - t)
-        t = time.process_time()
-        pr = ref.plan(xy[a], xy[b])
-        q_ref.append(time.process_time() - t)
-        worst = max(worst, abs(pf.length_m - pr.length_m))
+        lengths = []
+        for planner, times in ((fast, q_fast), (ref, q_ref)):
+            t = time.process_time()
+            try:
+                lengths.append(planner.plan(xy[a], xy[b]).length_m)
+            except NoPathError:
+                lengths.append(np.inf)  # poses in different C-space pieces: both must say so
+            times.append(time.process_time() - t)
+        if np.isfinite(lengths).all():
+            worst = max(worst, abs(lengths[0] - lengths[1]))
+        disagree += np.isfinite(lengths[0]) != np.isfinite(lengths[1])
     t = time.process_time()
     fast.distances_from(xy[inside[0]])
     t_all = time.process_time() - t
     print(f"{n_queries} queries between logged poses: fast median {1e3 * np.median(q_fast):.1f} ms "
           f"(max {1e3 * max(q_fast):.1f}), reference median {1e3 * np.median(q_ref):.0f} ms: ratio "
-          f"{np.median(q_ref) / np.median(q_fast):.1f}x; largest length difference {worst:.2e} m; "
+          f"{np.median(q_ref) / np.median(q_fast):.1f}x; largest length difference {worst:.2e} m, "
+          f"{disagree} disagreements on reachability; "
           f"Dijkstra to every node {1e3 * t_all:.1f} ms")
 
 

@@ -17,13 +17,25 @@ from typing import Callable, Protocol
 
 import numpy as np
 
-from eapd.clipper import Region
+from eapd.clipper import Region, buffer_polylines
 from eapd.config import ExploreConfig
 from eapd.errors import ExplorationFinished, PlanningError
 from eapd.frontiers import rank_frontiers, summarise
 from eapd.planning import VisibilityPlanner
 from eapd.polymap import PolygonMap
 from readers.records import LaserScan
+
+
+_BUMP_HALF_WIDTH_M = 0.4
+
+
+def bump_segment(pose_xyyaw, body_radius_m: float) -> np.ndarray:
+    """float64[2,2]: a virtual wall just ahead of the robot, across its heading."""
+    x, y, yaw = (float(v) for v in pose_xyyaw)
+    d = np.array([np.cos(yaw), np.sin(yaw)])
+    c = np.array([x, y]) + d * (body_radius_m + 0.05)
+    n = np.array([-d[1], d[0]]) * _BUMP_HALF_WIDTH_M
+    return np.vstack([c - n, c + n])
 
 
 @dataclass(frozen=True)
@@ -45,6 +57,8 @@ class Strategy(Protocol):
 
     def dropped_frontiers(self) -> list[dict]: ...
 
+    def on_blocked(self, pose_xyyaw: np.ndarray) -> None: ...
+
     def covered_m2(self, truth: Region) -> float: ...
 
     def memory_bytes(self) -> dict: ...
@@ -61,14 +75,27 @@ class PolygonStrategy:
         self.bounds = bounds
         self.map = PolygonMap(cfg.map)
         self._verdicts: tuple = ()
+        self._bumps: list[np.ndarray] = []
 
     def integrate(self, scan, pose_xyyaw) -> None:
         self.map.add_scan(scan, pose_xyyaw)
 
+    def on_blocked(self, pose_xyyaw) -> None:
+        """The bumper stopped the robot at something the laser does not map (glass it sees
+        through): a short virtual wall across its heading, kept out of the C-space from now on."""
+        self._bumps.append(bump_segment(pose_xyyaw, self.cfg.body_radius_m))
+
+    def blocked_region(self) -> Region | None:
+        if not self._bumps:
+            return None
+        return buffer_polylines(self._bumps, self.cfg.map.robot_radius)
+
     def plan(self, robot_xy, exclude_xy) -> Plan:
         snap = self.map.snapshot()
-        sel = rank_frontiers(snap, robot_xy, self.cfg.planner, VisibilityPlanner(snap.cspace()),
-                             exclude_xy, bounds=self.bounds)
+        blocked = self.blocked_region()
+        cspace = snap.cspace() if blocked is None else snap.cspace().difference(blocked)
+        sel = rank_frontiers(snap, robot_xy, self.cfg.planner, VisibilityPlanner(cspace),
+                             exclude_xy, bounds=self.bounds, blocked=blocked)
         self._verdicts = sel.verdicts
         if sel.goal is None:
             raise ExplorationFinished(f"no reachable frontier left ({summarise(sel.verdicts)})")
@@ -206,8 +233,9 @@ def cfg_max_failures(cfg: ExploreConfig) -> int:
 
 
 def _follow(run: _Run, plan: Plan) -> None:
-    """Drive along the path until its end or ``replan_period_s``, then face the frontier; a
-    blocked step blacklists the goal (the simulated robot cannot fit)."""
+    """Drive along the path until its end or ``replan_period_s``, then face the frontier. A
+    blocked step (the simulated bumper) becomes a virtual wall in the strategy's map; after
+    ``max_blocked`` of them every further one also blacklists its goal."""
     path = plan.points_m
     t_end = run.t_s + run.cfg.replan_period_s
     if float(np.hypot(*np.diff(path, axis=0).T).sum()) < 0.05:
@@ -223,7 +251,9 @@ def _follow(run: _Run, plan: Plan) -> None:
         while np.hypot(*(wp - run.pose[:2])) > 1e-6:
             if not run.step_to(wp):
                 run.res.n_blocked += 1
-                run.excluded.append(path[-1].copy())
+                run.s.on_blocked(run.pose.copy())
+                if run.res.n_blocked > run.cfg.max_blocked:
+                    run.excluded.append(path[-1].copy())  # bumping on: give the goal up
                 return
             if run.t_s >= t_end:
                 return

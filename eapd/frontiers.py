@@ -155,13 +155,16 @@ class Selection:
 
 def rank_frontiers(snapshot: MapSnapshot, robot_xy, cfg: PlannerConfig | None = None,
                    planner: VisibilityPlanner | None = None, exclude_xy: Sequence = (),
-                   exclude_radius_m: float = 0.5, bounds: Region | None = None) -> Selection:
+                   exclude_radius_m: float = 0.5, bounds: Region | None = None,
+                   blocked: Region | None = None) -> Selection:
     """Score every frontier from the robot's position; the best qualifying one is the goal.
 
     A frontier is dropped when it is shorter than ``min_frontier_length_m`` ("too small"),
     lies wholly outside ``bounds`` (the area to explore; "beyond the world"), has its goal
     within ``exclude_radius_m`` of a goal that failed before, or cannot be reached through the
-    robot's piece of the C-space ("unreachable in C-space").
+    robot's piece of the C-space ("unreachable in C-space"). ``blocked`` (virtual walls where
+    the robot bumped, grown by ``robot_radius``) is kept out of the optimistic C-space too;
+    the planner's C-space must already exclude it.
     """
     cfg = cfg or PlannerConfig()
     planner = planner or VisibilityPlanner(snapshot.cspace())
@@ -169,7 +172,7 @@ def rank_frontiers(snapshot: MapSnapshot, robot_xy, cfg: PlannerConfig | None = 
     lengths, s = planner.distances_from(start)
     piece = planner.component_of(start)
     own = planner.cspace.components()[piece] if piece is not None else planner.cspace
-    reachable = _optimistic_piece(snapshot, start)
+    reachable = _optimistic_piece(snapshot, start, blocked)
     goals = {g.frontier_index: g for g in frontier_goals(snapshot, cfg, own)}
     bad = np.asarray(exclude_xy, dtype=float).reshape(-1, 2)
     verdicts = [FrontierVerdict(_midpoint(l), polyline_length_m(l), "too small")
@@ -231,9 +234,12 @@ def _midpoint(line: np.ndarray) -> np.ndarray:
     return point_along(line, 0.5 * polyline_length_m(line))
 
 
-def _optimistic_piece(snapshot: MapSnapshot, xy: np.ndarray) -> Region:
+def _optimistic_piece(snapshot: MapSnapshot, xy: np.ndarray, blocked: Region | None = None) -> Region:
     """The piece of the optimistic C-space the robot is in (or nearest to)."""
-    pieces = snapshot.optimistic_cspace().components()
+    optimistic = snapshot.optimistic_cspace()
+    if blocked is not None:
+        optimistic = optimistic.difference(blocked)
+    pieces = optimistic.components()
     for p in pieces:
         if p.contains_xy(*xy):
             return p

@@ -26,12 +26,13 @@ import numpy as np
 from eapd.clipper import Region
 from eapd.config import ExploreConfig
 from eapd.errors import ExplorationFinished, NoPathError
-from eapd.explore import Plan
+from eapd.explore import Plan, bump_segment
 from eapd.grid import rasterize_region
 from readers.core.grid import GridGeometry, OccupancyGrid
 
 _NB8 = [(-1, -1, 1.4142135623730951), (-1, 0, 1.0), (-1, 1, 1.4142135623730951), (0, -1, 1.0),
         (0, 1, 1.0), (1, -1, 1.4142135623730951), (1, 0, 1.0), (1, 1, 1.4142135623730951)]
+_BUMP_LOG_ODDS = 10.0  # far beyond the occupied threshold, so later free beams do not clear it
 POTENTIAL_SCALE = 3.0  # explore_lite's defaults
 GAIN_SCALE = 1.0
 
@@ -52,6 +53,18 @@ class GridStrategy:
 
     def integrate(self, scan, pose_xyyaw) -> None:
         self.grid.integrate_scan(scan, np.asarray(pose_xyyaw), self.cfg.map.map_laser_range)
+
+    def on_blocked(self, pose_xyyaw) -> None:
+        """A bumper hit marks the cells of a short wall ahead of the robot occupied (the
+        costmap's bumper layer), as EAPD's map gets its virtual wall."""
+        seg = bump_segment(pose_xyyaw, self.cfg.body_radius_m)
+        g = self.grid.geometry
+        t = np.linspace(0.0, 1.0, int(np.ceil(np.hypot(*(seg[1] - seg[0])) / g.resolution_m)) + 1)
+        pts = seg[0] + t[:, None] * (seg[1] - seg[0])
+        rows, cols = g.cell_of(pts)
+        ok = (rows >= 0) & (rows < g.shape[0]) & (cols >= 0) & (cols < g.shape[1])
+        self.grid.log_odds[rows[ok], cols[ok]] = _BUMP_LOG_ODDS
+        self.grid.observed[rows[ok], cols[ok]] = True
 
     # ---- costmap --------------------------------------------------------------------------
     def costmap(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
