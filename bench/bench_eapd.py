@@ -228,7 +228,7 @@ def bench_explore(max_time_s=600.0):
             truth = robot.truth(cfg.map.robot_radius)  # the closet behind the slit is out of reach
             print(f"\n== exploration: {wname}, reachable free {truth.area_m2():.1f} m2 ==")
             for strat in (PolygonStrategy(cfg, robot.bounds()), GridStrategy(cfg, robot.grid_geometry(cfg.grid_resolution_m))):
-                r = run_exploration(strat, robot.sensor, robot.clearance, robot.start_xyyaw, truth, cfg,
+                r = run_exploration(strat, robot.sensor, robot.contact, robot.start_xyyaw, truth, cfg,
                                     clock=time.perf_counter)
                 p95 = "not reached" if r.path_to_95_m is None else f"{r.path_to_95_m:.1f} m"
                 print(f"{strat.name:22s} coverage {r.coverage:.1%} ({r.stop_reason}); path {r.path_length_m:.1f} m; "

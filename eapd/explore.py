@@ -6,8 +6,9 @@ Strategies differ in their map and planner: ``PolygonStrategy`` is EAPD (polygon
 visibility graph); ``eapd.grid_explore.GridStrategy`` is the explore_lite-style grid baseline.
 
 The world enters through two callables: ``sensor(pose_xyyaw, t_s) -> LaserScan`` and
-``clearance(xy) -> metres to the nearest wall`` (the simulated robot stops rather than drive
-closer than ``body_radius_m`` to a wall: a blocked path, whose goal is blacklisted).
+``contact(xy) -> (metres to the nearest wall, its nearest point)`` (the simulated robot stops
+rather than drive closer than ``body_radius_m`` to a wall, and the strategy is told where: a
+bumper).
 Compute time is measured only when the caller passes a ``clock`` (no wall clock otherwise).
 """
 from __future__ import annotations
@@ -26,14 +27,13 @@ from eapd.polymap import PolygonMap
 from readers.records import LaserScan
 
 
-_BUMP_HALF_WIDTH_M = 0.4
+_BUMP_HALF_WIDTH_M = 0.1
 
 
-def bump_segment(pose_xyyaw, body_radius_m: float) -> np.ndarray:
-    """float64[2,2]: a virtual wall just ahead of the robot, across its heading."""
-    x, y, yaw = (float(v) for v in pose_xyyaw)
-    d = np.array([np.cos(yaw), np.sin(yaw)])
-    c = np.array([x, y]) + d * (body_radius_m + 0.05)
+def bump_segment(robot_xy, contact_xy) -> np.ndarray:
+    """float64[2,2]: a short virtual wall through the bumper's contact point, facing the robot."""
+    p, c = np.asarray(robot_xy, dtype=float)[:2], np.asarray(contact_xy, dtype=float)
+    d = (c - p) / max(float(np.hypot(*(c - p))), 1e-9)
     n = np.array([-d[1], d[0]]) * _BUMP_HALF_WIDTH_M
     return np.vstack([c - n, c + n])
 
@@ -57,7 +57,7 @@ class Strategy(Protocol):
 
     def dropped_frontiers(self) -> list[dict]: ...
 
-    def on_blocked(self, pose_xyyaw: np.ndarray) -> None: ...
+    def on_blocked(self, robot_xy: np.ndarray, contact_xy: np.ndarray) -> None: ...
 
     def covered_m2(self, truth: Region) -> float: ...
 
@@ -80,10 +80,11 @@ class PolygonStrategy:
     def integrate(self, scan, pose_xyyaw) -> None:
         self.map.add_scan(scan, pose_xyyaw)
 
-    def on_blocked(self, pose_xyyaw) -> None:
-        """The bumper stopped the robot at something the laser does not map (glass it sees
-        through): a short virtual wall across its heading, kept out of the C-space from now on."""
-        self._bumps.append(bump_segment(pose_xyyaw, self.cfg.body_radius_m))
+    def on_blocked(self, robot_xy, contact_xy) -> None:
+        """The bumper stopped the robot at something the map has too close or not at all
+        (glass the laser sees through, a wall end between two beams): a short virtual wall at
+        the contact, kept out of the C-space from now on."""
+        self._bumps.append(bump_segment(robot_xy, contact_xy))
 
     def blocked_region(self) -> Region | None:
         if not self._bumps:
@@ -139,9 +140,9 @@ class ExploreResult:
 class _Run:
     """Explicit state of one exploration run."""
 
-    def __init__(self, strategy: Strategy, sensor, clearance, start_xyyaw, truth: Region,
+    def __init__(self, strategy: Strategy, sensor, contact, start_xyyaw, truth: Region,
                  cfg: ExploreConfig, clock) -> None:
-        self.s, self.sensor, self.clearance, self.cfg, self.clock = strategy, sensor, clearance, cfg, clock
+        self.s, self.sensor, self.contact, self.cfg, self.clock = strategy, sensor, contact, cfg, clock
         self.pose = np.asarray(start_xyyaw, dtype=float).copy()
         self.truth, self.truth_m2 = truth, truth.area_m2()
         self.t_s = 0.0
@@ -171,13 +172,16 @@ class _Run:
         return cov
 
     def step_to(self, xy: np.ndarray) -> bool:
-        """Advance one step towards xy; False when the robot would get too close to a wall."""
+        """Advance one step towards xy; False when the robot would get too close to a wall
+        (the strategy is told where it touched)."""
         d = xy - self.pose[:2]
         dist = float(np.hypot(*d))
         step = min(dist, self.cfg.speed_mps * self.cfg.scan_period_s)
         if dist > 1e-9:
             nxt = self.pose[:2] + d / dist * step
-            if self.clearance(nxt) < self.cfg.body_radius_m:
+            gap, at = self.contact(nxt)
+            if gap < self.cfg.body_radius_m:
+                self.s.on_blocked(self.pose[:2].copy(), at)
                 return False
             self.pose = np.array([nxt[0], nxt[1], np.arctan2(d[1], d[0])])
             self.res.path_length_m += step
@@ -187,11 +191,11 @@ class _Run:
         return True
 
 
-def run_exploration(strategy: Strategy, sensor: Callable, clearance: Callable, start_xyyaw,
+def run_exploration(strategy: Strategy, sensor: Callable, contact: Callable, start_xyyaw,
                     truth: Region, cfg: ExploreConfig | None = None,
                     clock: Callable[[], float] | None = None) -> ExploreResult:
     cfg = cfg or ExploreConfig()
-    run = _Run(strategy, sensor, clearance, start_xyyaw, truth, cfg, clock)
+    run = _Run(strategy, sensor, contact, start_xyyaw, truth, cfg, clock)
     for k in range(4):  # look around once: the laser may not cover 360 deg
         run.pose[2] = float(start_xyyaw[2]) + k * np.pi / 2
         run.scan()
@@ -251,7 +255,6 @@ def _follow(run: _Run, plan: Plan) -> None:
         while np.hypot(*(wp - run.pose[:2])) > 1e-6:
             if not run.step_to(wp):
                 run.res.n_blocked += 1
-                run.s.on_blocked(run.pose.copy())
                 if run.res.n_blocked > run.cfg.max_blocked:
                     run.excluded.append(path[-1].copy())  # bumping on: give the goal up
                 return

@@ -86,7 +86,7 @@ def explore_world(world_path: str | Path, cfg: ExploreConfig | None = None, *, b
     for name, strategy in strategies.items():
         if on_start is not None:
             on_start(strategy.name)
-        res = run_exploration(strategy, robot.sensor, robot.clearance, robot.start_xyyaw, truth, cfg,
+        res = run_exploration(strategy, robot.sensor, robot.contact, robot.start_xyyaw, truth, cfg,
                               clock=clock)
         snap = strategy.map.snapshot() if isinstance(strategy, PolygonStrategy) else None
         runs.append(StrategyRun(name, res, snap))

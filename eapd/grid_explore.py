@@ -54,10 +54,10 @@ class GridStrategy:
     def integrate(self, scan, pose_xyyaw) -> None:
         self.grid.integrate_scan(scan, np.asarray(pose_xyyaw), self.cfg.map.map_laser_range)
 
-    def on_blocked(self, pose_xyyaw) -> None:
-        """A bumper hit marks the cells of a short wall ahead of the robot occupied (the
+    def on_blocked(self, robot_xy, contact_xy) -> None:
+        """A bumper hit marks the cells of a short wall at the contact occupied (the
         costmap's bumper layer), as EAPD's map gets its virtual wall."""
-        seg = bump_segment(pose_xyyaw, self.cfg.body_radius_m)
+        seg = bump_segment(robot_xy, contact_xy)
         g = self.grid.geometry
         t = np.linspace(0.0, 1.0, int(np.ceil(np.hypot(*(seg[1] - seg[0])) / g.resolution_m)) + 1)
         pts = seg[0] + t[:, None] * (seg[1] - seg[0])

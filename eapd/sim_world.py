@@ -44,17 +44,28 @@ class SimRobot:
         return scan_at(self.world, pose_xyyaw, t_s, self.laser_config)
 
     def clearance(self, xy) -> float:
+        return self.contact(xy)[0]
+
+    def contact(self, xy) -> tuple[float, np.ndarray]:
+        """(distance, nearest point) of the walls, boxes and pillars: where a bumper touches."""
         p = np.asarray(xy, dtype=float)
         seg = self.world.segments
         low = seg.z_min_m < _ROBOT_HEIGHT_M  # door lintels hang above the robot
         a, b = seg.p0[low], seg.p1[low]
         ab = b - a
         t = np.clip(((p - a) * ab).sum(axis=1) / np.maximum((ab * ab).sum(axis=1), 1e-12), 0, 1)
-        d = np.hypot(*(a + t[:, None] * ab - p).T).min() if len(a) else np.inf
+        near = a + t[:, None] * ab
+        dist = np.hypot(*(near - p).T)
+        k = int(np.argmin(dist)) if len(a) else -1
+        d, at = (float(dist[k]), near[k]) if k >= 0 else (np.inf, p)
         c = self.world.static_circles
         if len(c.radius_m):
-            d = min(d, float((np.hypot(*(c.center - p).T) - c.radius_m).min()))
-        return float(d)
+            dc = np.hypot(*(c.center - p).T) - c.radius_m
+            j = int(np.argmin(dc))
+            if dc[j] < d:
+                u = (p - c.center[j]) / max(float(np.hypot(*(p - c.center[j]))), 1e-12)
+                d, at = float(dc[j]), c.center[j] + u * c.radius_m[j]
+        return d, at
 
     def free_space(self) -> Region:
         """The world's free space: its areas minus every wall, closed door, glass pane, box and

@@ -33,15 +33,21 @@ def _sensor(pose, t_s):
                      stamp_ns=int(t_s * 1e9))
 
 
-def _clearance(xy):
-    return float(min_wall_distance(WALLS, np.asarray(xy, dtype=float)[None])[0])
+def _contact(xy):
+    """(distance, nearest point) of the walls: the simulated bumper."""
+    p = np.asarray(xy, dtype=float)
+    a, b = WALLS[:, 0], WALLS[:, 1]
+    t = np.clip(((p - a) * (b - a)).sum(axis=1) / ((b - a) ** 2).sum(axis=1), 0, 1)
+    near = a + t[:, None] * (b - a)
+    k = int(np.argmin(np.hypot(*(near - p).T)))
+    return float(np.hypot(*(near[k] - p))), near[k]
 
 
 @pytest.fixture(scope="module")
 def polygon_run():
     cfg = ExploreConfig(max_time_s=300)
     strat = PolygonStrategy(cfg)
-    return run_exploration(strat, _sensor, _clearance, START, TRUTH, cfg), strat
+    return run_exploration(strat, _sensor, _contact, START, TRUTH, cfg), strat
 
 
 def test_eapd_explores_everything_it_can_reach_and_reports_finished(polygon_run):
@@ -64,7 +70,7 @@ def test_eapd_never_chases_the_frontier_behind_the_slit(polygon_run):
 def test_grid_baseline_runs_on_the_same_world():
     cfg = ExploreConfig(max_time_s=120)
     geo = GridGeometry.covering((-1, -1), (10, 9), 0.05)
-    res = run_exploration(GridStrategy(cfg, geo), _sensor, _clearance, START, TRUTH, cfg)
+    res = run_exploration(GridStrategy(cfg, geo), _sensor, _contact, START, TRUTH, cfg)
     assert res.coverage > 0.8
     assert res.memory["cells"] == geo.shape[0] * geo.shape[1]
 
