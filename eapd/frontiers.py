@@ -28,6 +28,7 @@ from eapd.polymap import MapSnapshot, join_polylines
 
 _SAMPLE_STEP_M = 0.1
 _INWARD_M = 0.005  # goals sit this far inside the C-space boundary
+_START_MARGIN_M = 0.02  # a start closer than this to the C-space boundary is moved this far in
 
 
 @dataclass(frozen=True)
@@ -271,17 +272,25 @@ def _near_box(a: np.ndarray, b: np.ndarray, pts: np.ndarray, margin_m: float) ->
 
 
 def _snap_start(graph: VisibilityPlanner, xy: np.ndarray, snap_m: float) -> np.ndarray:
-    """The robot's position, moved onto the C-space when it is slightly outside it."""
-    if graph.cspace.contains_xy(*xy):
-        return xy
+    """The robot's position, moved into the C-space when it is slightly outside it or on its
+    boundary (from a boundary point the visibility tests see almost nothing: a virtual wall
+    grown by robot_radius often passes right through the robot)."""
+    inside = graph.cspace.contains_xy(*xy)
     a, b = _edges(graph.cspace)
     if len(a) == 0:
         raise PlanningError("the C-space is empty: the map has no room for the robot (robot_radius too large?)")
+    near = _near_box(a, b, xy[None], _START_MARGIN_M)
+    if inside and not near.any():
+        return xy
     proj, dist, edge = nearest_on_edges(xy[None], a, b)
+    if inside and dist[0] >= _START_MARGIN_M:
+        return xy
     if dist[0] > snap_m:
         raise StartNotFreeError(f"robot at ({xy[0]:.2f}, {xy[1]:.2f}) is {dist[0]:.2f} m outside the "
                                 f"C-space (more than start_snap_m={snap_m})")
     e = b[edge[0]] - a[edge[0]]
     inward = np.array([-e[1], e[0]]) / max(np.hypot(*e), 1e-12)
-    p = proj[0] + _INWARD_M * inward
-    return p if graph.cspace.contains_xy(*p) else proj[0]
+    p = proj[0] + _START_MARGIN_M * inward
+    if graph.cspace.contains_xy(*p):
+        return p
+    return xy if inside else proj[0]
