@@ -43,6 +43,8 @@ class ExploreConfig:
     replan_period_s: float = 2.0
     max_time_s: float = 1800.0
     max_plan_failures_in_row: int = 20  # then the run stops (each failure blacklists a goal)
+    recovery_snap_m: float = 1.0  # a robot farther than start_snap_m outside the C-space plans
+    #   from the nearest C-space point within this
     max_blocked: int = 30  # bumper stops that only add a virtual wall; later ones also blacklist the goal
     coverage_goal: float = 0.95
     grid_resolution_m: float = 0.05  # for coverage and the grid baseline

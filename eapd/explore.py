@@ -13,14 +13,14 @@ Compute time is measured only when the caller passes a ``clock`` (no wall clock 
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Callable, Protocol
 
 import numpy as np
 
 from eapd.clipper import Region, buffer_polylines
 from eapd.config import ExploreConfig
-from eapd.errors import ExplorationFinished, PlanningError
+from eapd.errors import ExplorationFinished, PlanningError, StartNotFreeError
 from eapd.frontiers import rank_frontiers, summarise
 from eapd.planning import VisibilityPlanner
 from eapd.polymap import PolygonMap
@@ -95,14 +95,22 @@ class PolygonStrategy:
         snap = self.map.snapshot()
         blocked = self.blocked_region()
         cspace = snap.cspace() if blocked is None else snap.cspace().difference(blocked)
-        sel = rank_frontiers(snap, robot_xy, self.cfg.planner, VisibilityPlanner(cspace),
-                             exclude_xy, bounds=self.bounds, blocked=blocked)
+        planner = VisibilityPlanner(cspace)
+        try:
+            sel = rank_frontiers(snap, robot_xy, self.cfg.planner, planner, exclude_xy,
+                                 bounds=self.bounds, blocked=blocked)
+        except StartNotFreeError:
+            # something mapped next to the robot (a person walking by) put it outside the
+            # C-space: leave for the nearest C-space point, as a recovery behaviour would
+            far = replace(self.cfg.planner, start_snap_m=self.cfg.recovery_snap_m)
+            sel = rank_frontiers(snap, robot_xy, far, planner, exclude_xy,
+                                 bounds=self.bounds, blocked=blocked)
         self._verdicts = sel.verdicts
         if sel.goal is None:
             raise ExplorationFinished(f"no reachable frontier left ({summarise(sel.verdicts)})")
         line = snap.frontier_lines_m[sel.goal.frontier_index]
         near = line[np.argmin(np.hypot(*(line - sel.goal.goal_xy).T))]
-        return Plan(sel.path.points_m, near)
+        return Plan(np.vstack([robot_xy, sel.path.points_m]), near)  # via the snapped start
 
     def dropped_frontiers(self) -> list[dict]:
         return [v.to_dict() for v in self._verdicts if v.reason != "goal"]

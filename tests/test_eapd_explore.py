@@ -143,3 +143,19 @@ def test_explore_world_keeps_what_the_exporters_write_and_the_run_folder_is_chec
     files = write_exploration(out, res)
     assert files[-1].endswith("summary.json") and not (out / "grid_run.mcap").exists()
     assert sorted(files) == sorted(str(p) for p in out.iterdir())  # all it wrote, nothing else
+
+
+def test_robot_pushed_out_of_the_cspace_plans_from_the_nearest_cspace_point():
+    # a person mapped beside the robot can leave it 0.3-1 m outside the C-space: the plan must
+    # lead back into it rather than fail on every replan
+    from eapd.config import PlannerConfig
+    cfg = ExploreConfig()
+    strat = PolygonStrategy(cfg)
+    for pose in (START, np.array([4.0, 2.5, np.pi])):
+        strat.integrate(_sensor(pose, 0.0), pose)
+    robot = np.array([2.0, 0.05 - 0.35])  # 0.35 m below the wall at y = 0: 0.55 m from the C-space
+    assert PlannerConfig().start_snap_m < 0.55 < cfg.recovery_snap_m
+    plan = strat.plan(robot, [])
+    np.testing.assert_allclose(plan.points_m[0], robot)
+    cs = strat.map.snapshot().cspace()
+    assert cs.offset(0.03).contains_xy(*plan.points_m[1]) and not cs.contains_xy(*robot)
