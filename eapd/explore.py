@@ -6,24 +6,46 @@ Strategies differ in their map and planner: ``PolygonStrategy`` is EAPD (polygon
 visibility graph); ``eapd.grid_explore.GridStrategy`` is the explore_lite-style grid baseline.
 
 The world enters through two callables: ``sensor(pose_xyyaw, t_s) -> LaserScan`` and
-``clearance(xy) -> metres to the nearest wall`` (the simulated robot stops rather than drive
-closer than ``body_radius_m`` to a wall: a blocked path, whose goal is blacklisted).
+``contact(xy) -> (metres to the nearest wall, its nearest point)`` (the simulated robot stops
+rather than drive closer than ``body_radius_m`` to a wall, and the strategy is told where: a
+bumper).
 Compute time is measured only when the caller passes a ``clock`` (no wall clock otherwise).
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Callable, Protocol
 
 import numpy as np
 
-from eapd.clipper import Region
+from eapd.clipper import Region, buffer_polylines
 from eapd.config import ExploreConfig
-from eapd.errors import ExplorationFinished, PlanningError
-from eapd.frontiers import select_frontier
+from eapd.errors import ExplorationFinished, PlanningError, StartNotFreeError
+from eapd.frontiers import rank_frontiers, summarise
+from eapd.planning import VisibilityPlanner
 from eapd.polymap import PolygonMap
-from eapd.visgraph import VisibilityGraph
 from readers.records import LaserScan
+
+
+_BUMP_HALF_WIDTH_M = 0.1
+
+
+def bump_segment(robot_xy, contact_xy) -> np.ndarray:
+    """float64[2,2]: a short virtual wall through the bumper's contact point, facing the robot."""
+    p, c = np.asarray(robot_xy, dtype=float)[:2], np.asarray(contact_xy, dtype=float)
+    d = (c - p) / max(float(np.hypot(*(c - p))), 1e-9)
+    n = np.array([-d[1], d[0]]) * _BUMP_HALF_WIDTH_M
+    return np.vstack([c - n, c + n])
+
+
+@dataclass(frozen=True)
+class Plan:
+    points_m: np.ndarray  # float64[K,2], the robot's position first
+    look_at_xy: np.ndarray | None = None  # where to face on arrival (the frontier)
+
+
+_TURN_STEP_RAD = 0.6  # turning on the spot, per scan period
+_FACING_RAD = 0.3  # closer than this to the frontier's bearing counts as facing it
 
 
 class Strategy(Protocol):
@@ -31,7 +53,11 @@ class Strategy(Protocol):
 
     def integrate(self, scan: LaserScan, pose_xyyaw: np.ndarray) -> None: ...
 
-    def plan(self, robot_xy: np.ndarray, exclude_xy: list) -> np.ndarray: ...
+    def plan(self, robot_xy: np.ndarray, exclude_xy: list) -> Plan: ...
+
+    def dropped_frontiers(self) -> list[dict]: ...
+
+    def on_blocked(self, robot_xy: np.ndarray, contact_xy: np.ndarray) -> None: ...
 
     def covered_m2(self, truth: Region) -> float: ...
 
@@ -39,20 +65,55 @@ class Strategy(Protocol):
 
 
 class PolygonStrategy:
+    """EAPD: the polygon map, its C-space, the visibility planner and the frontier verdicts.
+    ``bounds`` is the area to explore (frontiers wholly outside it are "beyond the world")."""
+
     name = "eapd-polygon"
 
-    def __init__(self, cfg: ExploreConfig) -> None:
+    def __init__(self, cfg: ExploreConfig, bounds: Region | None = None) -> None:
         self.cfg = cfg
+        self.bounds = bounds
         self.map = PolygonMap(cfg.map)
+        self._verdicts: tuple = ()
+        self._bumps: list[np.ndarray] = []
 
     def integrate(self, scan, pose_xyyaw) -> None:
         self.map.add_scan(scan, pose_xyyaw)
 
-    def plan(self, robot_xy, exclude_xy) -> np.ndarray:
+    def on_blocked(self, robot_xy, contact_xy) -> None:
+        """The bumper stopped the robot at something the map has too close or not at all
+        (glass the laser sees through, a wall end between two beams): a short virtual wall at
+        the contact, kept out of the C-space from now on."""
+        self._bumps.append(bump_segment(robot_xy, contact_xy))
+
+    def blocked_region(self) -> Region | None:
+        if not self._bumps:
+            return None
+        return buffer_polylines(self._bumps, self.cfg.map.robot_radius)
+
+    def plan(self, robot_xy, exclude_xy) -> Plan:
         snap = self.map.snapshot()
-        graph = VisibilityGraph(snap.cspace())
-        _, path = select_frontier(snap, robot_xy, self.cfg.planner, graph, exclude_xy)
-        return path.points_m
+        blocked = self.blocked_region()
+        cspace = snap.cspace() if blocked is None else snap.cspace().difference(blocked)
+        planner = VisibilityPlanner(cspace)
+        try:
+            sel = rank_frontiers(snap, robot_xy, self.cfg.planner, planner, exclude_xy,
+                                 bounds=self.bounds, blocked=blocked)
+        except StartNotFreeError:
+            # something mapped next to the robot (a person walking by) put it outside the
+            # C-space: leave for the nearest C-space point, as a recovery behaviour would
+            far = replace(self.cfg.planner, start_snap_m=self.cfg.recovery_snap_m)
+            sel = rank_frontiers(snap, robot_xy, far, planner, exclude_xy,
+                                 bounds=self.bounds, blocked=blocked)
+        self._verdicts = sel.verdicts
+        if sel.goal is None:
+            raise ExplorationFinished(f"no reachable frontier left ({summarise(sel.verdicts)})")
+        line = snap.frontier_lines_m[sel.goal.frontier_index]
+        near = line[np.argmin(np.hypot(*(line - sel.goal.goal_xy).T))]
+        return Plan(np.vstack([robot_xy, sel.path.points_m]), near)  # via the snapped start
+
+    def dropped_frontiers(self) -> list[dict]:
+        return [v.to_dict() for v in self._verdicts if v.reason != "goal"]
 
     def covered_m2(self, truth: Region) -> float:
         return self.map.raw_free().intersection(truth).area_m2()
@@ -81,14 +142,15 @@ class ExploreResult:
     path_to_95_m: float | None = None
     time_to_95_s: float | None = None
     memory: dict = field(default_factory=dict)
+    dropped_frontiers: list = field(default_factory=list)  # at the end: each left frontier and why
 
 
 class _Run:
     """Explicit state of one exploration run."""
 
-    def __init__(self, strategy: Strategy, sensor, clearance, start_xyyaw, truth: Region,
+    def __init__(self, strategy: Strategy, sensor, contact, start_xyyaw, truth: Region,
                  cfg: ExploreConfig, clock) -> None:
-        self.s, self.sensor, self.clearance, self.cfg, self.clock = strategy, sensor, clearance, cfg, clock
+        self.s, self.sensor, self.contact, self.cfg, self.clock = strategy, sensor, contact, cfg, clock
         self.pose = np.asarray(start_xyyaw, dtype=float).copy()
         self.truth, self.truth_m2 = truth, truth.area_m2()
         self.t_s = 0.0
@@ -118,13 +180,16 @@ class _Run:
         return cov
 
     def step_to(self, xy: np.ndarray) -> bool:
-        """Advance one step towards xy; False when the robot would get too close to a wall."""
+        """Advance one step towards xy; False when the robot would get too close to a wall
+        (the strategy is told where it touched)."""
         d = xy - self.pose[:2]
         dist = float(np.hypot(*d))
         step = min(dist, self.cfg.speed_mps * self.cfg.scan_period_s)
         if dist > 1e-9:
             nxt = self.pose[:2] + d / dist * step
-            if self.clearance(nxt) < self.cfg.body_radius_m:
+            gap, at = self.contact(nxt)
+            if gap < self.cfg.body_radius_m:
+                self.s.on_blocked(self.pose[:2].copy(), at)
                 return False
             self.pose = np.array([nxt[0], nxt[1], np.arctan2(d[1], d[0])])
             self.res.path_length_m += step
@@ -134,11 +199,11 @@ class _Run:
         return True
 
 
-def run_exploration(strategy: Strategy, sensor: Callable, clearance: Callable, start_xyyaw,
+def run_exploration(strategy: Strategy, sensor: Callable, contact: Callable, start_xyyaw,
                     truth: Region, cfg: ExploreConfig | None = None,
                     clock: Callable[[], float] | None = None) -> ExploreResult:
     cfg = cfg or ExploreConfig()
-    run = _Run(strategy, sensor, clearance, start_xyyaw, truth, cfg, clock)
+    run = _Run(strategy, sensor, contact, start_xyyaw, truth, cfg, clock)
     for k in range(4):  # look around once: the laser may not cover 360 deg
         run.pose[2] = float(start_xyyaw[2]) + k * np.pi / 2
         run.scan()
@@ -147,11 +212,11 @@ def run_exploration(strategy: Strategy, sensor: Callable, clearance: Callable, s
     failures_in_row = 0
     while run.t_s < cfg.max_time_s:
         try:
-            path = run.timed(strategy.plan, run.pose[:2].copy(), run.excluded)
+            plan = run.timed(strategy.plan, run.pose[:2].copy(), run.excluded)
             run.res.n_plans += 1
             failures_in_row = 0
-        except ExplorationFinished:
-            run.res.finished, run.res.stop_reason = True, "no frontier qualifies"
+        except ExplorationFinished as e:
+            run.res.finished, run.res.stop_reason = True, str(e)
             break
         except PlanningError as e:
             run.res.n_plan_failures += 1
@@ -162,7 +227,7 @@ def run_exploration(strategy: Strategy, sensor: Callable, clearance: Callable, s
             run.t_s += cfg.scan_period_s
             run.scan()
             continue
-        _follow(run, path)
+        _follow(run, plan)
         run.log_coverage()
     else:
         run.res.stop_reason = f"time limit {cfg.max_time_s} s"
@@ -170,6 +235,7 @@ def run_exploration(strategy: Strategy, sensor: Callable, clearance: Callable, s
     res.time_s, res.coverage = run.t_s, run.log_coverage()
     res.track_xyyaw = np.vstack(run.track)
     res.memory = strategy.memory_bytes()
+    res.dropped_frontiers = strategy.dropped_frontiers()
     return res
 
 
@@ -178,12 +244,17 @@ def cfg_max_failures(cfg: ExploreConfig) -> int:
     return cfg.max_plan_failures_in_row
 
 
-def _follow(run: _Run, path: np.ndarray) -> None:
-    """Drive along the path until its end or ``replan_period_s``; a blocked step blacklists
-    the goal (the simulated robot cannot fit)."""
+def _follow(run: _Run, plan: Plan) -> None:
+    """Drive along the path until its end or ``replan_period_s``, then face the frontier. A
+    blocked step (the simulated bumper) becomes a virtual wall in the strategy's map; after
+    ``max_blocked`` of them every further one also blacklists its goal."""
+    path = plan.points_m
     t_end = run.t_s + run.cfg.replan_period_s
     if float(np.hypot(*np.diff(path, axis=0).T).sum()) < 0.05:
-        # at the goal and its frontier is still there: looking from here does not clear it
+        if plan.look_at_xy is not None and _turn_to(run, plan.look_at_xy):
+            return  # it had not looked that way yet
+        # at the goal, facing its frontier, and the frontier is still there: looking from
+        # here does not clear it
         run.excluded.append(path[-1].copy())
         run.t_s += run.cfg.scan_period_s
         run.scan()
@@ -192,7 +263,26 @@ def _follow(run: _Run, path: np.ndarray) -> None:
         while np.hypot(*(wp - run.pose[:2])) > 1e-6:
             if not run.step_to(wp):
                 run.res.n_blocked += 1
-                run.excluded.append(path[-1].copy())
+                if run.res.n_blocked > run.cfg.max_blocked:
+                    run.excluded.append(path[-1].copy())  # bumping on: give the goal up
                 return
             if run.t_s >= t_end:
                 return
+    if plan.look_at_xy is not None:
+        _turn_to(run, plan.look_at_xy)
+
+
+def _turn_to(run: _Run, xy: np.ndarray) -> bool:
+    """Turn on the spot to face xy, scanning at every step; False if already facing it."""
+    d = np.asarray(xy, dtype=float) - run.pose[:2]
+    target = float(np.arctan2(d[1], d[0]))
+    err = (target - run.pose[2] + np.pi) % (2 * np.pi) - np.pi
+    if abs(err) < _FACING_RAD:
+        return False
+    n = int(np.ceil(abs(err) / _TURN_STEP_RAD))
+    for k in range(1, n + 1):
+        run.pose = np.array([run.pose[0], run.pose[1], run.pose[2] + err / n])
+        run.t_s += run.cfg.scan_period_s
+        run.track.append(run.pose.copy())
+        run.scan()
+    return True

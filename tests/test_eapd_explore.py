@@ -33,20 +33,26 @@ def _sensor(pose, t_s):
                      stamp_ns=int(t_s * 1e9))
 
 
-def _clearance(xy):
-    return float(min_wall_distance(WALLS, np.asarray(xy, dtype=float)[None])[0])
+def _contact(xy):
+    """(distance, nearest point) of the walls: the simulated bumper."""
+    p = np.asarray(xy, dtype=float)
+    a, b = WALLS[:, 0], WALLS[:, 1]
+    t = np.clip(((p - a) * (b - a)).sum(axis=1) / ((b - a) ** 2).sum(axis=1), 0, 1)
+    near = a + t[:, None] * (b - a)
+    k = int(np.argmin(np.hypot(*(near - p).T)))
+    return float(np.hypot(*(near[k] - p))), near[k]
 
 
 @pytest.fixture(scope="module")
 def polygon_run():
     cfg = ExploreConfig(max_time_s=300)
     strat = PolygonStrategy(cfg)
-    return run_exploration(strat, _sensor, _clearance, START, TRUTH, cfg), strat
+    return run_exploration(strat, _sensor, _contact, START, TRUTH, cfg), strat
 
 
 def test_eapd_explores_everything_it_can_reach_and_reports_finished(polygon_run):
     res, strat = polygon_run
-    assert res.finished and res.stop_reason == "no frontier qualifies"
+    assert res.finished and res.stop_reason.startswith("no reachable frontier left")
     assert res.coverage > 0.95 and res.path_to_95_m is not None
     assert res.n_blocked == 0  # the C-space kept the robot clear of every wall
     assert count_self_intersections(strat.map.snapshot().free.rings_m()) == 0
@@ -64,7 +70,7 @@ def test_eapd_never_chases_the_frontier_behind_the_slit(polygon_run):
 def test_grid_baseline_runs_on_the_same_world():
     cfg = ExploreConfig(max_time_s=120)
     geo = GridGeometry.covering((-1, -1), (10, 9), 0.05)
-    res = run_exploration(GridStrategy(cfg, geo), _sensor, _clearance, START, TRUTH, cfg)
+    res = run_exploration(GridStrategy(cfg, geo), _sensor, _contact, START, TRUTH, cfg)
     assert res.coverage > 0.8
     assert res.memory["cells"] == geo.shape[0] * geo.shape[1]
 
@@ -137,3 +143,19 @@ def test_explore_world_keeps_what_the_exporters_write_and_the_run_folder_is_chec
     files = write_exploration(out, res)
     assert files[-1].endswith("summary.json") and not (out / "grid_run.mcap").exists()
     assert sorted(files) == sorted(str(p) for p in out.iterdir())  # all it wrote, nothing else
+
+
+def test_robot_pushed_out_of_the_cspace_plans_from_the_nearest_cspace_point():
+    # a person mapped beside the robot can leave it 0.3-1 m outside the C-space: the plan must
+    # lead back into it rather than fail on every replan
+    from eapd.config import PlannerConfig
+    cfg = ExploreConfig()
+    strat = PolygonStrategy(cfg)
+    for pose in (START, np.array([4.0, 2.5, np.pi])):
+        strat.integrate(_sensor(pose, 0.0), pose)
+    robot = np.array([2.0, 0.05 - 0.35])  # 0.35 m below the wall at y = 0: 0.55 m from the C-space
+    assert PlannerConfig().start_snap_m < 0.55 < cfg.recovery_snap_m
+    plan = strat.plan(robot, [])
+    np.testing.assert_allclose(plan.points_m[0], robot)
+    cs = strat.map.snapshot().cspace()
+    assert cs.offset(0.03).contains_xy(*plan.points_m[1]) and not cs.contains_xy(*robot)
