@@ -1,8 +1,8 @@
 """Global localisation (mapmgr/relocalise) of later stretches of a log in the map of its first part.
 
 Cases:
-- campus (sample log): the first 60 s mapped by the SLAM; queries of 6 s starting every 5 s from
-  60 s. Each is localised (error against the ground truth, relative to the map's walls within
+- campus (sample log): the first 60 s mapped by the SLAM; queries starting every 5 s from 60 s,
+  6 s long, doubled up to 24 s while ambiguous or weak (as `mapmgr localise`). Each is localised (error against the ground truth, relative to the map's walls within
   2 m, as tests/test_relocalise.py measures it) or refused (in the yards the first minute never
   saw, refusal is the right answer).
 - corridor in campus (a foreign world): every query must be refused.
@@ -28,7 +28,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 DATA = REPO.parent / "shared" / "data" / "carmen"
 
-from mapmgr.relocalise.localise import RelocaliseConfig, localise  # noqa: E402
+from mapmgr.relocalise.localise import localise, localise_growing  # noqa: E402
 from mapmgr.relocalise.mapindex import IndexSettings, build_index  # noqa: E402
 from mapmgr.relocalise.query import build_query  # noqa: E402
 from mapmgr.relocalise.search import Pyramid, global_search  # noqa: E402
@@ -84,6 +84,19 @@ def queries(recs, starts_s, t0, cfg, scan_topic, odo_type, odo_topic, window_s=6
                              odometry_topic=odo_topic)
 
 
+def growing(recs, starts_s, t0, cfg, scan_topic, odo_type, odo_topic, indexes):
+    """(start, localisation, query, window) with the window doubled while ambiguous or weak (as
+    ``mapmgr localise`` does), timed over all the attempts."""
+    for s in starts_s:
+        def query_of(window_s, s=s):
+            sub = (r for r in recs if r.log_time_ns >= t0 + s * 1e9)
+            return build_query(sub, cfg, window_s=window_s, scan_topic=scan_topic, odometry_type=odo_type,
+                               odometry_topic=odo_topic)
+        t = time.perf_counter()
+        loc, q, w = localise_growing(query_of, indexes)
+        yield s, loc, q, w, time.perf_counter() - t
+
+
 def report(name, rows):
     loc = [r for r in rows if r["localised"]]
     print(f"\n{name}: {len(loc)} of {len(rows)} queries localised")
@@ -111,12 +124,12 @@ def campus(tmp):
     stored = stored_of(run_slam(iter([r for r in robot if r.log_time_ns < t0 + 60e9]), cfg, scan_topic="/scan"), tmp)
     idx = build_index(0, stored)
     rows = []
-    for s, q in queries(robot, range(60, 101, 5), t0, cfg, "/scan", Odometry, "/odom"):
-        loc = localise(q, [idx])
+    for s, loc, q, w, dt in growing(robot, range(60, 101, 5), t0, cfg, "/scan", Odometry, "/odom", [idx]):
         tru = local_truth(stored, truth_laser, q.first_ns)
         rows.append({"start": s, "localised": loc.localised, "score": loc.score, "ru": loc.runner_up_score,
-                     "err": err(loc.pose, tru) if (loc.localised and tru is not None) else None, "t": loc.elapsed_s,
-                     "note": "not in the first minute's map" if tru is None else "in the mapped part"})
+                     "err": err(loc.pose, tru) if (loc.localised and tru is not None) else None, "t": dt,
+                     "note": f"window {w:g} s; " + ("starts outside the first minute's map" if tru is None
+                                                      else "starts in the mapped part")})
     report("campus: first 60 s mapped, later queries", rows)
     return idx, recs, t0
 
@@ -127,12 +140,11 @@ def foreign(idx):
         recs = list(src.iter_records(["/scan", "/odom"]))
     t0 = recs[0].log_time_ns
     rows = []
-    for s, q in queries(recs, range(0, 80, 10), t0, cfg, "/scan", Odometry, "/odom"):
-        if q is None:
+    for s, loc, q, w, dt in growing(recs, range(0, 80, 10), t0, cfg, "/scan", Odometry, "/odom", [idx]):
+        if loc is None:
             continue
-        loc = localise(q, [idx])
         rows.append({"start": s, "localised": loc.localised, "score": loc.score, "ru": loc.runner_up_score,
-                     "t": loc.elapsed_s, "note": loc.reason[:60]})
+                     "t": dt, "note": f"window {w:g} s; " + loc.reason[:50]})
     report("corridor world in the campus map (every query must be refused)", rows)
 
 
@@ -159,12 +171,11 @@ def carmen(name, path, tmp, pose_source, starts_frac):
     robot = [r for r in recs if r.topic in ("/carmen/FLASER", "/carmen/FLASER/robot_pose")]
     rows = []
     dur = (t1 - t0) * 1e-9
-    for s, q in queries(robot, [f * dur for f in starts_frac], t0, cfg, "/carmen/FLASER", Pose2D,
-                        "/carmen/FLASER/robot_pose"):
-        loc = localise(q, [idx])
+    for s, loc, q, w, dt in growing(robot, [f * dur for f in starts_frac], t0, cfg, "/carmen/FLASER", Pose2D,
+                                    "/carmen/FLASER/robot_pose", [idx]):
         e = err(loc.pose, truth(q.first_ns)) if (truth is not None and loc.localised) else None
         rows.append({"start": s, "localised": loc.localised, "score": loc.score, "ru": loc.runner_up_score, "err": e,
-                     "t": loc.elapsed_s, "note": "" if loc.localised else loc.reason[:60]})
+                     "t": dt, "note": f"window {w:g} s" + ("" if loc.localised else "; " + loc.reason[:50])})
     report(f"{name}: second-half queries", rows)
 
 

@@ -16,6 +16,8 @@ import click
               help="Seconds into the log where the query starts.")
 @click.option("--window", "window_s", type=click.FloatRange(min=0.5, max=120), default=6.0, show_default=True,
               help="Seconds of scans stitched into the query.")
+@click.option("--max-window", "max_window_s", type=click.FloatRange(min=0.5, max=600), default=24.0,
+              show_default=True, help="An ambiguous or weak answer retries with twice the window, up to this.")
 @click.option("--min-score", type=click.FloatRange(0, 1), default=0.45, show_default=True,
               help="Lowest score (share of points on the map's walls) accepted.")
 @click.option("--max-ambiguity", type=click.FloatRange(0, 1), default=0.85, show_default=True,
@@ -24,7 +26,7 @@ import click
               help="SLAM profile that stitches the query.")
 @click.option("--scan-topic", default=None, help="LaserScan topic (default: the log's one).")
 @click.option("--json", "as_json", is_flag=True, help="Print the result as JSON.")
-def localise_cmd(logs, workspace, map_ids, start_s, window_s, min_score, max_ambiguity, profile, scan_topic, as_json):
+def localise_cmd(logs, workspace, map_ids, start_s, window_s, max_window_s, min_score, max_ambiguity, profile, scan_topic, as_json):
     """Find where LOGS start in the stored maps of a workspace: a whole-map branch-and-bound
     search of the first seconds of scans (every cell, every heading), refined by Gauss-Newton.
 
@@ -43,7 +45,8 @@ def localise_cmd(logs, workspace, map_ids, start_s, window_s, min_score, max_amb
     from mapmgr.slam.config import profile_config
     from readers.open import open_log
 
-    cfg = RelocaliseConfig(window_s=window_s, min_score=min_score, max_ambiguity=max_ambiguity)
+    cfg = RelocaliseConfig(window_s=window_s, max_window_s=max(window_s, max_window_s), min_score=min_score,
+                           max_ambiguity=max_ambiguity)
     with open_log(list(logs)) as src:
         res = locate_log(src, workspace, profile_config(profile), cfg, start_s=start_s, scan_topic=scan_topic,
                          map_ids=list(map_ids) or None)

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from typing import Callable
 
 import numpy as np
 
@@ -29,6 +30,7 @@ from mapmgr.slam.scan_matcher import refine
 @dataclass(frozen=True)
 class RelocaliseConfig:
     window_s: float = 6.0  # seconds of the new log stitched into the query
+    max_window_s: float = 24.0  # an ambiguous or weak answer retries with twice the window, up to this
     min_score: float = 0.45  # winner's mean likelihood (coarse field) to be accepted
     max_ambiguity: float = 0.85  # runner-up / winner above this: ambiguous, refused
     exclusion_m: float = 1.5  # the runner-up is at least this far from the winner ...
@@ -121,3 +123,21 @@ def localise(query: Query, indexes: list[MapIndex], cfg: RelocaliseConfig = Relo
     ru_text = f"runner-up {ru_score:.2f} (ratio {ratio:.2f})" if ru_score > 0 else f"no other place above {ru_floor:.2f}"
     return Localisation(True, f"map {best_id}: score {best.score:.2f}, {ru_text}", best_id, pose, best.score, ru_score, ru_map, fine.score,
                         per_map, elapsed)
+
+
+def localise_growing(query_of: Callable[[float], Query | None], indexes: list[MapIndex],
+                     cfg: RelocaliseConfig = RelocaliseConfig()) -> tuple[Localisation | None, Query | None, float]:
+    """``localise`` on the query of ``window_s`` seconds, retried with twice the window while the
+    answer is ambiguous or weak, up to ``max_window_s`` (more of the log sees more of the
+    building: a corridor's doors look alike from one place, not along 20 m of it). Stops early
+    when the log ends before the window does. ``query_of(window_s)`` builds a query."""
+    window = cfg.window_s
+    while True:
+        query = query_of(window)
+        if query is None or len(query.pts_xy) < 20:
+            return None, query, window
+        loc = localise(query, indexes, cfg)
+        span_s = (query.last_ns - query.first_ns) * 1e-9
+        if loc.localised or window * 2 > cfg.max_window_s or span_s < 0.9 * window:
+            return loc, query, window
+        window *= 2

@@ -8,7 +8,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from mapmgr.relocalise.localise import Localisation, RelocaliseConfig, localise
+from mapmgr.relocalise.localise import Localisation, RelocaliseConfig, localise_growing
 from mapmgr.relocalise.mapindex import IndexSettings, load_indexes
 from mapmgr.relocalise.query import Query, build_query
 from mapmgr.slam.config import SlamConfig
@@ -28,11 +28,12 @@ class LocateResult:
     scan_topic: str
     odometry_topic: str | None
     n_maps: int
+    window_s: float  # the query window that gave the answer
 
     def to_dict(self) -> dict:
         q = self.query
         return {**self.localisation.to_dict(), "scan_topic": self.scan_topic, "odometry_topic": self.odometry_topic,
-                "maps_searched": self.n_maps, "query": {"first_stamp_ns": q.first_ns, "last_stamp_ns": q.last_ns,
+                "maps_searched": self.n_maps, "query": {"window_s": self.window_s, "first_stamp_ns": q.first_ns, "last_stamp_ns": q.last_ns,
                                                         "scans": q.n_scans, "points": int(len(q.pts_xy)),
                                                         "travelled_m": round(q.travelled_m, 3)}}
 
@@ -60,18 +61,21 @@ def locate_log(source, maps: str | Path, slam_cfg: SlamConfig, cfg: RelocaliseCo
     topic = choose_topic(source, LaserScan, scan_topic, "--scan-topic")
     odo_type, odo_topic = odometry_source(source)
     topics = [topic] + ([odo_topic] if odo_topic else [])
-    records = source.iter_records(topics)
-    t_from = None
+
     def after_start():
-        nonlocal t_from
-        for rec in records:
+        t_from = None
+        for rec in source.iter_records(topics):
             if t_from is None:
                 t_from = rec.log_time_ns + int(start_s * 1e9)
             if rec.log_time_ns >= t_from:
                 yield rec
-    query = build_query(after_start(), slam_cfg, window_s=cfg.window_s, scan_topic=topic, odometry_type=odo_type,
-                        odometry_topic=odo_topic, max_points=cfg.max_points)
-    if query is None or len(query.pts_xy) < 20:
-        raise LocaliseError(f"the log has no usable scans on {topic} after {start_s:g} s; pass --start earlier "
-                            "or --scan-topic")
-    return LocateResult(localise(query, indexes, cfg), query, topic, odo_topic, len(indexes))
+
+    def query_of(window_s: float) -> Query | None:
+        return build_query(after_start(), slam_cfg, window_s=window_s, scan_topic=topic, odometry_type=odo_type,
+                           odometry_topic=odo_topic, max_points=cfg.max_points)
+
+    loc, query, window = localise_growing(query_of, indexes, cfg)
+    if loc is None:
+        raise LocaliseError(f"the log has no usable scans on {topic} after {start_s:g} s; pass --start "
+                            "earlier or --scan-topic")
+    return LocateResult(loc, query, topic, odo_topic, len(indexes), window)
