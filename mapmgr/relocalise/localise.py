@@ -15,6 +15,7 @@ or the user can pass the pose (``--initial-pose``). Nothing is forced onto a map
 """
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass, field
 from typing import Callable
@@ -136,7 +137,7 @@ def localise_growing(query_of: Callable[[float], Query | None], indexes: list[Ma
         query = query_of(window)
         if query is None or len(query.pts_xy) < 20:
             return None, query, window
-        loc = localise(query, indexes, cfg)
+        loc = localise(query, indexes, dataclasses.replace(cfg, window_s=window))
         span_s = (query.last_ns - query.first_ns) * 1e-9
         if loc.localised or window * 2 > cfg.max_window_s or span_s < 0.9 * window:
             return loc, query, window
