@@ -64,4 +64,4 @@ def localise_cmd(logs, workspace, map_ids, start_s, window_s, max_window_s, min_
         click.echo(f"localised in map {loc.map_id} at x={x:.3f} m y={y:.3f} m yaw={math.degrees(math.atan2(math.sin(yaw), math.cos(yaw))):.2f} deg "
                    f"({loc.reason}; {loc.elapsed_s:.2f} s)")
     else:
-        click.echo(f"not localised: {loc.reason}; pass --initial-pose to replay, or map it as a new area")
+        click.echo(f"not localised: {loc.reason}; try a later --start or a longer --max-window, or map it as a new area")

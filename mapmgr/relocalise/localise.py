@@ -11,7 +11,7 @@ localised only when
   featureless corridor give a runner-up as good as the winner: refused, not guessed).
 
 Otherwise the answer is "not localised" with both scores, so the caller can start a new map,
-or the user can pass the pose (``--initial-pose``). Nothing is forced onto a map.
+or the user can give the pose. Nothing is forced onto a map.
 """
 from __future__ import annotations
 
