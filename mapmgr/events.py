@@ -61,6 +61,13 @@ class DoorPassed(Event):
     criteria: tuple[str, ...]  # subset of ("front", "rear", "environment"), in firing order
     front_time_ns: int | None  # when criterion 1 counted: the door lost from view ahead, close by
     crossing_time_ns: int  # estimated time the robot crossed the door line (see the detector)
+    # the door estimated from its jambs, in the frame of the poses fed to the detector (odometry);
+    # None when no jambs were measured or no poses were fed
+    door_xy_m: tuple[float, float] | None = None  # centre of the opening on the door line
+    door_width_m: float | None = None  # jamb to jamb
+    door_normal_rad: float | None = None  # direction of the door line's normal the robot went
+    crossing_source: str = "criteria"  # "door_line": pose trajectory crossed the jamb line;
+    # "criteria": estimated from the criteria's timing (no door line or no poses)
 
 
 @dataclass(frozen=True)
