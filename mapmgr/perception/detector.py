@@ -1,55 +1,64 @@
 """The environment detector (seed: "Door-Detection", "Parameters for the Environment Detector").
 
 A stage: ``update(record) -> list[Event]`` over ``LaserScan`` records, ``PointCloud`` records
-(projected to a scan as ``pointcloud_to_laserscan`` does, with ``projection``) and optionally
-``Odometry`` records (used only for their yaw, see below). Time is the records' log time.
+(projected to a scan as ``pointcloud_to_laserscan`` does, with ``projection``), poses of the
+base (``Odometry`` or ``Pose2D`` records) and static transforms (``Transform``, for the sensor's
+mount on the base). Time is the records' log time.
 
-Criteria (per scan, see ``scanfeatures``):
-1. front: a door opening (jambs by ``deriv_door_thr``) within ``door_window_deg`` of straight
-   ahead and ``door_max_distance_m``: ``DoorSeen(side="front")``;
-2. rear: the same behind the robot (needs a 360 deg scan): ``DoorSeen(side="rear")``;
-3. environment: a side of the low-pass filtered scan's bounding box moves faster than
-   ``deriv_range_thr`` (m/s): ``EnvironmentChanged``.
+Per scan (``scanfeatures``): door openings ahead and, on a 360 deg scan, behind (jambs by
+``deriv_door_thr``; ``DoorSeen``), and the low-pass filtered scan's bounding box, whose
+persistent changes are criterion 3 (``envchange``: ``EnvironmentChanged`` only on a change that
+persists ``env_hold_s``, once per change).
 
-A door passage (``DoorPassed``) needs two of the three within ``time_limit_door_detection``
-seconds of log time of the first one; after that time without a passage the detection is reset
-(the seed's timer, started by the front detection; here any criterion starts it, so that
-criterion 3 can replace criterion 1 or 2; the front criterion counts, and starts the timer,
-when the door has been approached, so that a slow approach from afar does not use the time up).
-The door criteria count only when they look like going THROUGH the door, not like standing or
-turning in front of it (where the door also moves from the front window to the rear one, but
-keeps its distance):
-- front counts when the door, seen ahead, is lost from view closer than ``pass_close_m``;
-- rear counts when a door appears behind closer than ``pass_close_m`` (the start of a rear
-  track; a door that stays behind while driving away counts once);
-- when odometry is fed, the heading between the last front and the first rear detection must
-  change by less than ``max_heading_change_deg``.
+A door passage (``DoorPassed``) needs two of the three criteria, as in the seed:
+1. the door seen from the front; 2. the door confirmed behind the robot; 3. the environment
+changed. How they are tied together depends on what the log gives:
+
+- WITH POSES (the normal case: any robot has odometry): ``passage`` ties every criterion to one
+  door, measured as a line between its jambs in the odometry frame, and to one crossing of
+  that line by the base. Criterion 2 is the rear view on a 360 deg scan or ``gapcheck`` — the
+  robot drove through a gap of door width with walls on both sides, measured in the scans of
+  the last seconds. DEVIATION FROM THE SEED: the seed's criterion 2 (Fig. 2b, the door seen
+  from behind) needs a 360 deg scan; a front laser (FR079's 180 deg SICK) never sees behind,
+  so there the gap check replaces it. A robot that does not move crosses no line, so it passes
+  no door. The passage's ``crossing_time_ns`` is when the base crossed the door line and
+  ``door_xy_m`` the door's centre (``crossing_source="door_line"``).
+- WITHOUT POSES (a bare scan log): the seed's timer. Any criterion starts it; a passage needs a
+  second one within ``time_limit_door_detection`` s. Criterion 1 counts when a door seen ahead
+  is lost from view closer than ``pass_close_m``, criterion 2 when a door appears behind closer
+  than that (360 deg only), and no passage is reported while the scans say the robot stands
+  (their median range change over ``motion_window_s`` below ``motion_min_m``). The crossing
+  time is then estimated from the criteria's timing (``crossing_source="criteria"``).
 
 A link-point candidate (``CandidateTriggered``) is triggered by ``candidate_detections`` front
 detections in a row with the robot straight in front (centre within ``straight_bearing_deg``,
 door line square within ``straight_door_deg``) and standing (the door distance varies by less
 than ``candidate_max_motion_m`` over them), once per standing.
 
-Beyond the seed: when odometry is fed, the bounding box is taken in the odometry frame's
-orientation, so that turning on the spot does not sweep the box (the seed's box turns with the
-robot), and it is trimmed by ``env_trim_beams`` extreme points per side (see ``scanfeatures``).
-The passage time (``crossing_time_ns``) is estimated by interpolating the door distance between
-the last front and the first rear detection; with front and environment only, by extrapolating
-the front track at its approach speed; otherwise it is the time of the largest bounding-box
-rate of the episode.
+Beyond the seed: the bounding box is taken in the odometry frame's orientation, so that turning
+on the spot does not sweep the box, and it is trimmed by ``env_trim_beams`` extreme points per
+side (see ``scanfeatures``).
 """
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from mapmgr.events import CandidateTriggered, DoorPassed, DoorSeen, EnvironmentChanged, Event
+from mapmgr.perception.envchange import EnvChange, EnvStep
+from mapmgr.perception.gapcheck import GapConfig, GapFinder, ScanHistory
 from mapmgr.perception.laserproj import LaserProjConfig, cloud_to_scan
-from mapmgr.perception.scanfeatures import (Openings, clean_ranges, find_openings, lowpass_bbox,
+from mapmgr.perception.passage import JudgeConfig, PassageJudge
+from mapmgr.perception.scanfeatures import (OpeningCandidates, Openings, clean_ranges,
+                                            find_openings, lowpass_bbox, opening_candidates,
                                             rear_view)
-from readers.records import LaserScan, Odometry, PointCloud
+from mapmgr.perception.timedcriteria import TimedCriteria
+from readers.core.geometry import se2_compose, yaw_from_quat
+from readers.core.poses import GapPolicy, PoseSeries
+from readers.records import LaserScan, Odometry, PointCloud, Pose2D, Transform
 
 
 def lidar_projection() -> LaserProjConfig:
@@ -63,7 +72,7 @@ class DetectorConfig:
     deriv_door_thr: float = 1.0  # m, range jump between neighbouring beams at a jamb
     # beyond the seed: one jamb may be a kink (see scanfeatures.find_openings); 0 turns it off
     kink_door_rel: float = 0.02  # bend of the range profile, as a fraction of the range
-    time_limit_door_detection: float = 10.0  # s of log time for the two criteria of a passage
+    time_limit_door_detection: float = 10.0  # s of log time for the criteria of a passage
     deriv_range_thr: float = 6.0  # m/s, rate of change of a bounding-box side (criterion 3)
     low_pass_filter_size_env: int = 5  # beams of the moving-average filter
     door_window_deg: float = 60.0  # half-angle of the front (and rear) window
@@ -74,33 +83,40 @@ class DetectorConfig:
     straight_door_deg: float = 15.0  # ... and the door line within this of square to the view
     candidate_detections: int = 3  # "three times in a row"
     candidate_max_motion_m: float = 0.15  # standing: door distance spread over those detections
-    pass_close_m: float = 1.0  # front lost / rear found closer than this = going through
-    max_heading_change_deg: float = 60.0  # with odometry: turn allowed between front and rear
     env_range_cap_m: float = 30.0  # no-return beams and longer ranges count as this
     env_trim_beams: int = 5  # extreme points ignored per side of the bounding box
+    env_hold_s: float = 1.0  # a box change must persist this long (hysteresis, log time)
+    env_persist_frac: float = 0.5  # ... keeping at least this fraction of its jump
+    env_turn_max_degps: float = 20.0  # partial scans: turning faster starts no change
+    # with poses (see passage): how criteria are tied to a door and a crossing of its line
+    front_min_sightings: int = 2  # scans the door must be seen ahead before the crossing
+    gap_window_s: float = 1.5  # the gap check within this of the crossing
+    env_window_s: float = 1.5  # an environment change within this of the crossing
+    crossing_beyond_m: float = 0.2  # the base this far from the door line on both sides
+    crossing_margin_m: float = 0.3  # ... passing at most this far outside the jambs
+    door_assoc_m: float = 0.4  # sightings whose jambs lie this close are one door
+    pose_max_age_s: float = 0.5  # a scan takes a pose extrapolated at most this far
+    gap: GapConfig = field(default_factory=GapConfig)
+    # without poses (the seed's timer; see the module docstring)
+    pass_close_m: float = 1.0  # front lost / rear found closer than this = going through
+    max_heading_change_deg: float = 60.0  # with odometry yaw: turn allowed between front and rear
     passage_holdoff_s: float = 4.0  # after a passage, its remaining criteria start nothing new
+    motion_window_s: float = 1.0
+    motion_min_m: float = 0.03
     projection: LaserProjConfig = field(default_factory=lidar_projection)
 
 
-@dataclass
-class _Episode:
-    start_ns: int
-    fired: dict = field(default_factory=dict)  # criterion -> time it counted
-    env_peak: tuple = (0.0, 0)  # (largest bbox rate, its time) within the episode
+@dataclass(frozen=True)
+class ScanFeatures:
+    """One scan's features (``EnvironmentDetector.features`` gives one per scan)."""
 
-
-@dataclass
-class _Track:
-    """Consecutive detections on one side: (t_ns, distance_m, yaw_rad or None)."""
-
-    points: list = field(default_factory=list)
-
-    def speed_mps(self) -> float:
-        """Rate at which the distance shrinks over the last three detections."""
-        p = self.points[-3:]
-        if len(p) < 2 or p[-1][0] <= p[0][0]:
-            return 0.0
-        return (p[0][1] - p[-1][1]) / ((p[-1][0] - p[0][0]) * 1e-9)
+    front: tuple | None  # best opening ahead: (bearing_rad, distance_m, width_m, is_straight)
+    rear: tuple | None
+    bbox: np.ndarray  # float64[4]
+    openings: list  # every opening: (kind, jamb_a_m, jamb_b_m, distance_m), scan frame
+    near_pts: np.ndarray  # float64[M, 2] points within the gap check's range, scan frame
+    is_full_circle: bool
+    ranges_m: np.ndarray  # cleaned (see scanfeatures.clean_ranges)
 
 
 class EnvironmentDetector:
@@ -108,31 +124,71 @@ class EnvironmentDetector:
 
     def __init__(self, cfg: DetectorConfig = DetectorConfig()):
         self.cfg = cfg
-        self._episode: _Episode | None = None
-        self._front = _Track()
-        self._last_front: tuple | None = None  # last point of a front track lost close by
-        self._rear_active = False
-        self._prev_bbox: tuple[int, np.ndarray] | None = None
+        self._env = EnvChange(cfg.deriv_range_thr, cfg.env_hold_s, cfg.env_persist_frac)
+        self._timed = TimedCriteria(cfg)
+        self._poses = PoseSeries(GapPolicy(max_gap_ns=int(2e9), end_tolerance_ns=0), keep=4000,
+                                 name="detector poses")
+        self._base_frame: str | None = None
+        self._mounts: dict[str, tuple[str, np.ndarray]] = {}
+        self._history = ScanHistory(cfg.gap.keep_s)
+        self._gap = GapFinder(cfg.gap)
+        self._judge = PassageJudge(JudgeConfig(
+            cfg.time_limit_door_detection, cfg.front_min_sightings, cfg.gap_window_s,
+            cfg.env_window_s, cfg.crossing_beyond_m, cfg.crossing_margin_m, cfg.door_assoc_m,
+            cfg.gap.width_min_m, cfg.gap.width_max_m, cfg.gap.wall_m, cfg.gap.wall_band_m,
+            cfg.gap.wall_cover))
         self._streak: list[float] = []
         self._candidate_done = False
-        self._yaw: float | None = None
         self._geometry: tuple | None = None
-        self._rear_first: tuple | None = None
-        self._hold_until_ns: int | None = None
-        self._hold = False
 
     # -- records ---------------------------------------------------------------------------
     def update(self, record) -> list[Event]:
         if isinstance(record, Odometry):
-            self._yaw = record.yaw_rad
+            self._base_frame = record.child_frame_id or self._base_frame
+            self.add_pose(record.log_time_ns, record.pose2d())
+            return []
+        if isinstance(record, Pose2D):
+            self.add_pose(record.log_time_ns, record.as_array())
+            return []
+        if isinstance(record, Transform):
+            if record.is_static:
+                self._mounts[record.child] = (record.parent, np.array(
+                    [record.translation_m[0], record.translation_m[1], yaw_from_quat(record.quat_xyzw)]))
             return []
         if isinstance(record, PointCloud):
             record = cloud_to_scan(record, self.cfg.projection)
         if not isinstance(record, LaserScan):
             return []
+        base = self.pose_at(record.log_time_ns)
+        laser = None if base is None else se2_compose(base, self._mount(record.frame_id))
         feats = self.features(np.asarray(record.ranges_m)[None, :], self._angles(record),
-                              None if self._yaw is None else np.array([self._yaw]))
-        return self.step(record.log_time_ns, *(f[0] for f in feats), self._yaw)
+                              None if laser is None else np.array([laser[2]]))
+        return self.step(record.log_time_ns, feats[0], base, laser)
+
+    def add_pose(self, t_ns: int, pose) -> None:
+        self._poses.append(int(t_ns), np.asarray(pose, dtype=np.float64))
+        if len(self._poses):
+            self._gap.add_pose(int(t_ns), np.asarray(pose, dtype=np.float64)[:2])
+
+    def pose_at(self, t_ns: int) -> np.ndarray | None:
+        """The base pose at a scan: interpolated, or extrapolated from the last two poses by at
+        most ``pose_max_age_s`` (a scan often arrives just before its odometry)."""
+        p = self._poses.get(t_ns)
+        if p is not None or len(self._poses) < 2:
+            return p
+        st, ps = self._poses.stamps_ns, self._poses.poses
+        dt = (t_ns - st[-1]) * 1e-9
+        if not 0 < dt <= self.cfg.pose_max_age_s or st[-1] - st[-2] > 1e9:
+            return None
+        v = (ps[-1] - ps[-2]) / ((st[-1] - st[-2]) * 1e-9)
+        v[2] = ((ps[-1, 2] - ps[-2, 2] + math.pi) % (2 * math.pi) - math.pi) / ((st[-1] - st[-2]) * 1e-9)
+        return ps[-1] + v * dt
+
+    def _mount(self, frame_id: str) -> np.ndarray:
+        m = self._mounts.get(frame_id)
+        if m is None or (self._base_frame is not None and m[0] != self._base_frame):
+            return np.zeros(3)
+        return m[1]
 
     def _angles(self, scan: LaserScan) -> np.ndarray:
         key = (scan.n_beams, scan.angle_min_rad, scan.angle_increment_rad)
@@ -141,112 +197,90 @@ class EnvironmentDetector:
         return self._geometry[1]
 
     # -- vectorised features ---------------------------------------------------------------
-    def features(self, ranges_m: np.ndarray, angles_rad: np.ndarray, yaw_rad=None):
-        """Per-scan lists: front opening or None, rear opening or None, bbox float64[4]."""
+    def features(self, ranges_m: np.ndarray, angles_rad: np.ndarray, yaw_rad=None) -> list[ScanFeatures]:
+        """Per-scan features of N scans of one geometry; the box is taken in the orientation of
+        the odometry frame when the sensor's yaw there (``yaw_rad`` float64[N]) is given."""
         c = self.cfg
         r = clean_ranges(ranges_m, c.env_range_cap_m)
-        args = (math.radians(c.door_window_deg), c.deriv_door_thr, c.door_max_distance_m,
-                c.door_width_min_m, c.door_width_max_m, math.radians(c.straight_bearing_deg),
-                math.radians(c.straight_door_deg), c.kink_door_rel)
-        front = find_openings(r, angles_rad, *args)
-        rv = rear_view(r, angles_rad)
-        rear = find_openings(rv[0], rv[1], *args) if rv is not None else None
-        bbox = lowpass_bbox(r, angles_rad, c.low_pass_filter_size_env, c.env_trim_beams, yaw_rad)
         n = r.shape[0]
-        return _rows(front, n), _rows(rear, n), list(bbox)
+        args = (math.radians(c.door_window_deg), c.deriv_door_thr, c.door_max_distance_m,
+                c.door_width_min_m, c.door_width_max_m)
+        straight = (math.radians(c.straight_bearing_deg), math.radians(c.straight_door_deg))
+        front_all = opening_candidates(r, angles_rad, *args, c.kink_door_rel)
+        front = find_openings(r, angles_rad, *args, *straight, c.kink_door_rel)
+        rv = rear_view(r, angles_rad)
+        rear_all = rear = None
+        if rv is not None:
+            rear_all = opening_candidates(rv[0], rv[1], *args, c.kink_door_rel)
+            rear = find_openings(rv[0], rv[1], *args, *straight, c.kink_door_rel)
+        bbox = lowpass_bbox(r, angles_rad, c.low_pass_filter_size_env, c.env_trim_beams, yaw_rad)
+        fronts, rears = _rows(front, n), _rows(rear, n)
+        per_scan = _candidate_lists(front_all, "front", n)
+        if rear_all is not None:
+            for i, lst in enumerate(_candidate_lists(rear_all, "rear", n, flip=True)):
+                per_scan[i] += lst
+        ca, sa = np.cos(angles_rad), np.sin(angles_rad)
+        near = (r <= c.gap.near_m) & (r > 0.05)
+        full = rv is not None
+        return [ScanFeatures(fronts[i], rears[i], bbox[i], per_scan[i],
+                             np.column_stack((r[i][near[i]] * ca[near[i]], r[i][near[i]] * sa[near[i]])),
+                             full, r[i]) for i in range(n)]
 
-    def run(self, times_ns, ranges_m: np.ndarray, angles_rad: np.ndarray, yaw_rad=None) -> list[Event]:
-        """Batch form of ``update`` over N scans of one geometry (same events, much faster)."""
-        feats = self.features(ranges_m, angles_rad, yaw_rad)
+    def run(self, times_ns, ranges_m: np.ndarray, angles_rad: np.ndarray, yaw_rad=None,
+            poses=None) -> list[Event]:
+        """Batch form of ``update`` over N scans of one geometry (same events): ``poses``
+        float64[N,3] base poses at the scans, or only ``yaw_rad`` float64[N] for the box."""
+        feats = self.features(ranges_m, angles_rad, yaw_rad if poses is None else np.asarray(poses)[:, 2])
         events: list[Event] = []
         for i, t in enumerate(times_ns):
-            events += self.step(int(t), feats[0][i], feats[1][i], feats[2][i],
-                                None if yaw_rad is None else float(yaw_rad[i]))
+            if poses is not None:
+                self.add_pose(int(t), poses[i])
+            base = None if poses is None else np.asarray(poses[i], dtype=np.float64)
+            events += self.step(int(t), feats[i], base, base,
+                                None if yaw_rad is None or poses is not None else float(yaw_rad[i]))
         return events
 
-    # -- state machine ---------------------------------------------------------------------
-    def step(self, t_ns: int, front, rear, bbox: np.ndarray, yaw: float | None) -> list[Event]:
-        """One scan's features (see ``features``) -> events."""
-        c = self.cfg
+    # -- per scan ----------------------------------------------------------------------------
+    def step(self, t_ns: int, f: ScanFeatures, base: np.ndarray | None, laser: np.ndarray | None,
+             yaw: float | None = None) -> list[Event]:
+        """One scan's features and the base / sensor poses at it (None: no poses) -> events."""
         events: list[Event] = []
-        ep = self._episode
-        if ep is not None and t_ns - ep.start_ns > c.time_limit_door_detection * 1e9:
-            self._episode = None
-        self._hold = self._hold_until_ns is not None and t_ns < self._hold_until_ns
-        if front is not None:
-            events.append(DoorSeen(t_ns, "front", *front))
-            self._front.points = self._front.points[-2:] + [(t_ns, front[1], yaw)]
-        elif self._front.points:
-            self._front_lost(t_ns)
-        events += self._candidate(t_ns, front)
-        rate = self._bbox_rate(t_ns, bbox)
-        if rate > c.deriv_range_thr:
-            events.append(EnvironmentChanged(t_ns, rate, tuple(float(v) for v in bbox)))
-            self._count("environment", t_ns)
-            if self._episode is not None and rate > self._episode.env_peak[0]:
-                self._episode.env_peak = (rate, t_ns)
-        if rear is not None:
-            events.append(DoorSeen(t_ns, "rear", *rear))
-            if not self._rear_active and self._through(rear[1], yaw):
-                self._count("rear", t_ns, rear[1])
-        self._rear_active = rear is not None
-        ep = self._episode
-        if ep is not None and len(ep.fired) >= 2:
-            events.append(self._passed(ep, t_ns))
-            self._episode, self._last_front = None, None
-            self._hold_until_ns = t_ns + int(c.passage_holdoff_s * 1e9)
-        return events
+        if f.front is not None:
+            events.append(DoorSeen(t_ns, "front", *f.front))
+        if f.rear is not None:
+            events.append(DoorSeen(t_ns, "rear", *f.rear))
+        events += self._candidate(t_ns, f.front)
+        bbox = f.bbox
+        suppress = laser is not None and not f.is_full_circle and self._turning(t_ns)
+        rate, env = self._env.update(t_ns, bbox, suppress)
+        if env is not None:
+            events.append(EnvironmentChanged(t_ns, env.rate_mps, env.bbox_m))
+        if base is None:
+            return events + self._timed.step(t_ns, f, rate, env, yaw)
+        return events + self._with_poses(t_ns, f, base, laser, env)
 
-    def _start(self, t_ns: int) -> _Episode | None:
-        if self._hold:
-            return None
-        if self._episode is None:
-            self._episode = _Episode(t_ns)
-        return self._episode
+    def _with_poses(self, t_ns: int, f: ScanFeatures, base, laser, env: EnvStep | None) -> list[Event]:
+        j = self._judge
+        for kind, a, b, dist in f.openings:
+            j.observe_opening(t_ns, kind, _to_frame(laser, np.stack([a, b])), base[:2], dist)
+        self._history.add(t_ns, _to_frame(laser, f.near_pts))
+        for ev in self._gap.update(self._history):
+            j.observe_gap(ev, self._base_at(ev.t_ns, base))
+        if env is not None:
+            j.observe_env(env)
+        return j.decide(t_ns, self._poses, base[:2], self._history.points)
 
-    def _count(self, crit: str, t_ns: int, distance_m: float | None = None) -> None:
-        ep = self._start(t_ns)
-        if ep is None:
-            return
-        ep.fired.setdefault(crit, t_ns)
-        if crit == "rear":
-            self._rear_first = (t_ns, distance_m)
+    def _base_at(self, t_ns: int, fallback) -> np.ndarray:
+        p = self._poses.get(t_ns)
+        return (fallback if p is None else p)[:2]
 
-    def _front_lost(self, t_ns: int) -> None:
-        last = self._front.points[-1]
-        speed = self._front.speed_mps()
-        self._front = _Track()
-        if last[1] <= self.cfg.pass_close_m:
-            self._last_front = last + (speed,)
-            self._count("front", last[0])
-
-    def _through(self, rear_dist: float, yaw) -> bool:
-        """A rear track starting close by; with odometry, no turn since the front track."""
-        if rear_dist > self.cfg.pass_close_m:
+    def _turning(self, t_ns: int) -> bool:
+        """Yaw rate over the last 0.5 s above ``env_turn_max_degps``."""
+        a, b = self._poses.get(t_ns - int(5e8)), self.pose_at(t_ns)
+        if a is None or b is None:
             return False
-        if self._last_front is None or yaw is None or self._last_front[2] is None:
-            return True
-        turn = abs((yaw - self._last_front[2] + math.pi) % (2 * math.pi) - math.pi)
-        return math.degrees(turn) <= self.cfg.max_heading_change_deg
-
-    def _passed(self, ep: _Episode, t_ns: int) -> DoorPassed:
-        crit = tuple(sorted(ep.fired, key=ep.fired.get))
-        cross = ep.env_peak[1] if "environment" in ep.fired else t_ns
-        lf = self._last_front if "front" in ep.fired else None
-        if lf is not None and "rear" in ep.fired:
-            tr, dr = self._rear_first
-            cross = int(lf[0] + (tr - lf[0]) * lf[1] / max(lf[1] + dr, 1e-9))
-        elif lf is not None and lf[3] > 0.05:
-            cross = int(lf[0] + 1e9 * lf[1] / lf[3])
-        elif "rear" in ep.fired and "environment" not in ep.fired:
-            cross = self._rear_first[0]
-        return DoorPassed(t_ns, crit, ep.fired.get("front"), cross)
-
-    def _bbox_rate(self, t_ns: int, bbox: np.ndarray) -> float:
-        prev, self._prev_bbox = self._prev_bbox, (t_ns, bbox)
-        if prev is None or t_ns <= prev[0]:
-            return 0.0
-        return float(np.max(np.abs(bbox - prev[1]))) / ((t_ns - prev[0]) * 1e-9)
+        turn = abs((b[2] - a[2] + math.pi) % (2 * math.pi) - math.pi)
+        return math.degrees(turn) / 0.5 > self.cfg.env_turn_max_degps
 
     def _candidate(self, t_ns: int, front) -> list[Event]:
         if front is None or not front[3]:
@@ -260,9 +294,24 @@ class EnvironmentDetector:
         return [CandidateTriggered(t_ns, front[1], front[0])]
 
 
+def _to_frame(pose: np.ndarray, pts: np.ndarray) -> np.ndarray:
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    return np.column_stack((pose[0] + c * pts[:, 0] - s * pts[:, 1], pose[1] + s * pts[:, 0] + c * pts[:, 1]))
+
+
 def _rows(op: Openings | None, n: int) -> list:
     """Per scan: None, or (bearing_rad, distance_m, width_m, is_straight)."""
     if op is None:
         return [None] * n
     return [(float(op.bearing_rad[i]), float(op.distance_m[i]), float(op.width_m[i]),
              bool(op.is_straight[i])) if op.found[i] else None for i in range(n)]
+
+
+def _candidate_lists(c: OpeningCandidates, kind: str, n: int, flip: bool = False) -> list[list]:
+    """Per scan: [(kind, jamb_a, jamb_b, distance)] in the scan frame (rear ones turned back)."""
+    out: list[list] = [[] for _ in range(n)]
+    sign = -1.0 if flip else 1.0
+    for k in range(len(c.scan)):
+        out[int(c.scan[k])].append((kind, sign * c.jamb_a_m[k], sign * c.jamb_b_m[k],
+                                    float(c.distance_m[k])))
+    return out

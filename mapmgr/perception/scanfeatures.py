@@ -67,19 +67,24 @@ def _pairs(rising: np.ndarray, falling: np.ndarray):
     return si[ok], ai[ok], fb[j][ok]
 
 
-def find_openings(r: np.ndarray, angles_rad: np.ndarray, window_rad: float, jump_m: float,
-                  max_distance_m: float, width_min_m: float, width_max_m: float,
-                  straight_bearing_rad: float, straight_door_rad: float,
-                  kink_rel: float = 0.0) -> Openings:
-    """The opening nearest to bearing 0 in |angle| <= window, per scan of ``r`` [N,B].
+@dataclass(frozen=True)
+class OpeningCandidates:
+    """Every opening that passes the checks, one row each (``scan`` says which scan)."""
 
-    With ``kink_rel`` > 0, one of the two jambs may be a KINK instead of a jump: a beam where the
-    range profile bends sharply towards the opening (the step after it exceeds the step before
-    it by ``kink_rel`` times the range), from along one wall to along another. That is how a
-    jamb looks whose far side is a wall at a right angle to the door (the seed's small-derivative
-    case). A flat wall bends by less than 0.01 of the range per degree up to 75 deg incidence.
-    Openings with two real jumps are preferred; kink openings count only where a scan has none.
-    """
+    scan: np.ndarray  # int[M]
+    jamb_a_m: np.ndarray  # float64[M, 2] in the scan frame (the rising jump's near point)
+    jamb_b_m: np.ndarray  # float64[M, 2]
+    prio: np.ndarray  # int[M]: 0 two jumps, 1 one jamb a kink
+    bearing_rad: np.ndarray
+    distance_m: np.ndarray
+    width_m: np.ndarray
+    tilt_rad: np.ndarray  # door line against square to the view
+
+
+def opening_candidates(r: np.ndarray, angles_rad: np.ndarray, window_rad: float, jump_m: float,
+                       max_distance_m: float, width_min_m: float, width_max_m: float,
+                       kink_rel: float = 0.0) -> OpeningCandidates:
+    """All openings in |angle| <= window of the scans ``r`` [N,B] (see ``find_openings``)."""
     n = r.shape[0]
     cols = np.nonzero(np.abs(angles_rad) <= window_rad)[0]
     if len(cols) < 3 or np.any(np.diff(cols) != 1):
@@ -115,20 +120,39 @@ def find_openings(r: np.ndarray, angles_rad: np.ndarray, window_rad: float, jump
     bearing = np.arctan2(centre[:, 1], centre[:, 0])
     valid = ((width >= width_min_m) & (width <= width_max_m) & (ra <= max_distance_m)
              & (rb <= max_distance_m))
-    si, bearing, dist, width, prio = si[valid], bearing[valid], dist[valid], width[valid], prio[valid]
     vec = (pb - pa)[valid]
-    # door line square to the view: jamb-to-jamb vector along the scan's y axis
     tilt = np.abs(np.arctan2(vec[:, 0], np.abs(vec[:, 1])))
-    order = np.lexsort((np.abs(bearing), prio, si))
-    si, first = np.unique(si[order], return_index=True)
+    return OpeningCandidates(si[valid], pa[valid], pb[valid], prio[valid], bearing[valid],
+                             dist[valid], width[valid], tilt)
+
+
+def find_openings(r: np.ndarray, angles_rad: np.ndarray, window_rad: float, jump_m: float,
+                  max_distance_m: float, width_min_m: float, width_max_m: float,
+                  straight_bearing_rad: float, straight_door_rad: float,
+                  kink_rel: float = 0.0) -> Openings:
+    """The opening nearest to bearing 0 in |angle| <= window, per scan of ``r`` [N,B].
+
+    With ``kink_rel`` > 0, one of the two jambs may be a KINK instead of a jump: a beam where the
+    range profile bends sharply towards the opening (the step after it exceeds the step before
+    it by ``kink_rel`` times the range), from along one wall to along another. That is how a
+    jamb looks whose far side is a wall at a right angle to the door (the seed's small-derivative
+    case). A flat wall bends by less than 0.01 of the range per degree up to 75 deg incidence.
+    Openings with two real jumps are preferred; kink openings count only where a scan has none.
+    """
+    n = r.shape[0]
+    c = opening_candidates(r, angles_rad, window_rad, jump_m, max_distance_m, width_min_m,
+                           width_max_m, kink_rel)
+    order = np.lexsort((np.abs(c.bearing_rad), c.prio, c.scan))
+    si, first = np.unique(c.scan[order], return_index=True)
     pick = order[first]
     out = Openings(np.zeros(n, bool), np.full(n, np.nan), np.full(n, np.nan), np.full(n, np.nan),
                    np.zeros(n, bool))
     out.found[si] = True
-    out.bearing_rad[si] = bearing[pick]
-    out.distance_m[si] = dist[pick]
-    out.width_m[si] = width[pick]
-    out.is_straight[si] = (np.abs(bearing[pick]) <= straight_bearing_rad) & (tilt[pick] <= straight_door_rad)
+    out.bearing_rad[si] = c.bearing_rad[pick]
+    out.distance_m[si] = c.distance_m[pick]
+    out.width_m[si] = c.width_m[pick]
+    out.is_straight[si] = ((np.abs(c.bearing_rad[pick]) <= straight_bearing_rad)
+                           & (c.tilt_rad[pick] <= straight_door_rad))
     return out
 
 

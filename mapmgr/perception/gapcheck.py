@@ -1,0 +1,233 @@
+"""Criterion 2 for a laser that cannot look behind: the robot drove through a gap of door width
+with walls on both sides, measured in the scans of the last seconds.
+
+Deviation from the seed. The seed confirms a door passage by seeing the door again from behind
+(its Fig. 2b), which needs a 360 deg scan. A front laser (e.g. a 180 deg SICK) has no view
+behind, but it has seen the doorway while approaching it: the jambs, the wall around them and
+the space beyond. Every scan's near points are kept in the odometry frame (``ScanHistory``,
+the last ``keep_s`` seconds), and the base's path is sampled every ``step_m``. At each sample
+the FREE WIDTH across the path is the distance to the nearest point on the left plus on the
+right, among the points within ``strip_m`` of the line through the sample across the path. A
+doorway is where that width has a minimum of door width (``width_min_m``..``width_max_m``)
+and is at least ``wide_margin_m`` wider within ``side_m`` of path before it AND after it (a
+corridor, a niche or furniture rows are narrow for longer), and where points continue along the
+door line beyond both jambs (``wall_cover`` of ``wall_m`` of wall on each side: a door sits in a
+wall; a gap between two objects in a room mostly does not). The two nearest points at the
+minimum are the jambs (``GapEvidence``); the detector treats them as a sighting of that door.
+
+With a 360 deg scan this check works too; the detector then accepts either it or the rear view
+as criterion 2.
+"""
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class GapConfig:
+    keep_s: float = 8.0  # scan history kept
+    near_m: float = 3.5  # only points this close to the sensor are kept
+    step_m: float = 0.1  # path sampling
+    strip_m: float = 0.12  # half-width of the strip across the path a width is measured in
+    lateral_max_m: float = 2.5  # nothing nearer than this on a side: that side is open
+    width_min_m: float = 0.6
+    width_max_m: float = 1.6
+    side_m: float = 0.8  # path before and after the minimum searched for the wider space
+    wide_margin_m: float = 0.5  # how much wider it must get on both sides
+    wall_m: float = 0.5  # wall looked for beyond each jamb, along the door line
+    wall_band_m: float = 0.15  # ... within this of the door line
+    wall_cover: float = 0.4  # fraction of that wall (0.1 m bins) with points
+
+
+@dataclass(frozen=True)
+class GapEvidence:
+    t_ns: int  # the base at the narrowest point
+    jambs_m: np.ndarray  # float64[2, 2]: nearest points left and right there (odometry frame)
+    width_m: float
+    wide_before_m: float  # widest free width within side_m before / after
+    wide_after_m: float
+    wall_cover: tuple[float, float]  # wall coverage beyond each jamb
+
+
+class ScanHistory:
+    """Near scan points of the last ``keep_s`` seconds in the odometry frame.
+
+    ``points()`` keeps only STATIC points: those in a ``cell_m`` cell hit by scans spanning at
+    least ``static_s`` of log time. A wall or a jamb is hit scan after scan while in view; a
+    person walking by leaves a cell within a fraction of a second (and would otherwise look
+    like a jamb or a wall)."""
+
+    def __init__(self, keep_s: float, static_s: float = 0.6, cell_m: float = 0.1):
+        self.keep_ns, self.static_ns, self.cell_m = int(keep_s * 1e9), int(static_s * 1e9), cell_m
+        self._scans: deque[tuple[int, np.ndarray]] = deque()
+        self._static: np.ndarray | None = None
+
+    def add(self, t_ns: int, pts_m: np.ndarray) -> None:
+        self._scans.append((t_ns, np.asarray(pts_m, dtype=np.float64)))
+        while self._scans and t_ns - self._scans[0][0] > self.keep_ns:
+            self._scans.popleft()
+        self._static = None
+
+    def points(self) -> np.ndarray:
+        if self._static is None:
+            self._static = self._static_points()
+        return self._static
+
+    def _static_points(self) -> np.ndarray:
+        if not self._scans:
+            return np.zeros((0, 2))
+        pts = np.concatenate([p for _, p in self._scans])
+        t = np.concatenate([np.full(len(p), (ts - self._scans[0][0]) * 1e-9) for ts, p in self._scans])
+        ij = np.floor(pts / self.cell_m).astype(np.int64)
+        key = ij[:, 0] * 1_000_003 + ij[:, 1]
+        _, inv = np.unique(key, return_inverse=True)
+        lo = np.full(inv.max() + 1, np.inf)
+        hi = np.full(inv.max() + 1, -np.inf)
+        np.minimum.at(lo, inv, t)
+        np.maximum.at(hi, inv, t)
+        return pts[(hi - lo)[inv] >= self.static_ns * 1e-9]
+
+
+@dataclass
+class _Sample:
+    t_ns: int
+    xy: np.ndarray
+    s_m: float  # path length
+    width_m: float | None = None
+    jambs: np.ndarray | None = None
+    decided: bool = False
+
+
+class GapFinder:
+    """Samples the base path and reports the doorways driven through (see the module doc)."""
+
+    def __init__(self, cfg: GapConfig = GapConfig()):
+        self.cfg = cfg
+        self._samples: list[_Sample] = []
+        self._last: tuple[int, np.ndarray, float] | None = None  # (t, xy, s) of the last pose
+        self._done_until_m = -np.inf
+
+    def add_pose(self, t_ns: int, xy: np.ndarray) -> None:
+        xy = np.asarray(xy, dtype=np.float64)
+        if self._last is None:
+            self._last = (t_ns, xy, 0.0)
+            self._samples.append(_Sample(t_ns, xy, 0.0))
+            return
+        t0, p0, s0 = self._last
+        step = float(np.linalg.norm(xy - p0))
+        s1 = s0 + step
+        nxt = self._samples[-1].s_m + self.cfg.step_m
+        while step > 0 and nxt <= s1:
+            w = (nxt - s0) / step
+            self._samples.append(_Sample(int(t0 + w * (t_ns - t0)), p0 + w * (xy - p0), nxt))
+            nxt += self.cfg.step_m
+        self._last = (t_ns, xy, s1)
+
+    def update(self, history: ScanHistory) -> list[GapEvidence]:
+        """Widths for samples the scans have covered; doorways whose both sides are known."""
+        if self._last is None:
+            return []
+        c = self.cfg
+        s_now = self._last[2]
+        pts = None
+        for k, smp in enumerate(self._samples):
+            if smp.width_m is None and smp.s_m + 0.3 <= s_now and k >= 3 and k + 3 < len(self._samples):
+                pts = history.points() if pts is None else pts
+                smp.width_m, smp.jambs = self._width(k, pts)
+        out = []
+        for k, smp in enumerate(self._samples):
+            if smp.s_m + c.side_m + 0.3 > s_now:
+                break
+            if smp.decided or smp.width_m is None:
+                continue
+            smp.decided = True
+            if smp.s_m <= self._done_until_m:
+                continue
+            ev = self._doorway(k, pts if pts is not None else history.points())
+            if ev is not None:
+                out.append(ev)
+                self._done_until_m = smp.s_m + c.side_m
+        keep_from = s_now - 2 * c.side_m - 1.0
+        self._samples = [s for s in self._samples if s.s_m >= keep_from]
+        return out
+
+    def _width(self, k: int, pts: np.ndarray) -> tuple[float, np.ndarray | None]:
+        c = self.cfg
+        p = self._samples[k].xy
+        u = self._samples[k + 3].xy - self._samples[k - 3].xy
+        u = u / max(float(np.linalg.norm(u)), 1e-9)
+        n = np.array([-u[1], u[0]])
+        q = pts - p
+        a, b = q @ u, q @ n
+        m = (np.abs(a) <= c.strip_m) & (np.abs(b) <= c.lateral_max_m) & (np.abs(b) > 0.1)
+        left, right = m & (b > 0), m & (b < 0)
+        if not left.any() or not right.any():
+            return np.inf, None
+        il = np.flatnonzero(left)[np.argmin(b[left])]
+        ir = np.flatnonzero(right)[np.argmax(b[right])]
+        return float(b[il] - b[ir]), np.stack([pts[il], pts[ir]])
+
+    def _doorway(self, k: int, pts: np.ndarray) -> GapEvidence | None:
+        c = self.cfg
+        smp = self._samples[k]
+        w = smp.width_m
+        if not (c.width_min_m <= w <= c.width_max_m):
+            return None
+        near = [s for s in self._samples if abs(s.s_m - smp.s_m) <= c.side_m and s.width_m is not None]
+        if _plateau_middle(near, 0.05) is not smp:
+            return None
+        before = [s.width_m for s in near if s.s_m <= smp.s_m - 0.2]
+        after = [s.width_m for s in near if s.s_m >= smp.s_m + 0.2]
+        wb, wa = max(before, default=0.0), max(after, default=0.0)
+        if wb < w + c.wide_margin_m or wa < w + c.wide_margin_m:
+            return None
+        cover = wall_coverage(pts, smp.jambs, c.wall_m, c.wall_band_m)
+        if min(cover) < c.wall_cover:
+            return None
+        return GapEvidence(smp.t_ns, smp.jambs.copy(), w, wb, wa, cover)
+
+
+def _plateau_middle(samples: list[_Sample], tol_m: float) -> _Sample:
+    """The middle sample of the run (consecutive samples) within ``tol_m`` of the narrowest."""
+    w = np.array([s.width_m for s in samples])
+    i = int(np.argmin(w))
+    low = w <= w[i] + tol_m
+    a = i
+    while a > 0 and low[a - 1]:
+        a -= 1
+    b = i
+    while b + 1 < len(w) and low[b + 1]:
+        b += 1
+    return samples[(a + b) // 2]
+
+
+def wall_coverage(pts: np.ndarray, jambs: np.ndarray, wall_m: float, band_m: float) -> tuple[float, float]:
+    """Wall at each jamb: the fraction of 0.1 m bins over ``wall_m`` from the jamb that hold a
+    point within ``band_m`` of the door line, beyond the jamb (the wall the door sits in). At
+    most one jamb may instead have the wall at a right angle (a door leaf standing open along
+    it, which hides the door wall behind it from one side, or a wall meeting the jamb): there
+    the better of the two counts."""
+    a, b = jambs
+    L = float(np.linalg.norm(b - a))
+    u = (b - a) / max(L, 1e-9)
+    n = np.array([-u[1], u[0]])
+    q = pts - a
+    along, off = q @ u, q @ n
+    nbins = max(1, int(round(wall_m / 0.1)))
+
+    def cover(x: np.ndarray) -> float:
+        x = x[(x > 0.0) & (x <= wall_m)]
+        return len(np.unique(np.minimum((x / 0.1).astype(int), nbins - 1))) / nbins
+
+    line = np.abs(off) <= band_m
+    collinear = (cover(-along[line]), cover(along[line] - L))  # beyond jamb a, beyond jamb b
+    perp = []
+    for beyond in (-along, along - L):  # points along the normal through the jamb, not inside
+        sel = (np.abs(beyond) <= band_m) & (beyond >= -0.05)
+        perp.append(cover(np.abs(off[sel])))
+    best_a = (collinear[0], max(collinear[1], perp[1]))
+    best_b = (max(collinear[0], perp[0]), collinear[1])
+    return best_a if min(best_a) >= min(best_b) else best_b

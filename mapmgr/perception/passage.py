@@ -1,0 +1,138 @@
+"""Door passages from poses: which door the robot crossed, when, and which criteria confirm it.
+
+With poses (odometry), the detector does not chain criteria by time alone (the seed's timer,
+which joins the environment change of one door with the front view of the next): every
+criterion is tied to one door and one crossing of its line.
+
+- criterion 1, ``front``: the door was seen ahead (``front_min_sightings`` scans) from the side
+  the robot came from, within ``time_limit_door_detection`` before it crossed;
+- criterion 2, ``rear``: the same door seen behind from the side it went to, after crossing
+  (360 deg scans), or ``gap``: the robot's path went through the door's gap (``gapcheck``,
+  any scan) within ``gap_window_s`` of the crossing;
+- criterion 3, ``environment``: a persistent environment change (``envchange``) within
+  ``env_window_s`` of the crossing.
+
+Two of the three make a ``DoorPassed``, as in the seed. Its crossing time is where the base
+crossed the door line; its position is the door's centre, both from the jambs. A crossing is
+decided once (reported, or given up ``time_limit_door_detection`` after it); a second door
+hypothesis of the same doorway (within ``dedupe_m`` and ``dedupe_s``) reports nothing.
+"""
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+
+from mapmgr.events import DoorPassed
+from mapmgr.perception.doortrack import Crossing, DoorHypothesis, DoorTracker, find_crossings
+from mapmgr.perception.envchange import EnvStep
+from mapmgr.perception.gapcheck import GapEvidence, wall_coverage
+from readers.core.poses import PoseSeries
+
+
+@dataclass(frozen=True)
+class JudgeConfig:
+    time_limit_s: float
+    front_min_sightings: int
+    gap_window_s: float
+    env_window_s: float
+    beyond_m: float
+    margin_m: float
+    assoc_m: float
+    width_min_m: float
+    width_max_m: float
+    wall_m: float
+    wall_band_m: float
+    wall_cover: float
+    dedupe_m: float = 1.0
+    dedupe_s: float = 3.0
+
+
+class PassageJudge:
+    def __init__(self, cfg: JudgeConfig):
+        self.cfg = cfg
+        self.limit_ns = int(cfg.time_limit_s * 1e9)
+        self.tracker = DoorTracker(cfg.assoc_m, forget_s=2 * cfg.time_limit_s + 5.0)
+        self.env: deque[EnvStep] = deque()
+        self.gaps: deque[GapEvidence] = deque()
+        self.reported: list[tuple[int, np.ndarray]] = []  # (crossing time, door centre)
+
+    def observe_opening(self, t_ns: int, kind: str, jambs_m: np.ndarray, base_xy: np.ndarray,
+                        distance_m: float) -> None:
+        self.tracker.observe(t_ns, kind, jambs_m, base_xy, 1.0 / max(distance_m, 0.5))
+
+    def observe_gap(self, ev: GapEvidence, base_xy: np.ndarray) -> None:
+        self.tracker.observe(ev.t_ns, "gap", ev.jambs_m, base_xy, 4.0)
+        self.gaps.append(ev)
+
+    def observe_env(self, step: EnvStep) -> None:
+        self.env.append(step)
+
+    def decide(self, t_ns: int, poses: PoseSeries, base_xy: np.ndarray, pts) -> list[DoorPassed]:
+        """Passages whose criteria are complete now (called once per scan); ``pts()`` gives the
+        recent static scan points, for the check that the door sits in a wall."""
+        t0 = t_ns - self.limit_ns - int(2e9)
+        while self.env and self.env[0].change_ns < t0:
+            self.env.popleft()
+        while self.gaps and self.gaps[0].t_ns < t0:
+            self.gaps.popleft()
+        self.tracker.forget(t_ns)
+        st = poses.stamps_ns
+        i0 = int(np.searchsorted(st, t0))
+        tt, xy = st[i0:], poses.poses[i0:, :2]
+        out = []
+        for h in self.tracker.doors:
+            if np.linalg.norm(h.centre_m - base_xy) > 6.0 or not (
+                    self.cfg.width_min_m <= h.width_m <= self.cfg.width_max_m):
+                continue
+            for c in find_crossings(tt, xy, h, self.cfg.beyond_m, self.cfg.margin_m):
+                if any(abs(c.t_ns - d) < 5e8 for d in h.done_ns):
+                    continue
+                ev = self._judge(t_ns, h, c, pts)
+                if ev is not None:
+                    out.append(ev)
+        return out
+
+    def _judge(self, t_ns: int, h: DoorHypothesis, c: Crossing, pts: np.ndarray) -> DoorPassed | None:
+        fired = self.criteria(h, c)
+        if len(fired) < 2:
+            if t_ns - c.t_ns > self.limit_ns:
+                h.done_ns.append(c.t_ns)  # given up: the criteria did not come together
+            return None
+        h.done_ns.append(c.t_ns)
+        if min(wall_coverage(pts(), h.jambs_m, self.cfg.wall_m, self.cfg.wall_band_m)) < self.cfg.wall_cover:
+            return None  # not a door in a wall (e.g. a line across the corridor between two doors)
+        centre = h.centre_m
+        for t, p in self.reported:
+            if abs(t - c.t_ns) <= self.cfg.dedupe_s * 1e9 and np.linalg.norm(p - centre) <= self.cfg.dedupe_m:
+                return None
+        self.reported = [r for r in self.reported if t_ns - r[0] < 60e9] + [(c.t_ns, centre)]
+        crit = tuple(k for k, _ in sorted(fired.items(), key=lambda kv: kv[1]))
+        n = h.normal * c.direction
+        return DoorPassed(t_ns, crit, fired.get("front"), c.t_ns,
+                          door_xy_m=(float(centre[0]), float(centre[1])), door_width_m=h.width_m,
+                          door_normal_rad=math.atan2(float(n[1]), float(n[0])),
+                          crossing_source="door_line")
+
+    def criteria(self, h: DoorHypothesis, c: Crossing) -> dict[str, int]:
+        """Criterion -> the time it counted, for the criteria that hold for this crossing."""
+        cfg, lim = self.cfg, self.limit_ns
+        front = [s.t_ns for s in h.sightings if s.kind == "front" and c.t_ns - lim <= s.t_ns < c.t_ns
+                 and s.side_m * c.direction < 0]
+        rear = [s.t_ns for s in h.sightings if s.kind == "rear" and c.t_ns < s.t_ns <= c.t_ns + lim
+                and s.side_m * c.direction > 0]
+        gap = [g.t_ns for g in self.gaps if abs(g.t_ns - c.t_ns) <= cfg.gap_window_s * 1e9
+               and np.linalg.norm(g.jambs_m.mean(axis=0) - h.centre_m) <= cfg.assoc_m]
+        env = [e.change_ns for e in self.env if abs(e.change_ns - c.t_ns) <= cfg.env_window_s * 1e9]
+        out = {}
+        if len(front) >= cfg.front_min_sightings:
+            out["front"] = max(front)
+        if rear:
+            out["rear"] = min(rear)
+        elif gap:
+            out["gap"] = min(gap)
+        if env:
+            out["environment"] = min(env, key=lambda t: abs(t - c.t_ns))
+        return out
