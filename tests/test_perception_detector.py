@@ -51,11 +51,11 @@ def scan_at(t_s, pose, segments):
                      raycast(pose, segments), 0.1, 30.0)
 
 
-def odom_at(t_s, yaw):
+def odom_at(t_s, pose):
     t_ns = int(1_000_000_000 + t_s * 1e9)
     z = np.zeros(3)
-    return Odometry("/odom", t_ns, t_ns, "odom", "base", z, quat_from_yaw(yaw), np.eye(6), z, z,
-                    np.eye(6))
+    return Odometry("/odom", t_ns, t_ns, "odom", "base", np.array([pose[0], pose[1], 0.0]),
+                    quat_from_yaw(pose[2]), np.eye(6), z, z, np.eye(6))
 
 
 def drive(detector, segments, poses_at, t_end_s, rate_hz=10.0, with_odom=True):
@@ -64,7 +64,7 @@ def drive(detector, segments, poses_at, t_end_s, rate_hz=10.0, with_odom=True):
         t = k / rate_hz
         pose = poses_at(t)
         if with_odom:
-            detector.update(odom_at(t, pose[2]))
+            detector.update(odom_at(t, pose))
         events += detector.update(scan_at(t, pose, segments))
     return events
 
@@ -216,8 +216,8 @@ def test_batch_run_equals_update():
     poses = straight_through(0.5)
     times = [int(1_000_000_000 + k * 1e8) for k in range(120)]
     ranges = np.stack([raycast(poses(k / 10.0), segs) for k in range(120)])
-    yaws = np.array([poses(k / 10.0)[2] for k in range(120)])
-    batch = EnvironmentDetector().run(times, ranges, ANGLES, yaws)
+    track = np.array([poses(k / 10.0) for k in range(120)])
+    batch = EnvironmentDetector().run(times, ranges, ANGLES, poses=track)
     streamed = drive(EnvironmentDetector(), segs, poses, 11.9, 10.0)
     assert batch == streamed
     assert passages(batch)

@@ -94,6 +94,7 @@ class DetectorConfig:
     env_window_s: float = 1.5  # an environment change within this of the crossing
     crossing_beyond_m: float = 0.2  # the base this far from the door line on both sides
     crossing_margin_m: float = 0.3  # ... passing at most this far outside the jambs
+    crossing_width_max_m: float = 1.6  # doors wider than this (double doors) are not crossed
     door_assoc_m: float = 0.4  # sightings whose jambs lie this close are one door
     pose_max_age_s: float = 0.5  # a scan takes a pose extrapolated at most this far
     gap: GapConfig = field(default_factory=GapConfig)
@@ -130,12 +131,12 @@ class EnvironmentDetector:
                                  name="detector poses")
         self._base_frame: str | None = None
         self._mounts: dict[str, tuple[str, np.ndarray]] = {}
-        self._history = ScanHistory(cfg.gap.keep_s)
+        self._history = ScanHistory(cfg.gap.keep_s, cfg.gap.static_s)
         self._gap = GapFinder(cfg.gap)
         self._judge = PassageJudge(JudgeConfig(
             cfg.time_limit_door_detection, cfg.front_min_sightings, cfg.gap_window_s,
             cfg.env_window_s, cfg.crossing_beyond_m, cfg.crossing_margin_m, cfg.door_assoc_m,
-            cfg.gap.width_min_m, cfg.gap.width_max_m, cfg.gap.wall_m, cfg.gap.wall_band_m,
+            cfg.gap.width_min_m, cfg.crossing_width_max_m, cfg.gap.wall_m, cfg.gap.wall_band_m,
             cfg.gap.wall_cover))
         self._streak: list[float] = []
         self._candidate_done = False
@@ -268,7 +269,7 @@ class EnvironmentDetector:
             j.observe_gap(ev, self._base_at(ev.t_ns, base))
         if env is not None:
             j.observe_env(env)
-        return j.decide(t_ns, self._poses, base[:2], self._history.points)
+        return j.decide(t_ns, self._poses, base[:2], self._history.points, f.is_full_circle)
 
     def _base_at(self, t_ns: int, fallback) -> np.ndarray:
         p = self._poses.get(t_ns)

@@ -29,12 +29,14 @@ import numpy as np
 @dataclass(frozen=True)
 class GapConfig:
     keep_s: float = 8.0  # scan history kept
+    static_s: float = 0.6  # a point counts once its cell was hit over this span (not moving)
     near_m: float = 3.5  # only points this close to the sensor are kept
     step_m: float = 0.1  # path sampling
     strip_m: float = 0.12  # half-width of the strip across the path a width is measured in
     lateral_max_m: float = 2.5  # nothing nearer than this on a side: that side is open
+    pass_min_m: float = 0.45  # narrower than the robot could pass: ignored
     width_min_m: float = 0.6
-    width_max_m: float = 1.6
+    width_max_m: float = 1.1  # a single-leaf door's clear width is 0.7-1.0 m
     side_m: float = 0.8  # path before and after the minimum searched for the wider space
     wide_margin_m: float = 0.5  # how much wider it must get on both sides
     wall_m: float = 0.5  # wall looked for beyond each jamb, along the door line
@@ -176,7 +178,10 @@ class GapFinder:
         w = smp.width_m
         if not (c.width_min_m <= w <= c.width_max_m):
             return None
-        near = [s for s in self._samples if abs(s.s_m - smp.s_m) <= c.side_m and s.width_m is not None]
+        # the robot drove along these samples: a width it could not pass is an object moving
+        # through the strip (or a stray return), not the space, and says nothing
+        near = [s for s in self._samples if abs(s.s_m - smp.s_m) <= c.side_m and s.width_m is not None
+                and s.width_m >= c.pass_min_m]
         if _plateau_middle(near, 0.05) is not smp:
             return None
         before = [s.width_m for s in near if s.s_m <= smp.s_m - 0.2]

@@ -58,6 +58,7 @@ class PassageJudge:
         self.env: deque[EnvStep] = deque()
         self.gaps: deque[GapEvidence] = deque()
         self.reported: list[tuple[int, np.ndarray]] = []  # (crossing time, door centre)
+        self._behind_required = False
 
     def observe_opening(self, t_ns: int, kind: str, jambs_m: np.ndarray, base_xy: np.ndarray,
                         distance_m: float) -> None:
@@ -70,9 +71,12 @@ class PassageJudge:
     def observe_env(self, step: EnvStep) -> None:
         self.env.append(step)
 
-    def decide(self, t_ns: int, poses: PoseSeries, base_xy: np.ndarray, pts) -> list[DoorPassed]:
+    def decide(self, t_ns: int, poses: PoseSeries, base_xy: np.ndarray, pts,
+               full_circle: bool) -> list[DoorPassed]:
         """Passages whose criteria are complete now (called once per scan); ``pts()`` gives the
-        recent static scan points, for the check that the door sits in a wall."""
+        recent static scan points, for the check that the door sits in a wall; with a partial
+        scan (``full_circle`` False) criterion 2 is required (see the module docstring)."""
+        self._behind_required = not full_circle
         t0 = t_ns - self.limit_ns - int(2e9)
         while self.env and self.env[0].change_ns < t0:
             self.env.popleft()
@@ -97,13 +101,15 @@ class PassageJudge:
 
     def _judge(self, t_ns: int, h: DoorHypothesis, c: Crossing, pts: np.ndarray) -> DoorPassed | None:
         fired = self.criteria(h, c)
-        if len(fired) < 2:
+        enough = len(fired) >= 2 and (not self._behind_required or "gap" in fired or "rear" in fired)
+        if not enough or min(wall_coverage(pts(), h.jambs_m, self.cfg.wall_m,
+                                               self.cfg.wall_band_m)) < self.cfg.wall_cover:
+            # not yet two criteria, or no wall seen around the jambs yet (a line across the
+            # corridor between two doors never has one)
             if t_ns - c.t_ns > self.limit_ns:
                 h.done_ns.append(c.t_ns)  # given up: the criteria did not come together
             return None
         h.done_ns.append(c.t_ns)
-        if min(wall_coverage(pts(), h.jambs_m, self.cfg.wall_m, self.cfg.wall_band_m)) < self.cfg.wall_cover:
-            return None  # not a door in a wall (e.g. a line across the corridor between two doors)
         centre = h.centre_m
         for t, p in self.reported:
             if abs(t - c.t_ns) <= self.cfg.dedupe_s * 1e9 and np.linalg.norm(p - centre) <= self.cfg.dedupe_m:
