@@ -152,10 +152,52 @@ def office_world(seed: int, sensors: dict | None = None) -> dict:
                "speed_mps": float(rng.uniform(0.8, 1.2))}] if xc is None else [
         {"id": "walker_1", "path": [[1.0, cw * 0.3], [xc - 1.0, cw * 0.3]], "speed_mps": 1.0},
         {"id": "walker_2", "path": [[xc + 1.0, cw * 0.7], [length - 1.0, cw * 0.7]], "speed_mps": 0.9}]
+    rng_gap = np.random.default_rng(seed + 7919)  # its own stream: the layout above is unchanged
+    for i, (room, door) in enumerate(room_doors):
+        if room["second"] is None and rng_gap.uniform() < 0.5:
+            obstacles += _furniture_gap(rng_gap, room, door, i)
     route = _route(rng, room_doors, cw, length, xc)
     return {"name": f"office_{seed}", "seed": int(seed), "start_time_s": 1_000_000.0,
             "areas": areas, "doors": doors, "obstacles": obstacles, "people": people,
             "route": route, "sensors": sensors or front_laser()}
+
+
+def _furniture_gap(rng, room: dict, door: dict, i: int) -> list[dict]:
+    """Two tables (four legs each, as a laser at 0.3 m sees a table) or two cabinets side by side
+    in the middle of the room with a 0.7-1.0 m gap the route drives through: narrow like a
+    door, but no doorway (``room["gap"]`` then holds the points before and after the gap)."""
+    s = 1.0 if room["side"] == "N" else -1.0
+    wall = room["y0"] if room["side"] == "N" else room["y1"]
+    depth = abs(room["y1"] - room["y0"])
+    g, L, D = float(rng.uniform(0.7, 1.0)), float(rng.uniform(0.8, 1.4)), float(rng.uniform(0.6, 0.8))
+    gy = wall + s * 2.3
+    gx = float(np.clip(door["center"][0], room["x0"] + 0.6 + L + g / 2, room["x1"] - 0.6 - L - g / 2))
+    if room["x1"] - room["x0"] < g + 2 * L + 1.2 or depth < 2.3 + 1.0 + 0.8 + 0.4 + 0.4:
+        room["gap"] = None
+        return []
+    room["gap"] = ([round(gx, 3), round(gy - s * 1.0, 3)], [round(gx, 3), round(gy + s * 1.0, 3)])
+    legs = rng.uniform() < 0.6
+    out = []
+    for k, (xa, xb) in enumerate(((gx - g / 2 - L, gx - g / 2), (gx + g / 2, gx + g / 2 + L))):
+        ya, yb = gy - D / 2, gy + D / 2
+        if legs:
+            for m, (lx, ly) in enumerate(((xa + 0.05, ya + 0.05), (xb - 0.05, ya + 0.05),
+                                          (xa + 0.05, yb - 0.05), (xb - 0.05, yb - 0.05))):
+                out.append({"id": f"table{i}_{k}_{m}", "kind": "pole", "center": [round(lx, 3), round(ly, 3)],
+                            "radius_m": 0.025, "height_m": 0.75})
+        else:
+            out.append({"id": f"cabinet{i}_{k}", "kind": "box", "height_m": 1.2, "polygon": _box(xa, ya, xb, yb)})
+    return out
+
+
+def _visit(room: dict, door: dict, rng) -> list:
+    """The waypoints inside a room entered by ``door``: a point, or through the furniture gap
+    and back."""
+    p = _inside_point(room, door, rng)
+    if room.get("gap"):
+        before, after = room["gap"]
+        return [before, after, before]
+    return [p]
 
 
 def _inside_point(room: dict, door: dict, rng) -> list[float]:
@@ -180,10 +222,10 @@ def _route(rng, room_doors, cw: float, length: float, xc: float | None) -> dict:
         u = rng.uniform()
         if room["second"] is not None and u < 0.8:  # in by one door, out by the other
             first, last = sorted((door, room["second"]), key=lambda d: d["center"][0])
-            wps += [{"door": first["id"]}, _inside_point(room, first, rng), {"door": last["id"]}]
+            wps += [{"door": first["id"]}, *_visit(room, first, rng), {"door": last["id"]}]
             entered += 1
         elif u < 0.55 or (entered == 0 and u < 0.8):
-            wps += [{"door": door["id"]}, _inside_point(room, door, rng), {"door": door["id"]}]
+            wps += [{"door": door["id"]}, *_visit(room, door, rng), {"door": door["id"]}]
             entered += 1
         elif u < 0.75:  # stop in front, look, turn away (no crossing)
             wps.append({"door": door["id"], "pass": False, "stand_s": float(rng.uniform(1.0, 3.0))})
@@ -195,7 +237,7 @@ def _route(rng, room_doors, cw: float, length: float, xc: float | None) -> dict:
     room, door = back[int(rng.integers(len(back)))]
     if xc is not None and door["center"][0] < xc:
         wps.append({"door": "d_corr"})
-    wps += [{"door": door["id"]}, _inside_point(room, door, rng), {"door": door["id"]}, [1.0, cw / 2]]
+    wps += [{"door": door["id"]}, *_visit(room, door, rng), {"door": door["id"]}, [1.0, cw / 2]]
     if xc is not None and door["center"][0] > xc:
         wps.insert(-1, {"door": "d_corr"})
     return {"start": [1.0, round(cw / 2, 3)], "start_yaw_deg": 0.0, "speed_mps": 0.6,

@@ -77,6 +77,54 @@ CASES = {
 }
 
 
+def corridor_world(name, *, case: str, seed: int = 1, sensors=None, door_speed=0.4):
+    """Worlds of the failures issue 11 found on worlds the tests had not seen.
+
+    ``case='perp_opposite'``: a corridor (y in [0, 2.4]) with a door on the north side whose
+    west jamb meets the room's west wall at a right angle, and an open door straight across
+    the corridor from it: the ranges seen through the other opening add jumps inside the door.
+    The robot drives along the corridor, turns into the north door, comes back out and goes on.
+    ``case='two_doors'``: a 3 m wide room off the corridor with two doors 1.8 m apart; the
+    robot goes in by one and out by the other: two crossings about 10 s apart."""
+    corridor = {"id": "corridor", "kind": "indoor", "wall_height_m": 2.8,
+                "polygon": [[0, 0], [20, 0], [20, 2.4], [0, 2.4], [0, 0]]}
+    if case == "perp_opposite":
+        areas = [corridor,
+                 {"id": "north", "kind": "indoor", "wall_height_m": 2.8,
+                  "polygon": [[8, 2.4], [14, 2.4], [14, 8], [8, 8], [8, 2.4]]},
+                 {"id": "south", "kind": "indoor", "wall_height_m": 2.8,
+                  "polygon": [[6, -5], [12, -5], [12, 0], [6, 0], [6, -5]]}]
+        doors = [{"id": "d_perp", "between": ["corridor", "north"], "center": [8.5, 2.4],
+                  "width_m": 1.0, "kind": "perpendicular_wall"},
+                 {"id": "d_opp", "between": ["corridor", "south"], "center": [8.5, 0.0], "width_m": 1.0}]
+        wps = [{"door": "d_perp"}, [9.5, 5.5], {"door": "d_perp"}, [18.0, 1.2]]
+    else:
+        areas = [corridor, {"id": "room", "kind": "indoor", "wall_height_m": 2.8,
+                            "polygon": [[8, 2.4], [11, 2.4], [11, 7], [8, 7], [8, 2.4]]}]
+        doors = [{"id": "d_in", "between": ["corridor", "room"], "center": [8.6, 2.4], "width_m": 0.9},
+                 {"id": "d_out", "between": ["corridor", "room"], "center": [10.4, 2.4], "width_m": 0.9}]
+        wps = [{"door": "d_in"}, {"door": "d_out"}, [18.0, 1.2]]
+    return {"name": name, "seed": seed, "start_time_s": 1_700_000_000.0, "areas": areas, "doors": doors,
+            "route": {"start": [2.0, 1.2], "start_yaw_deg": 0, "speed_mps": 0.8,
+                      "door_speed_mps": door_speed, "turn_rate_radps": 0.9, "approach_m": 1.1,
+                      "waypoints": wps},
+            "sensors": sensors or LIGHT_SENSORS}
+
+
+FULL_RATE = {"lidar": {"rate_hz": 10.0, "columns": 900}, "laser": {"enabled": False},
+             "front_camera": {"enabled": False}, "rear_camera": {"enabled": False},
+             "depth_camera": {"rate_hz": 2.0}, "odometry": {"rate_hz": 50.0},
+             "ground_truth": {"rate_hz": 20.0}}
+ISSUE_CASES = {f"{case}_{seed}{'_full' if full else ''}": dict(case=case, seed=seed, sensors=FULL_RATE if full else None)
+               for case in ("perp_opposite", "two_doors") for seed, full in ((1, False), (2, False), (3, True))}
+
+
+def write_corridor(tmp_path, name, **kw) -> Path:
+    p = tmp_path / f"{name}.yaml"
+    p.write_text(yaml.safe_dump(corridor_world(name, **kw), sort_keys=False))
+    return p
+
+
 def run_world(path: Path, criteria=("range", "psnr", "ssim")):
     with SimReader(path) as log:
         crossings = door_crossings(log.world)

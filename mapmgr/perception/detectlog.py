@@ -18,7 +18,7 @@ from mapmgr.events import (CandidateTriggered, ConfigChosen, DoorPassed, Environ
 from mapmgr.perception.configchoice import ConfigChoiceConfig, ConfigChooser
 from mapmgr.perception.detector import DetectorConfig, EnvironmentDetector
 from readers.core.errors import TopicError
-from readers.records import DepthImage, Image, LaserScan, Odometry, PointCloud
+from readers.records import DepthImage, Image, LaserScan, Odometry, PointCloud, Transform
 
 
 @dataclass(frozen=True)
@@ -133,9 +133,12 @@ def detect_log(log, cfg: DetectorConfig = DetectorConfig(),
     seg = _SegmentChooser(choice_cfgs, cfg.projection, settle_s)
     events: list[Event] = []
     n_scans, last_ns = 0, 0
-    for rec in log.iter_records(src.topics()):
+    # the sensor's mount on the base (static transforms), so that door lines are measured from
+    # where the sensor is, not from the base
+    mounts = [t.name for t in log.topics() if t.name in ("/tf_static", "tf_static")]
+    for rec in log.iter_records(src.topics() + mounts):
         last_ns = rec.log_time_ns
-        if isinstance(rec, Odometry):
+        if isinstance(rec, (Odometry, Transform)):
             det.update(rec)
             continue
         if isinstance(rec, (LaserScan, PointCloud)) and rec.topic == src.scan_topic:

@@ -15,7 +15,7 @@ time a criterion happened to fire.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -27,42 +27,28 @@ class Sighting:
     side_m: float  # signed distance of the base to the door line when seen
 
 
-@dataclass
 class DoorHypothesis:
-    id: int
-    jambs_m: np.ndarray  # float64[2, 2], odometry frame
-    weight: float
-    sightings: list[Sighting] = field(default_factory=list)
-    done_ns: list[int] = field(default_factory=list)  # crossings already decided (reported or not)
-    last_ns: int = 0  # last sighting
+    """One door: its jambs (odometry frame), their weight so far, and its sightings."""
 
-    @property
-    def centre_m(self) -> np.ndarray:
-        return 0.5 * (self.jambs_m[0] + self.jambs_m[1])
+    def __init__(self, id_: int, jambs_m: np.ndarray, weight: float):
+        self.id, self.weight = id_, weight
+        self.sightings: list[Sighting] = []
+        self.done_ns: list[int] = []  # crossings already decided (reported or given up)
+        self.last_ns = 0  # last sighting
+        self.side_checked = 0  # side of the line the track was on when last searched
+        self.pending = False  # a crossing found then still waits for its criteria
+        self.set_jambs(jambs_m)
 
-    @property
-    def width_m(self) -> float:
-        return float(np.linalg.norm(self.jambs_m[1] - self.jambs_m[0]))
-
-    @property
-    def along(self) -> np.ndarray:
+    def set_jambs(self, jambs_m: np.ndarray) -> None:
+        self.jambs_m = np.asarray(jambs_m, dtype=np.float64)
         d = self.jambs_m[1] - self.jambs_m[0]
-        return d / max(float(np.linalg.norm(d)), 1e-9)
-
-    @property
-    def normal(self) -> np.ndarray:
-        a = self.along
-        return np.array([-a[1], a[0]])
+        self.width_m = float(np.hypot(d[0], d[1]))
+        self.along = d / max(self.width_m, 1e-9)
+        self.normal = np.array([-self.along[1], self.along[0]])
+        self.centre_m = 0.5 * (self.jambs_m[0] + self.jambs_m[1])
 
     def signed_distance(self, xy: np.ndarray) -> np.ndarray:
         return (np.asarray(xy) - self.centre_m) @ self.normal
-
-
-def _aligned(jambs: np.ndarray, ref: np.ndarray) -> np.ndarray:
-    """``jambs`` in the order that pairs them with ``ref``'s jambs."""
-    straight = np.linalg.norm(jambs - ref, axis=1).sum()
-    swapped = np.linalg.norm(jambs[::-1] - ref, axis=1).sum()
-    return jambs if straight <= swapped else jambs[::-1]
 
 
 class DoorTracker:
@@ -76,29 +62,44 @@ class DoorTracker:
 
     def observe(self, t_ns: int, kind: str, jambs_m: np.ndarray, base_xy: np.ndarray,
                 weight: float) -> DoorHypothesis:
-        """Add a sighting: to the door whose jambs both lie within ``assoc_m``, else a new door."""
+        """Add a sighting: to the door whose jambs both lie within ``assoc_m`` (in either order),
+        else a new door."""
         jambs_m = np.asarray(jambs_m, dtype=np.float64)
-        best = None
+        best, i = None, -1
         if self.doors:
-            straight = np.linalg.norm(self._jambs - jambs_m, axis=2).max(axis=1)
-            swapped = np.linalg.norm(self._jambs - jambs_m[::-1], axis=2).max(axis=1)
-            d = np.minimum(straight, swapped)
-            i = int(np.argmin(d))
-            if d[i] <= self.assoc_m:
+            J, (a, b) = self._jambs, jambs_m
+            straight = np.maximum(((J[:, 0] - a) ** 2).sum(1), ((J[:, 1] - b) ** 2).sum(1))
+            swapped = np.maximum(((J[:, 1] - a) ** 2).sum(1), ((J[:, 0] - b) ** 2).sum(1))
+            d2 = np.minimum(straight, swapped)
+            i = int(np.argmin(d2))
+            if d2[i] <= self.assoc_m ** 2:
                 best = self.doors[i]
+                if swapped[i] < straight[i]:
+                    jambs_m = jambs_m[::-1]
         if best is None:
             best = DoorHypothesis(self._next, jambs_m.copy(), 0.0)
             self._next += 1
             self.doors.append(best)
             self._jambs = np.concatenate([self._jambs, jambs_m[None]])
         else:
-            j = _aligned(jambs_m, best.jambs_m)
-            best.jambs_m = (best.weight * best.jambs_m + weight * j) / (best.weight + weight)
+            best.set_jambs((best.weight * best.jambs_m + weight * jambs_m) / (best.weight + weight))
             self._jambs[i] = best.jambs_m
         best.weight += weight
         best.sightings.append(Sighting(t_ns, kind, float(best.signed_distance(base_xy))))
         best.last_ns = t_ns
         return best
+
+    def may_be_crossed(self, xy_m: np.ndarray, beyond_m: float) -> list[DoorHypothesis]:
+        """Doors the track ``xy_m`` [P,2] comes ``beyond_m`` from on both sides of the line
+        (a cheap test for all doors at once, before ``find_crossings``)."""
+        if not self.doors or len(xy_m) < 2:
+            return []
+        c = 0.5 * (self._jambs[:, 0] + self._jambs[:, 1])
+        a = self._jambs[:, 1] - self._jambs[:, 0]
+        n = np.column_stack((-a[:, 1], a[:, 0])) / np.maximum(np.hypot(a[:, 0], a[:, 1]), 1e-9)[:, None]
+        d = (xy_m[None, :, 0] - c[:, None, 0]) * n[:, None, 0] + (xy_m[None, :, 1] - c[:, None, 1]) * n[:, None, 1]
+        ok = (d.max(axis=1) >= beyond_m) & (d.min(axis=1) <= -beyond_m)
+        return [self.doors[i] for i in np.flatnonzero(ok)]
 
     def forget(self, t_ns: int) -> None:
         keep = [k for k, h in enumerate(self.doors) if t_ns - h.last_ns <= self.forget_ns]

@@ -41,7 +41,7 @@ class GapConfig:
     wide_margin_m: float = 0.5  # how much wider it must get on both sides
     wall_m: float = 0.5  # wall looked for beyond each jamb, along the door line
     wall_band_m: float = 0.15  # ... within this of the door line
-    wall_cover: float = 0.4  # fraction of that wall (0.1 m bins) with points
+    wall_cover: float = 0.8  # fraction of that wall (0.1 m bins) with points
 
 
 @dataclass(frozen=True)
@@ -85,12 +85,15 @@ class ScanHistory:
         t = np.concatenate([np.full(len(p), (ts - self._scans[0][0]) * 1e-9) for ts, p in self._scans])
         ij = np.floor(pts / self.cell_m).astype(np.int64)
         key = ij[:, 0] * 1_000_003 + ij[:, 1]
-        _, inv = np.unique(key, return_inverse=True)
-        lo = np.full(inv.max() + 1, np.inf)
-        hi = np.full(inv.max() + 1, -np.inf)
-        np.minimum.at(lo, inv, t)
-        np.maximum.at(hi, inv, t)
-        return pts[(hi - lo)[inv] >= self.static_ns * 1e-9]
+        order = np.argsort(key, kind="stable")  # within a cell, points stay in time order
+        k = key[order]
+        start = np.flatnonzero(np.concatenate(([True], k[1:] != k[:-1])))
+        ts = t[order]
+        span = np.maximum.reduceat(ts, start) - np.minimum.reduceat(ts, start)
+        cell_ok = np.repeat(span >= self.static_ns * 1e-9, np.diff(np.append(start, len(k))))
+        keep = np.empty(len(k), dtype=bool)
+        keep[order] = cell_ok
+        return pts[keep]
 
 
 @dataclass

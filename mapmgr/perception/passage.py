@@ -87,19 +87,24 @@ class PassageJudge:
         i0 = int(np.searchsorted(st, t0))
         tt, xy = st[i0:], poses.poses[i0:, :2]
         out = []
-        for h in self.tracker.doors:
-            if np.linalg.norm(h.centre_m - base_xy) > 6.0 or not (
-                    self.cfg.width_min_m <= h.width_m <= self.cfg.width_max_m):
+        for h in self.tracker.may_be_crossed(xy, self.cfg.beyond_m):
+            if not self.cfg.width_min_m <= h.width_m <= self.cfg.width_max_m:
                 continue
+            d_now = float(h.signed_distance(xy[-1]))
+            side = 0 if abs(d_now) < self.cfg.beyond_m else (1 if d_now > 0 else -1)
+            if side != 0 and side == h.side_checked and not h.pending:
+                continue  # no new crossing since the last look, and none waiting for criteria
+            h.side_checked = side or h.side_checked
+            h.pending = False
             for c in find_crossings(tt, xy, h, self.cfg.beyond_m, self.cfg.margin_m):
                 if any(abs(c.t_ns - d) < 5e8 for d in h.done_ns):
                     continue
-                ev = self._judge(t_ns, h, c, pts)
+                ev = self._judge(t_ns, h, c, pts, (tt, xy))
                 if ev is not None:
                     out.append(ev)
         return out
 
-    def _judge(self, t_ns: int, h: DoorHypothesis, c: Crossing, pts: np.ndarray) -> DoorPassed | None:
+    def _judge(self, t_ns: int, h: DoorHypothesis, c: Crossing, pts, track) -> DoorPassed | None:
         fired = self.criteria(h, c)
         enough = len(fired) >= 2 and (not self._behind_required or "gap" in fired or "rear" in fired)
         if not enough or min(wall_coverage(pts(), h.jambs_m, self.cfg.wall_m,
@@ -108,19 +113,38 @@ class PassageJudge:
             # corridor between two doors never has one)
             if t_ns - c.t_ns > self.limit_ns:
                 h.done_ns.append(c.t_ns)  # given up: the criteria did not come together
+            else:
+                h.pending = True
             return None
         h.done_ns.append(c.t_ns)
-        centre = h.centre_m
+        door, c = self._measured_door(h, c, track)
+        centre = door.centre_m
         for t, p in self.reported:
             if abs(t - c.t_ns) <= self.cfg.dedupe_s * 1e9 and np.linalg.norm(p - centre) <= self.cfg.dedupe_m:
                 return None
         self.reported = [r for r in self.reported if t_ns - r[0] < 60e9] + [(c.t_ns, centre)]
         crit = tuple(k for k, _ in sorted(fired.items(), key=lambda kv: kv[1]))
-        n = h.normal * c.direction
+        n = door.normal * c.direction
         return DoorPassed(t_ns, crit, fired.get("front"), c.t_ns,
-                          door_xy_m=(float(centre[0]), float(centre[1])), door_width_m=h.width_m,
+                          door_xy_m=(float(centre[0]), float(centre[1])), door_width_m=door.width_m,
                           door_normal_rad=math.atan2(float(n[1]), float(n[0])),
                           crossing_source="door_line")
+
+    def _measured_door(self, h: DoorHypothesis, c: Crossing, track) -> tuple[DoorHypothesis, Crossing]:
+        """The door as the gap check measured it in the doorway, where it did (jambs seen from
+        close by, not from ahead), with the crossing of that line; else the hypothesis."""
+        g = self._gaps_of(h, c)
+        if not g:
+            return h, c
+        ev = min(g, key=lambda e: abs(e.t_ns - c.t_ns))
+        door = DoorHypothesis(-1, ev.jambs_m, 1.0)
+        near = [x for x in find_crossings(*track, door, self.cfg.beyond_m, self.cfg.margin_m)
+                if abs(x.t_ns - c.t_ns) <= self.cfg.gap_window_s * 1e9]
+        return (door, near[0]) if near else (h, c)
+
+    def _gaps_of(self, h: DoorHypothesis, c: Crossing) -> list[GapEvidence]:
+        return [g for g in self.gaps if abs(g.t_ns - c.t_ns) <= self.cfg.gap_window_s * 1e9
+                and np.linalg.norm(g.jambs_m.mean(axis=0) - h.centre_m) <= self.cfg.assoc_m]
 
     def criteria(self, h: DoorHypothesis, c: Crossing) -> dict[str, int]:
         """Criterion -> the time it counted, for the criteria that hold for this crossing."""
@@ -129,8 +153,7 @@ class PassageJudge:
                  and s.side_m * c.direction < 0]
         rear = [s.t_ns for s in h.sightings if s.kind == "rear" and c.t_ns < s.t_ns <= c.t_ns + lim
                 and s.side_m * c.direction > 0]
-        gap = [g.t_ns for g in self.gaps if abs(g.t_ns - c.t_ns) <= cfg.gap_window_s * 1e9
-               and np.linalg.norm(g.jambs_m.mean(axis=0) - h.centre_m) <= cfg.assoc_m]
+        gap = [g.t_ns for g in self._gaps_of(h, c)]
         env = [e.change_ns for e in self.env if abs(e.change_ns - c.t_ns) <= cfg.env_window_s * 1e9]
         out = {}
         if len(front) >= cfg.front_min_sightings:
