@@ -156,10 +156,44 @@ def office_world(seed: int, sensors: dict | None = None) -> dict:
     for i, (room, door) in enumerate(room_doors):
         if room["second"] is None and rng_gap.uniform() < 0.5:
             obstacles += _furniture_gap(rng_gap, room, door, i)
+    thick = float(np.random.default_rng(seed + 104729).uniform(0.1, 0.25))
+    obstacles = _thick_walls(rooms, doors, cw, xc, thick) + [o for o in obstacles if not o["id"].startswith("leaf")] + [
+        _shift_leaf(o, thick) for o in obstacles if o["id"].startswith("leaf")]
     route = _route(rng, room_doors, cw, length, xc)
     return {"name": f"office_{seed}", "seed": int(seed), "start_time_s": 1_000_000.0,
             "areas": areas, "doors": doors, "obstacles": obstacles, "people": people,
             "route": route, "sensors": sensors or front_laser()}
+
+
+def _thick_walls(rooms, doors, cw: float, xc: float | None, t: float) -> list[dict]:
+    """Real walls are 0.1-0.25 m thick (the simulator's are lines): a box of thickness ``t``
+    centred on every corridor wall, cut at the doors (and their glass sidelights), and on the
+    door across the corridor, so that every doorway has a reveal and the simulator's door line
+    (the area boundary) is the wall's centre line."""
+    out = []
+    for i, room in enumerate(rooms):
+        y = room["y0"] if room["side"] == "N" else room["y1"]
+        ya, yb = y - t / 2, y + t / 2
+        cuts = sorted((d["center"][0] - d["width_m"] / 2 - d.get("glass_panel_m", 0.0),
+                       d["center"][0] + d["width_m"] / 2 + d.get("glass_panel_m", 0.0))
+                      for d in doors if d["between"][1] == f"room{i}")
+        x = room["x0"]
+        for k, (a, b) in enumerate(cuts + [(room["x1"], room["x1"])]):
+            if a - x > 0.05:
+                out.append({"id": f"wall{i}_{k}", "kind": "box", "height_m": 2.8, "polygon": _box(x, ya, a, yb)})
+            x = max(x, b)
+    if xc is not None:
+        for k, (ya, yb) in enumerate(((0.0, cw / 2 - 0.45), (cw / 2 + 0.45, cw))):
+            out.append({"id": f"wall_corr_{k}", "kind": "box", "height_m": 2.8,
+                        "polygon": _box(xc - t / 2, ya, xc + t / 2, yb)})
+    return out
+
+
+def _shift_leaf(o: dict, t: float) -> dict:
+    """A door leaf standing open starts at the thick wall's room face."""
+    (x0, y0), (x1, _), (_, y1) = o["polygon"][0], o["polygon"][1], o["polygon"][2]
+    shift = t / 2 if y0 >= 0 else -t / 2  # north rooms have y > 0
+    return {**o, "polygon": _box(x0, y0 + shift, x1, y1 + shift)}
 
 
 def _furniture_gap(rng, room: dict, door: dict, i: int) -> list[dict]:

@@ -163,6 +163,7 @@ def test_generated_world_passages_and_config(tmp_path):
 @pytest.mark.slow
 def test_passages_and_config_on_all_simulated_worlds(tmp_path):
     paths = {n: write_world(tmp_path, n, **kw) for n, kw in CASES.items()}
+    paths.update({n: write_corridor(tmp_path, n, **kw) for n, kw in ISSUE_CASES.items()})
     paths.update({p.stem: p for p in sorted(SAMPLE_LOGS.glob("*.yaml"))})
     per_kind: dict[str, list] = {}
     all_hits = []

@@ -91,19 +91,22 @@ def _only(by_type, kind):
 
 
 class _SegmentChooser:
-    """One ConfigChooser per criterion, reset at each segment start, fed after ``settle_s``."""
+    """One ConfigChooser per criterion, reset at each segment start. A segment starts where the
+    robot crossed the door; it is measured ``settle_s`` after the passage was detected (which
+    is after the crossing), as the replay does: what a new map's configuration sees."""
 
     def __init__(self, cfgs: list[ConfigChoiceConfig], projection, settle_s: float):
         self.choosers = {c.config_criterion: ConfigChooser(c, projection) for c in cfgs}
         self.settle_ns = int(settle_s * 1e9)
         self.start_ns: int | None = None
+        self.measure_from_ns: int | None = None
         self.decided: dict[str, ConfigChosen] = {}
         self.segments: list[Segment] = []
 
     def feed(self, rec) -> None:
         if self.start_ns is None:
-            self.start_ns = rec.log_time_ns
-        if rec.log_time_ns < self.start_ns + self.settle_ns:
+            self.start_ns = self.measure_from_ns = rec.log_time_ns
+        if rec.log_time_ns < self.measure_from_ns + self.settle_ns:
             return
         for crit, ch in self.choosers.items():
             if crit in self.decided:
@@ -112,7 +115,8 @@ class _SegmentChooser:
             if ch.n_values == ch.n_needed:
                 self.decided[crit] = ch.decide(rec.log_time_ns)
 
-    def close(self, end_ns: int) -> None:
+    def close(self, end_ns: int, detected_ns: int | None = None) -> None:
+        """End the segment at ``end_ns``; the next one is measured from ``detected_ns``."""
         if self.start_ns is None:
             return
         choices = {}
@@ -121,16 +125,19 @@ class _SegmentChooser:
             ch.reset()
         self.segments.append(Segment(self.start_ns, end_ns, choices))
         self.start_ns, self.decided = end_ns, {}
+        self.measure_from_ns = max(end_ns, detected_ns if detected_ns is not None else end_ns)
 
 
 def detect_log(log, cfg: DetectorConfig = DetectorConfig(),
                choice_cfgs: list[ConfigChoiceConfig] | None = None, *, sources: Sources | None = None,
-               settle_s: float = 1.0, progress: Callable[[int], None] | None = None) -> DetectResult:
-    """``log``: an open LogSet/reader (``readers.open.open_log``)."""
+               settle_s: float = 1.0, progress: Callable[[int], None] | None = None,
+               detector: EnvironmentDetector | None = None) -> DetectResult:
+    """``log``: an open LogSet/reader (``readers.open.open_log``); ``detector``: run this one
+    instead of a new one from ``cfg`` (e.g. with ``trace=True``, to read its decisions after)."""
     src = sources or pick_sources(log.topics())
     choice_cfgs = [ConfigChoiceConfig()] if choice_cfgs is None else choice_cfgs
-    det = EnvironmentDetector(cfg)
-    seg = _SegmentChooser(choice_cfgs, cfg.projection, settle_s)
+    det = detector or EnvironmentDetector(cfg)
+    seg = _SegmentChooser(choice_cfgs, det.cfg.projection, settle_s)
     events: list[Event] = []
     n_scans, last_ns = 0, 0
     # the sensor's mount on the base (static transforms), so that door lines are measured from
@@ -148,7 +155,7 @@ def detect_log(log, cfg: DetectorConfig = DetectorConfig(),
             events += out
             for e in out:
                 if isinstance(e, DoorPassed):
-                    seg.close(e.crossing_time_ns)
+                    seg.close(e.crossing_time_ns, e.log_time_ns)
             if progress is not None:
                 progress(1)
         if isinstance(rec, (LaserScan, PointCloud, DepthImage, Image)):

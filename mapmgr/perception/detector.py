@@ -123,8 +123,11 @@ class ScanFeatures:
 class EnvironmentDetector:
     """Stage with explicit state; see the module docstring."""
 
-    def __init__(self, cfg: DetectorConfig = DetectorConfig()):
+    def __init__(self, cfg: DetectorConfig = DetectorConfig(), *, trace: bool = False):
+        """``trace``: keep every decision with its margins in ``self.trace`` (for benchmarks
+        and tuning; grows with the log)."""
         self.cfg = cfg
+        self.trace: dict[str, list] | None = {"gaps": [], "crossings": []} if trace else None
         self._env = EnvChange(cfg.deriv_range_thr, cfg.env_hold_s, cfg.env_persist_frac)
         self._timed = TimedCriteria(cfg)
         self._poses = PoseSeries(GapPolicy(max_gap_ns=int(2e9), end_tolerance_ns=0), keep=4000,
@@ -132,12 +135,12 @@ class EnvironmentDetector:
         self._base_frame: str | None = None
         self._mounts: dict[str, tuple[str, np.ndarray]] = {}
         self._history = ScanHistory(cfg.gap.keep_s, cfg.gap.static_s)
-        self._gap = GapFinder(cfg.gap)
+        self._gap = GapFinder(cfg.gap, None if self.trace is None else self.trace["gaps"])
         self._judge = PassageJudge(JudgeConfig(
             cfg.time_limit_door_detection, cfg.front_min_sightings, cfg.gap_window_s,
             cfg.env_window_s, cfg.crossing_beyond_m, cfg.crossing_margin_m, cfg.door_assoc_m,
             cfg.gap.width_min_m, cfg.crossing_width_max_m, cfg.gap.wall_m, cfg.gap.wall_band_m,
-            cfg.gap.wall_cover))
+            cfg.gap.wall_cover), None if self.trace is None else self.trace["crossings"])
         self._streak: list[float] = []
         self._candidate_done = False
         self._geometry: tuple | None = None

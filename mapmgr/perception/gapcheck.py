@@ -109,8 +109,9 @@ class _Sample:
 class GapFinder:
     """Samples the base path and reports the doorways driven through (see the module doc)."""
 
-    def __init__(self, cfg: GapConfig = GapConfig()):
+    def __init__(self, cfg: GapConfig = GapConfig(), trace: list | None = None):
         self.cfg = cfg
+        self.trace = trace  # when a list: every narrowest point judged, with its margins
         self._samples: list[_Sample] = []
         self._last: tuple[int, np.ndarray, float] | None = None  # (t, xy, s) of the last pose
         self._done_until_m = -np.inf
@@ -171,15 +172,19 @@ class GapFinder:
         left, right = m & (b > 0), m & (b < 0)
         if not left.any() or not right.any():
             return np.inf, None
-        il = np.flatnonzero(left)[np.argmin(b[left])]
-        ir = np.flatnonzero(right)[np.argmax(b[right])]
-        return float(b[il] - b[ir]), np.stack([pts[il], pts[ir]])
+        bl, br = float(b[left].min()), float(b[right].max())
+        # each jamb: the mean of the points within 5 cm of the nearest one on its side (the
+        # reveal of a thick wall seen across the strip), so that the door line lies along the
+        # wall, not tilted by whichever reveal point happened to be nearest
+        jl = pts[left & (b <= bl + 0.05)].mean(axis=0)
+        jr = pts[right & (b >= br - 0.05)].mean(axis=0)
+        return bl - br, np.stack([jl, jr])
 
     def _doorway(self, k: int, pts: np.ndarray) -> GapEvidence | None:
         c = self.cfg
         smp = self._samples[k]
         w = smp.width_m
-        if not (c.width_min_m <= w <= c.width_max_m):
+        if not (c.pass_min_m <= w <= 2 * c.width_max_m):
             return None
         # the robot drove along these samples: a width it could not pass is an object moving
         # through the strip (or a stray return), not the space, and says nothing
@@ -190,10 +195,15 @@ class GapFinder:
         before = [s.width_m for s in near if s.s_m <= smp.s_m - 0.2]
         after = [s.width_m for s in near if s.s_m >= smp.s_m + 0.2]
         wb, wa = max(before, default=0.0), max(after, default=0.0)
-        if wb < w + c.wide_margin_m or wa < w + c.wide_margin_m:
-            return None
         cover = wall_coverage(pts, smp.jambs, c.wall_m, c.wall_band_m)
-        if min(cover) < c.wall_cover:
+        fails = [name for name, ok in (
+            ("width", c.width_min_m <= w <= c.width_max_m),
+            ("wide_before", wb >= w + c.wide_margin_m), ("wide_after", wa >= w + c.wide_margin_m),
+            ("walls", min(cover) >= c.wall_cover)) if not ok]
+        if self.trace is not None:
+            self.trace.append({"t_ns": smp.t_ns, "width_m": w, "wide_before_m": wb, "wide_after_m": wa,
+                               "wall_cover": cover, "fails": fails})
+        if fails:
             return None
         return GapEvidence(smp.t_ns, smp.jambs.copy(), w, wb, wa, cover)
 

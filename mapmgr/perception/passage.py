@@ -51,8 +51,9 @@ class JudgeConfig:
 
 
 class PassageJudge:
-    def __init__(self, cfg: JudgeConfig):
+    def __init__(self, cfg: JudgeConfig, trace: list | None = None):
         self.cfg = cfg
+        self.trace = trace  # when a list: every crossing decided, with its criteria and walls
         self.limit_ns = int(cfg.time_limit_s * 1e9)
         self.tracker = DoorTracker(cfg.assoc_m, forget_s=2 * cfg.time_limit_s + 5.0)
         self.env: deque[EnvStep] = deque()
@@ -107,16 +108,18 @@ class PassageJudge:
     def _judge(self, t_ns: int, h: DoorHypothesis, c: Crossing, pts, track) -> DoorPassed | None:
         fired = self.criteria(h, c)
         enough = len(fired) >= 2 and (not self._behind_required or "gap" in fired or "rear" in fired)
-        if not enough or min(wall_coverage(pts(), h.jambs_m, self.cfg.wall_m,
-                                               self.cfg.wall_band_m)) < self.cfg.wall_cover:
+        walls = self._walls(h, c, pts) if enough else 0.0
+        if not enough or walls < self.cfg.wall_cover:
             # not yet two criteria, or no wall seen around the jambs yet (a line across the
             # corridor between two doors never has one)
             if t_ns - c.t_ns > self.limit_ns:
                 h.done_ns.append(c.t_ns)  # given up: the criteria did not come together
+                self._log(h, c, fired, walls, False)
             else:
                 h.pending = True
             return None
         h.done_ns.append(c.t_ns)
+        self._log(h, c, fired, walls, True)
         door, c = self._measured_door(h, c, track)
         centre = door.centre_m
         for t, p in self.reported:
@@ -129,6 +132,26 @@ class PassageJudge:
                           door_xy_m=(float(centre[0]), float(centre[1])), door_width_m=door.width_m,
                           door_normal_rad=math.atan2(float(n[1]), float(n[0])),
                           crossing_source="door_line")
+
+    def _walls(self, h: DoorHypothesis, c: Crossing, pts) -> float:
+        """Wall coverage around the jambs: as the gap check measured it in the doorway where it
+        did (the line through the middle of a thick wall's reveals), else along the door line
+        seen from ahead (which, on a thick wall, may join the near corner of one reveal with
+        the far corner of the other)."""
+        g = self._gaps_of(h, c)
+        if g:
+            return max(min(e.wall_cover) for e in g)
+        return min(wall_coverage(pts(), h.jambs_m, self.cfg.wall_m, self.cfg.wall_band_m))
+
+    def _log(self, h: DoorHypothesis, c: Crossing, fired: dict, walls: float, passed: bool) -> None:
+        if self.trace is None:
+            return
+        n_front = sum(1 for s in h.sightings if s.kind == "front" and c.t_ns - self.limit_ns <= s.t_ns < c.t_ns
+                      and s.side_m * c.direction < 0)
+        env_dt = [abs(e.change_ns - c.t_ns) * 1e-9 for e in self.env]
+        self.trace.append({"t_ns": c.t_ns, "centre_m": h.centre_m.tolist(), "width_m": h.width_m,
+                           "criteria": sorted(fired), "front_sightings": n_front,
+                           "env_dt_s": min(env_dt, default=None), "walls": walls, "passed": passed})
 
     def _measured_door(self, h: DoorHypothesis, c: Crossing, track) -> tuple[DoorHypothesis, Crossing]:
         """The door as the gap check measured it in the doorway, where it did (jambs seen from

@@ -1,0 +1,186 @@
+"""Door passages measured: the FR079 building (hand-labelled crossings) and the simulated worlds.
+
+    .venv/bin/python bench/bench_doors.py                 # everything (about 15 min)
+    .venv/bin/python bench/bench_doors.py --only fr079    # the real building, about 1 min
+    .venv/bin/python bench/bench_doors.py --only sim      # 360 deg lidar worlds + sample logs
+    .venv/bin/python bench/bench_doors.py --only office   # office floors with a 180 deg laser
+
+FR079 is run as ``mapmgr detect`` runs it (``detect_log`` with the topics it picks: the
+FLASER scans and the ODOM poses) and scored with ``mapmgr.evaluation.doors`` against
+``../shared/data/carmen/freiburg-079.doors.yaml``: precision, recall, median |time error| of the
+crossing time, median distance of the estimated door centre to the labelled one, false
+passages, ``EnvironmentChanged`` count. Then per criterion: how many of the labelled clear
+crossings had it (the criteria that held for the crossing, from the detector's trace), and the
+combinations the passages were reported with. Then every passage and every missed crossing
+with the margins of its decisions (gap width against 0.6..1.1 m, the free width before/after
+against width + 0.5 m, wall coverage against 0.8, front sightings against 2, the nearest
+environment change against +-1.5 s).
+
+The FR079 labels are a test set: nothing was tuned on them (see the detector's docstrings).
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+import time
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+from mapmgr.evaluation.doors import (detections_from_passages, load_door_labels,  # noqa: E402
+                                     score_detections)
+from mapmgr.events import EnvironmentChanged  # noqa: E402
+from mapmgr.perception.detectlog import detect_log, match_passages  # noqa: E402
+from mapmgr.perception.detector import EnvironmentDetector  # noqa: E402
+from readers.open import open_log  # noqa: E402
+
+DATA = REPO.parent / "shared" / "data" / "carmen"
+FR079_LOG = DATA / "freiburg-079-corrected.log.gz"
+FR079_DOORS = DATA / "freiburg-079.doors.yaml"
+
+
+def run_fr079() -> dict:
+    """``mapmgr detect`` on FR079, scored; the detector's trace for the margins."""
+    det = EnvironmentDetector(trace=True)
+    t0 = time.process_time()
+    with open_log([str(FR079_LOG)]) as log:
+        res = detect_log(log, choice_cfgs=[], detector=det)
+    cpu_s = time.process_time() - t0
+    labels = load_door_labels(FR079_DOORS)
+    score = score_detections(detections_from_passages(res.passages()), labels)
+    n_env = sum(isinstance(e, EnvironmentChanged) for e in res.events)
+    return {"score": score, "labels": labels, "passages": res.passages(), "trace": det.trace,
+            "n_env": n_env, "n_scans": res.n_scans, "cpu_s": cpu_s, "sources": res.sources}
+
+
+def near(records: list[dict], t_s: float, tol_s: float) -> list[dict]:
+    return [r for r in records if abs(r["t_ns"] * 1e-9 - t_s) <= tol_s]
+
+
+def criteria_at(trace: dict, t_s: float) -> set[str]:
+    """The criteria that held for any crossing the detector judged within 2 s of ``t_s``."""
+    out: set[str] = set()
+    for r in near(trace["crossings"], t_s, 2.0):
+        out |= set(r["criteria"])
+    return out
+
+
+def margins(trace: dict, t_s: float) -> str:
+    g = near(trace["gaps"], t_s, 1.5)
+    parts = []
+    if g:
+        b = min(g, key=lambda r: abs(r["t_ns"] * 1e-9 - t_s))
+        parts.append(f"gap w {b['width_m']:.2f} [0.6,1.1] before {b['wide_before_m']:.2f} after "
+                     f"{b['wide_after_m']:.2f} (>= {b['width_m'] + 0.5:.2f}) walls "
+                     f"{min(b['wall_cover']):.1f} (>= 0.8){' FAILS ' + ','.join(b['fails']) if b['fails'] else ''}")
+    else:
+        parts.append("no narrowest point of 0.45-2.2 m on the path")
+    c = near(trace["crossings"], t_s, 2.0)
+    if c:
+        b = max(c, key=lambda r: (len(r["criteria"]), r["passed"]))
+        env = "none" if b["env_dt_s"] is None else f"{b['env_dt_s']:.1f} s (<= 1.5)"
+        parts.append(f"door {b['width_m']:.2f} m, front sightings {b['front_sightings']} (>= 2), "
+                     f"env change {env}, door walls {b['walls']:.1f}, criteria {'+'.join(b['criteria']) or '-'}")
+    else:
+        parts.append("no door line crossed")
+    return "; ".join(parts)
+
+
+def report_fr079() -> None:
+    if not FR079_LOG.is_file():
+        print(f"FR079: {FR079_LOG} absent, skipped")
+        return
+    r = run_fr079()
+    s, labels, trace = r["score"], r["labels"], r["trace"]
+    print(f"FR079 ({r['n_scans']} scans from {r['sources'].scan_topic}, poses from "
+          f"{r['sources'].odom_topic}; detector {r['cpu_s']:.1f} s CPU)")
+    print(f"  precision {s.precision:.3f}  recall {s.recall:.3f}  ({len(s.hits)} of {s.n_clear} clear "
+          f"crossings, {len(s.false_alarms)} false passages, {len(s.dont_care)} on ambiguous doors)")
+    print(f"  median |time error| {s.median_time_error_s:.3f} s  median door-centre error "
+          f"{s.median_position_error_m:.3f} m  EnvironmentChanged {r['n_env']}")
+    held = Counter()
+    for c in labels.clear():
+        for k in criteria_at(trace, c.t_s):
+            held[k] += 1
+    print("  criteria holding at the clear crossings: " + ", ".join(
+        f"{k} {held[k]}/{s.n_clear}" for k in ("front", "gap", "rear", "environment")))
+    hit_combo = Counter("+".join(sorted(p.criteria)) for _, p in _hit_passages(s, r["passages"]))
+    print("  passages reported with (hits): " + ", ".join(f"{k} {v}" for k, v in hit_combo.most_common()))
+    fa_combo = Counter("+".join(sorted(p.criteria)) for p in _passages_at(r["passages"], s.false_alarms))
+    print("  false passages reported with: " + (", ".join(f"{k} {v}" for k, v in fa_combo.most_common()) or "-"))
+    for h in s.hits:
+        print(f"  hit   {h.crossing.t_s:8.2f} {h.crossing.door}  dt {h.time_error_s:+.2f} s  "
+              f"pos {h.position_error_m:.2f} m  | {margins(trace, h.crossing.t_s)}")
+    for d in s.false_alarms:
+        print(f"  false {d.t_s:8.2f}  at ({d.xy_m[0]:.2f}, {d.xy_m[1]:.2f})  | {margins(trace, d.t_s)}")
+    for c in s.missed:
+        print(f"  miss  {c.t_s:8.2f} {c.door}  | {margins(trace, c.t_s)}")
+
+
+def _hit_passages(score, passages):
+    by_t = {round(p.crossing_time_ns * 1e-9, 6): p for p in passages}
+    return [(h, by_t[round(h.detection.t_s, 6)]) for h in score.hits]
+
+
+def _passages_at(passages, dets):
+    ts = {round(d.t_s, 6) for d in dets}
+    return [p for p in passages if round(p.crossing_time_ns * 1e-9, 6) in ts]
+
+
+def report_sim(kind: str) -> None:
+    """The simulated worlds scored against the simulator's truth (``match_passages``)."""
+    from readers.sim.reader import SimReader
+    from readers.sim.truth import door_crossings
+    from tests import test_perception_detector_office as office
+    from tests import test_perception_detector_sim as sim
+    with tempfile.TemporaryDirectory() as d:
+        tmp = Path(d)
+        if kind == "sim":
+            sets = {"360 deg lidar worlds + sample logs": {
+                **{n: sim.write_world(tmp, n, **kw) for n, kw in sim.CASES.items()},
+                **{n: sim.write_corridor(tmp, n, **kw) for n, kw in sim.ISSUE_CASES.items()},
+                **{p.stem: p for p in sorted(sim.SAMPLE_LOGS.glob("*.yaml"))}}}
+        else:
+            sets = {f"office floors, 180 deg laser, {name} seeds {seeds}": {
+                f"office_{s}": office.write_office(tmp, s) for s in seeds}
+                for name, seeds in (("tuning", office.TUNE_SEEDS), ("held-out", office.HELD_OUT_SEEDS))}
+        for title, paths in sets.items():
+            tp = fp = n = 0
+            errs, kinds, combos = [], Counter(), Counter()
+            for name, p in paths.items():
+                with SimReader(p) as log:
+                    crossings = door_crossings(log.world)
+                    res = detect_log(log, choice_cfgs=[])
+                m = match_passages(res.passages(), crossings, tol_s=2.0)
+                tp, fp, n = tp + m["tp"], fp + m["fp"], n + len(crossings)
+                errs += m["time_errors_s"]
+                for i, c in enumerate(crossings):
+                    kinds[(c["door_kind"], i in m["matched"])] += 1
+                combos.update("+".join(sorted(e.criteria)) for e in res.passages())
+                print(f"  {name:24s} tp {m['tp']:2d} fp {m['fp']:2d} fn {m['fn']:2d}")
+            print(f"{title}: precision {tp / max(tp + fp, 1):.3f} recall {tp / max(n, 1):.3f} "
+                  f"({tp} of {n}, {fp} false) median |time error| {np.median(errs):.3f} s")
+            print("  recall by door kind: " + ", ".join(
+                f"{k} {kinds[(k, True)]}/{kinds[(k, True)] + kinds[(k, False)]}"
+                for k in ("ordinary", "glass", "perpendicular_wall")))
+            print("  passages reported with: " + ", ".join(f"{k} {v}" for k, v in combos.most_common()))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--only", choices=("fr079", "sim", "office"))
+    a = ap.parse_args()
+    if a.only in (None, "fr079"):
+        report_fr079()
+    for kind in ("sim", "office"):
+        if a.only in (None, kind):
+            report_sim(kind)
+
+
+if __name__ == "__main__":
+    main()
