@@ -12,9 +12,8 @@ crossing time, median distance of the estimated door centre to the labelled one,
 passages, ``EnvironmentChanged`` count. Then per criterion: how many of the labelled clear
 crossings had it (the criteria that held for the crossing, from the detector's trace), and the
 combinations the passages were reported with. Then every passage and every missed crossing
-with the margins of its decisions (gap width against 0.6..1.1 m, the free width before/after
-against width + 0.5 m, wall coverage against 0.8, front sightings against 2, the nearest
-environment change against +-1.5 s).
+with the margins of its decisions against their thresholds (gap width, the free width
+before/after it, wall coverage, front sightings, the nearest environment change).
 
 The FR079 labels are a test set: nothing was tuned on them (see the detector's docstrings).
 """
@@ -36,7 +35,7 @@ from mapmgr.evaluation.doors import (detections_from_passages, load_door_labels,
                                      score_detections)
 from mapmgr.events import EnvironmentChanged  # noqa: E402
 from mapmgr.perception.detectlog import detect_log, match_passages  # noqa: E402
-from mapmgr.perception.detector import EnvironmentDetector  # noqa: E402
+from mapmgr.perception.detector import DetectorConfig, EnvironmentDetector  # noqa: E402
 from readers.open import open_log  # noqa: E402
 
 DATA = REPO.parent / "shared" / "data" / "carmen"
@@ -70,22 +69,26 @@ def criteria_at(trace: dict, t_s: float) -> set[str]:
     return out
 
 
-def margins(trace: dict, t_s: float) -> str:
-    g = near(trace["gaps"], t_s, 1.5)
+def margins(trace: dict, t_s: float, cfg: DetectorConfig = DetectorConfig()) -> str:
+    """The decisions near ``t_s`` with their thresholds: the gap check's narrowest point
+    nearest in time, and the door line crossed with the most criteria."""
+    g, gc = near(trace["gaps"], t_s, 1.5), cfg.gap
     parts = []
     if g:
         b = min(g, key=lambda r: abs(r["t_ns"] * 1e-9 - t_s))
-        parts.append(f"gap w {b['width_m']:.2f} [0.6,1.1] before {b['wide_before_m']:.2f} after "
-                     f"{b['wide_after_m']:.2f} (>= {b['width_m'] + 0.5:.2f}) walls "
-                     f"{min(b['wall_cover']):.1f} (>= 0.8){' FAILS ' + ','.join(b['fails']) if b['fails'] else ''}")
+        parts.append(f"gap w {b['width_m']:.2f} [{gc.width_min_m:g},{gc.width_max_m:g}] before "
+                     f"{b['wide_before_m']:.2f} after {b['wide_after_m']:.2f} (>= "
+                     f"{b['width_m'] + gc.wide_margin_m:.2f}) walls {min(b['wall_cover']):.1f} (>= "
+                     f"{gc.wall_cover:g}){' FAILS ' + ','.join(b['fails']) if b['fails'] else ''}")
     else:
-        parts.append("no narrowest point of 0.45-2.2 m on the path")
+        parts.append(f"no narrowest point of {gc.pass_min_m:g}-{2 * gc.width_max_m:g} m on the path")
     c = near(trace["crossings"], t_s, 2.0)
     if c:
         b = max(c, key=lambda r: (len(r["criteria"]), r["passed"]))
-        env = "none" if b["env_dt_s"] is None else f"{b['env_dt_s']:.1f} s (<= 1.5)"
-        parts.append(f"door {b['width_m']:.2f} m, front sightings {b['front_sightings']} (>= 2), "
-                     f"env change {env}, door walls {b['walls']:.1f}, criteria {'+'.join(b['criteria']) or '-'}")
+        env = "none" if b["env_dt_s"] is None else f"{b['env_dt_s']:.1f} s (<= {cfg.env_window_s:g})"
+        parts.append(f"door {b['width_m']:.2f} m, front sightings {b['front_sightings']} (>= "
+                     f"{cfg.front_min_sightings}), env change {env}, door walls {b['walls']:.1f}, "
+                     f"criteria {'+'.join(b['criteria']) or '-'}")
     else:
         parts.append("no door line crossed")
     return "; ".join(parts)

@@ -221,3 +221,148 @@ def test_batch_run_equals_update():
     streamed = drive(EnvironmentDetector(), segs, poses, 11.9, 10.0)
     assert batch == streamed
     assert passages(batch)
+
+
+# --- a 180 deg front laser with poses (criterion 2 by the gap check) ------------------------
+FRONT = -math.pi / 2 + math.radians(0.5) * np.arange(361)
+
+
+def front_scan_at(t_s, pose, segments):
+    t_ns = int(1_000_000_000 + t_s * 1e9)
+    x, y, yaw = pose
+    d = np.column_stack((np.cos(FRONT + yaw), np.sin(FRONT + yaw)))
+    best = np.full(len(FRONT), np.inf)
+    for x0, y0, x1, y1 in segments:
+        e, w = np.array([x1 - x0, y1 - y0]), np.array([x0 - x, y0 - y])
+        den = d[:, 0] * e[1] - d[:, 1] * e[0]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = (w[0] * e[1] - w[1] * e[0]) / den
+            s = (w[0] * d[:, 1] - w[1] * d[:, 0]) / den
+        hit = (np.abs(den) > 1e-12) & (t > 0) & (s >= 0) & (s <= 1)
+        best = np.where(hit & (t < best), t, best)
+    return LaserScan("/scan", t_ns, t_ns, "laser", float(FRONT[0]), math.radians(0.5),
+                     best.astype(np.float32), 0.1, 30.0)
+
+
+def drive_front(detector, segments, poses_at, t_end_s, rate_hz=5.0):
+    events = []
+    for k in range(int(t_end_s * rate_hz) + 1):
+        t = k / rate_hz
+        detector.update(odom_at(t, poses_at(t)))
+        events += detector.update(front_scan_at(t, poses_at(t), segments))
+    return events
+
+
+def corridor_with_room(door_w=0.8, obstacles=()):
+    """A corridor y in [-1, 1] along x in [-6, 6]; a room y in [1, 6], x in [-3, 3], entered by
+    a door of ``door_w`` centred on x = 0 in the wall y = 1."""
+    h = door_w / 2
+    return [(-6, -1, 6, -1), (-6, 1, -h, 1), (h, 1, 6, 1), (-6, -1, -6, 1), (6, -1, 6, 1),
+            (-3, 1, -3, 6), (3, 1, 3, 6), (-3, 6, 3, 6), *obstacles]
+
+
+def into_the_room(speed=0.35):
+    """Along the corridor to x = 0, turn left on the spot, drive through the door to y = 3."""
+    def pose(t):
+        if t < 10.0:
+            return (-4.0 + 0.4 * t, 0.0, 0.0)
+        if t < 12.0:
+            return (0.0, 0.0, math.pi / 2 * (t - 10.0) / 2.0)
+        return (0.0, min(speed * (t - 12.0), 3.0), math.pi / 2)
+    return pose
+
+
+def test_front_laser_passage_by_the_gap_with_door_position_and_crossing_time():
+    events = drive_front(EnvironmentDetector(), corridor_with_room(0.8), into_the_room(0.35), 24.0)
+    got = passages(events)
+    assert len(got) == 1
+    p = got[0]
+    assert "gap" in p.criteria and "rear" not in p.criteria  # no view behind: the gap check
+    assert p.crossing_source == "door_line"
+    # the door line y = 1 is crossed 1 / 0.35 s after the start of the drive at t = 12 s
+    assert abs((p.crossing_time_ns - 1_000_000_000) * 1e-9 - (12.0 + 1.0 / 0.35)) <= 0.3
+    assert p.door_xy_m == pytest.approx((0.0, 1.0), abs=0.1)
+    assert p.door_width_m == pytest.approx(0.8, abs=0.1)
+    assert math.sin(p.door_normal_rad) > 0.9  # it went north, into the room
+
+
+def test_front_laser_standing_in_the_doorway_and_backing_out_is_no_passage():
+    def pose(t):  # into the doorway (y = 1.1: 0.1 m past the line), stand, back out
+        if t < 4.0:
+            return (0.0, 0.2 + 0.225 * t, math.pi / 2)
+        if t < 8.0:
+            return (0.0, 1.1, math.pi / 2)
+        return (0.0, max(1.1 - 0.3 * (t - 8.0), 0.0), math.pi / 2)
+    assert passages(drive_front(EnvironmentDetector(), corridor_with_room(), pose, 14.0)) == []
+
+
+def test_front_laser_between_two_tables_is_no_passage():
+    # two tables (four legs each) in a big hall, 0.8 m apart; the robot drives between them
+    legs = []
+    for xa, xb in ((-1.6, -0.4), (0.4, 1.6)):
+        for lx, ly in ((xa, 2.7), (xb, 2.7), (xa, 3.3), (xb, 3.3)):
+            legs += [(lx - 0.02, ly, lx + 0.02, ly), (lx, ly - 0.02, lx, ly + 0.02)]
+    hall = [(-6, -1, 6, -1), (-6, 8, 6, 8), (-6, -1, -6, 8), (6, -1, 6, 8), *legs]
+    pose = lambda t: (0.0, min(0.35 * t, 5.0), math.pi / 2)
+    assert passages(drive_front(EnvironmentDetector(), hall, pose, 16.0)) == []
+
+
+def test_robot_that_does_not_move_passes_no_door():
+    stand = lambda t: (0.0, 0.5, math.pi / 2)  # facing the door from 0.5 m
+    events = drive_front(EnvironmentDetector(), corridor_with_room(), stand, 20.0)
+    assert passages(events) == []
+    # and without poses, from 360 deg scans only, with the door ahead and behind changing
+    # nothing: no passage either
+    assert passages(drive(EnvironmentDetector(), two_rooms(), lambda t: (-0.3, 0.0, 0.0), 20.0,
+                          with_odom=False)) == []
+
+
+def test_environment_change_only_when_it_persists_and_once():
+    from mapmgr.perception.envchange import EnvChange
+    box = np.array([-2.0, 2.0, -1.0, 1.0])
+    ns = lambda t: int(t * 1e9)
+
+    def run(boxes, rate_hz=5.0):
+        ev = EnvChange(thr_mps=6.0, hold_s=1.0, persist_frac=0.5)
+        return [s for k, b in enumerate(boxes) if (s := ev.update(ns(k / rate_hz), b)[1]) is not None]
+
+    # a far wall seen for one scan through a gap: 4 m in 0.2 s = 20 m/s, gone the next scan
+    flicker = [box] * 10 + [box + [0, 4, 0, 0]] + [box] * 10
+    assert run(flicker) == []
+    # the box grows by 4 m and stays so: one change, at the scan of the jump (t = 2.0 s), told
+    # once the new size has held 1 s; more jumps right after it are the same change
+    step = [box] * 10 + [box + [0, 4, 0, 0]] * 4 + [box + [0, 8, 0, 0]] * 16
+    got = run(step)
+    assert len(got) == 1
+    assert got[0].change_ns == ns(2.0) and got[0].confirmed_ns == ns(3.0)
+    assert got[0].rate_mps == pytest.approx(20.0)
+    # two steps 4 s apart, quiet between them: two changes
+    two = [box] * 10 + [box + [0, 4, 0, 0]] * 20 + [box + [0, 8, 0, 0]] * 10
+    assert [s.change_ns for s in run(two)] == [ns(2.0), ns(6.0)]
+
+
+def test_crossings_need_the_track_beyond_the_line_on_both_sides():
+    from mapmgr.perception.doortrack import DoorHypothesis, find_crossings
+    door = DoorHypothesis(0, np.array([[-0.4, 1.0], [0.4, 1.0]]), 1.0)
+    t = (np.arange(11) * 1e8).astype(np.int64)
+    through = np.column_stack((np.zeros(11), np.linspace(0.5, 1.5, 11)))  # y 0.5 -> 1.5
+    c = find_crossings(t, through, door, beyond_m=0.2, margin_m=0.3)
+    assert len(c) == 1 and c[0].t_ns == pytest.approx(5e8, abs=1) and c[0].direction == 1
+    shallow = np.column_stack((np.zeros(11), np.linspace(0.5, 1.1, 11)))  # only 0.1 m past
+    assert find_crossings(t, shallow, door, 0.2, 0.3) == []
+    beside = through + [1.0, 0.0]  # x = 1.0: 0.6 m beyond the jamb at 0.4
+    assert find_crossings(t, beside, door, 0.2, 0.3) == []
+
+
+def test_wall_coverage_of_a_door_in_a_wall_and_of_two_posts():
+    from mapmgr.perception.gapcheck import wall_coverage
+    jambs = np.array([[-0.4, 0.0], [0.4, 0.0]])
+    xs = np.concatenate([np.arange(-1.5, -0.4, 0.02), np.arange(0.42, 1.5, 0.02)])
+    wall = np.column_stack((xs, np.zeros_like(xs)))
+    assert wall_coverage(wall, jambs, 0.5, 0.15) == (1.0, 1.0)
+    posts = np.array([[-0.4, 0.0], [0.4, 0.0], [-1.6, 0.0], [1.6, 0.0]])  # nothing within 0.5 m
+    assert wall_coverage(posts, jambs, 0.5, 0.15) == (0.0, 0.0)
+    # a leaf standing open at a right angle at one jamb (the door wall behind it unseen)
+    leaf = np.column_stack((np.full(25, 0.42), np.arange(0.02, 0.52, 0.02)))
+    half = np.column_stack((xs[xs < 0], np.zeros((xs < 0).sum())))
+    assert min(wall_coverage(np.concatenate([half, leaf]), jambs, 0.5, 0.15)) == 1.0

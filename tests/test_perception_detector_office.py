@@ -113,7 +113,7 @@ def _furniture(rng, room: dict, door: dict, i: int) -> list[dict]:
     if abs(yb - ya) > 0.5 and abs(far - yb) > 1.0 and abs(far - ya) > 1.0:
         out.append({"id": f"shelf{i}", "kind": "box", "height_m": 1.8, "polygon": _box(xa, ya, xb, yb)})
     if door["kind"] == "ordinary" and rng.uniform() < 0.4:  # leaf open into the room along a jamb
-        jx = dx + (door["width_m"] / 2 + 0.02) * (1 if rng.uniform() < 0.5 else -1)
+        jx = dx + (door["width_m"] / 2 - 0.02) * (1 if rng.uniform() < 0.5 else -1)  # hinged inside
         ya, yb = sorted((wall + s * 0.02, wall + s * 0.8))
         out.append({"id": f"leaf{i}", "kind": "box", "height_m": 2.0,
                     "polygon": _box(jx - 0.02, ya, jx + 0.02, yb)})
@@ -182,6 +182,12 @@ def _thick_walls(rooms, doors, cw: float, xc: float | None, t: float) -> list[di
             if a - x > 0.05:
                 out.append({"id": f"wall{i}_{k}", "kind": "box", "height_m": 2.8, "polygon": _box(x, ya, a, yb)})
             x = max(x, b)
+        for d in doors:  # door stops: 3 cm into the opening at both jambs
+            if d["between"][1] == f"room{i}" and d["kind"] != "glass":
+                for k, jx in enumerate((d["center"][0] - d["width_m"] / 2, d["center"][0] + d["width_m"] / 2)):
+                    xa, xb = (jx, jx + 0.03) if k == 0 else (jx - 0.03, jx)
+                    out.append({"id": f"stop_{d['id']}_{k}", "kind": "box", "height_m": 2.0,
+                                "polygon": _box(xa, y - 0.03, xb, y + 0.03)})
     if xc is not None:
         for k, (ya, yb) in enumerate(((0.0, cw / 2 - 0.45), (cw / 2 + 0.45, cw))):
             out.append({"id": f"wall_corr_{k}", "kind": "box", "height_m": 2.8,
@@ -197,9 +203,10 @@ def _shift_leaf(o: dict, t: float) -> dict:
 
 
 def _furniture_gap(rng, room: dict, door: dict, i: int) -> list[dict]:
-    """Two tables (four legs each, as a laser at 0.3 m sees a table) or two cabinets side by side
-    in the middle of the room with a 0.7-1.0 m gap the route drives through: narrow like a
-    door, but no doorway (``room["gap"]`` then holds the points before and after the gap)."""
+    """Two tables (four legs each, as a laser at 0.3 m sees a table), cabinets, shelf rows or
+    partitions side by side in the middle of the room with a 0.7-1.0 m gap the route drives
+    through: narrow like a door (the rows even like a door in a wall), but no doorway: the
+    space on both sides is one room (``room["gap"]`` holds the points before and after)."""
     s = 1.0 if room["side"] == "N" else -1.0
     wall = room["y0"] if room["side"] == "N" else room["y1"]
     depth = abs(room["y1"] - room["y0"])
@@ -210,17 +217,19 @@ def _furniture_gap(rng, room: dict, door: dict, i: int) -> list[dict]:
         room["gap"] = None
         return []
     room["gap"] = ([round(gx, 3), round(gy - s * 1.0, 3)], [round(gx, 3), round(gy + s * 1.0, 3)])
-    legs = rng.uniform() < 0.6
+    kind = ("legs", "cabinets", "shelves", "partitions")[int(rng.choice(4, p=[0.35, 0.25, 0.2, 0.2]))]
+    if kind in ("shelves", "partitions"):  # thin rows: from the gap they look like a wall
+        D = 0.35 if kind == "shelves" else 0.06
     out = []
     for k, (xa, xb) in enumerate(((gx - g / 2 - L, gx - g / 2), (gx + g / 2, gx + g / 2 + L))):
         ya, yb = gy - D / 2, gy + D / 2
-        if legs:
+        if kind == "legs":
             for m, (lx, ly) in enumerate(((xa + 0.05, ya + 0.05), (xb - 0.05, ya + 0.05),
                                           (xa + 0.05, yb - 0.05), (xb - 0.05, yb - 0.05))):
                 out.append({"id": f"table{i}_{k}_{m}", "kind": "pole", "center": [round(lx, 3), round(ly, 3)],
                             "radius_m": 0.025, "height_m": 0.75})
         else:
-            out.append({"id": f"cabinet{i}_{k}", "kind": "box", "height_m": 1.2, "polygon": _box(xa, ya, xb, yb)})
+            out.append({"id": f"{kind}{i}_{k}", "kind": "box", "height_m": 1.5, "polygon": _box(xa, ya, xb, yb)})
     return out
 
 

@@ -118,6 +118,7 @@ class ScanFeatures:
     near_pts: np.ndarray  # float64[M, 2] points within the gap check's range, scan frame
     is_full_circle: bool
     ranges_m: np.ndarray  # cleaned (see scanfeatures.clean_ranges)
+    angles_rad: np.ndarray
 
 
 class EnvironmentDetector:
@@ -228,7 +229,7 @@ class EnvironmentDetector:
         full = rv is not None
         return [ScanFeatures(fronts[i], rears[i], bbox[i], per_scan[i],
                              np.column_stack((r[i][near[i]] * ca[near[i]], r[i][near[i]] * sa[near[i]])),
-                             full, r[i]) for i in range(n)]
+                             full, r[i], angles_rad) for i in range(n)]
 
     def run(self, times_ns, ranges_m: np.ndarray, angles_rad: np.ndarray, yaw_rad=None,
             poses=None) -> list[Event]:
@@ -267,7 +268,7 @@ class EnvironmentDetector:
         j = self._judge
         for kind, a, b, dist in f.openings:
             j.observe_opening(t_ns, kind, _to_frame(laser, np.stack([a, b])), base[:2], dist)
-        self._history.add(t_ns, _to_frame(laser, f.near_pts))
+        self._history.add(t_ns, _to_frame(laser, f.near_pts), (laser, f.ranges_m, f.angles_rad))
         for ev in self._gap.update(self._history):
             j.observe_gap(ev, self._base_at(ev.t_ns, base))
         if env is not None:

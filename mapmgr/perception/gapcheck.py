@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from mapmgr.perception.separation import separates
 
 @dataclass(frozen=True)
 class GapConfig:
@@ -35,13 +36,17 @@ class GapConfig:
     strip_m: float = 0.12  # half-width of the strip across the path a width is measured in
     lateral_max_m: float = 2.5  # nothing nearer than this on a side: that side is open
     pass_min_m: float = 0.45  # narrower than the robot could pass: ignored
-    width_min_m: float = 0.6
-    width_max_m: float = 1.1  # a single-leaf door's clear width is 0.7-1.0 m
+    # a door's clear width as measured here: frames, door stops and an open leaf's edge take
+    # 0.05-0.15 m of a 0.7-1.0 m door (a single-leaf door is at most about 1.0 m)
+    width_min_m: float = 0.5
+    width_max_m: float = 1.1
     side_m: float = 0.8  # path before and after the minimum searched for the wider space
     wide_margin_m: float = 0.5  # how much wider it must get on both sides
     wall_m: float = 0.5  # wall looked for beyond each jamb, along the door line
     wall_band_m: float = 0.15  # ... within this of the door line
-    wall_cover: float = 0.8  # fraction of that wall (0.1 m bins) with points
+    wall_cover: float = 0.6  # fraction of that wall (0.1 m bins) with points
+    separation_radius_m: float = 3.0  # no way around the gap seen within this (0: not checked)
+    separation_width_frac: float = 0.5  # a way around must be this much of the gap's width wide
 
 
 @dataclass(frozen=True)
@@ -65,13 +70,20 @@ class ScanHistory:
     def __init__(self, keep_s: float, static_s: float = 0.6, cell_m: float = 0.1):
         self.keep_ns, self.static_ns, self.cell_m = int(keep_s * 1e9), int(static_s * 1e9), cell_m
         self._scans: deque[tuple[int, np.ndarray]] = deque()
+        self._rays: deque[tuple[int, tuple | None]] = deque()
         self._static: np.ndarray | None = None
 
-    def add(self, t_ns: int, pts_m: np.ndarray) -> None:
+    def add(self, t_ns: int, pts_m: np.ndarray, ray=None) -> None:
+        """``ray``: (sensor pose, ranges, angles) of the scan, for the free space it saw."""
         self._scans.append((t_ns, np.asarray(pts_m, dtype=np.float64)))
+        self._rays.append((t_ns, ray))
         while self._scans and t_ns - self._scans[0][0] > self.keep_ns:
             self._scans.popleft()
+            self._rays.popleft()
         self._static = None
+
+    def rays(self) -> list:
+        return [r for _, r in self._rays if r is not None]
 
     def points(self) -> np.ndarray:
         if self._static is None:
@@ -152,7 +164,7 @@ class GapFinder:
             smp.decided = True
             if smp.s_m <= self._done_until_m:
                 continue
-            ev = self._doorway(k, pts if pts is not None else history.points())
+            ev = self._doorway(k, pts if pts is not None else history.points(), history)
             if ev is not None:
                 out.append(ev)
                 self._done_until_m = smp.s_m + c.side_m
@@ -180,7 +192,7 @@ class GapFinder:
         jr = pts[right & (b >= br - 0.05)].mean(axis=0)
         return bl - br, np.stack([jl, jr])
 
-    def _doorway(self, k: int, pts: np.ndarray) -> GapEvidence | None:
+    def _doorway(self, k: int, pts: np.ndarray, history: ScanHistory) -> GapEvidence | None:
         c = self.cfg
         smp = self._samples[k]
         w = smp.width_m
@@ -200,6 +212,10 @@ class GapFinder:
             ("width", c.width_min_m <= w <= c.width_max_m),
             ("wide_before", wb >= w + c.wide_margin_m), ("wide_after", wa >= w + c.wide_margin_m),
             ("walls", min(cover) >= c.wall_cover)) if not ok]
+        if not fails and c.separation_radius_m > 0 and not separates(
+                history.rays(), pts, smp.jambs, c.separation_radius_m,
+                clearance_m=max(0.2, c.separation_width_frac * w)):
+            fails.append("way_around")
         if self.trace is not None:
             self.trace.append({"t_ns": smp.t_ns, "width_m": w, "wide_before_m": wb, "wide_after_m": wa,
                                "wall_cover": cover, "fails": fails})

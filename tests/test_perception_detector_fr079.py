@@ -1,0 +1,55 @@
+"""Door passages on a real building: ``mapmgr detect``'s detector on the FR079 log against the
+hand-labelled crossings in ``../shared/data/carmen/freiburg-079.doors.yaml`` (issue 11's aims).
+
+The labels are a test set: the detector was tuned on simulated worlds and on the CSAIL log's
+door-free stretches, never on them. ``bench/bench_doors.py --only fr079`` prints the same
+figures with every decision's margins.
+"""
+from __future__ import annotations
+
+import pytest
+
+from mapmgr.evaluation.doors import detections_from_passages, load_door_labels, score_detections
+from mapmgr.events import DoorPassed, EnvironmentChanged
+from mapmgr.perception.detectlog import detect_log
+from readers.open import open_log
+
+
+@pytest.fixture(scope="module")
+def fr079(shared_data):
+    log_path = shared_data / "carmen" / "freiburg-079-corrected.log.gz"
+    with open_log([str(log_path)]) as log:
+        res = detect_log(log, choice_cfgs=[])
+    return res, load_door_labels(shared_data / "carmen" / "freiburg-079.doors.yaml")
+
+
+@pytest.mark.slow
+def test_fr079_door_passages_meet_the_aims(fr079):
+    res, labels = fr079
+    s = score_detections(detections_from_passages(res.passages()), labels)
+    print(s.summary())
+    assert s.precision >= 0.9 and s.recall >= 0.9
+    assert s.median_time_error_s <= 0.5
+    # every passage has the door it went through, from the jambs, near the labelled centre
+    assert all(p.door_xy_m is not None and p.crossing_source == "door_line" for p in res.passages())
+    assert s.median_position_error_m <= 0.3
+
+
+@pytest.mark.slow
+def test_fr079_environment_changes_are_few(fr079):
+    res, _ = fr079
+    n_env = sum(isinstance(e, EnvironmentChanged) for e in res.events)
+    # a change that persists, once per change: far fewer than the 2388 (one scan in two) of the
+    # per-scan rule, and fewer than one per 5 s of this 1061 s log
+    assert n_env <= 1061 / 5
+
+
+@pytest.mark.slow
+def test_stationary_robot_passes_no_door(shared_data):
+    bag = shared_data / "bags" / "leg_tracker" / "demo_stationary_simple_environment.bag"
+    with open_log([str(bag)]) as log:
+        res = detect_log(log, choice_cfgs=[])
+    # a robot standing still (no odometry in this bag; the scans say it stands) while people
+    # walk around it crosses no door
+    assert res.n_scans == 1265
+    assert not [e for e in res.events if isinstance(e, DoorPassed)]
