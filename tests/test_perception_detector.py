@@ -366,3 +366,26 @@ def test_wall_coverage_of_a_door_in_a_wall_and_of_two_posts():
     leaf = np.column_stack((np.full(25, 0.42), np.arange(0.02, 0.52, 0.02)))
     half = np.column_stack((xs[xs < 0], np.zeros((xs < 0).sum())))
     assert min(wall_coverage(np.concatenate([half, leaf]), jambs, 0.5, 0.15)) == 1.0
+
+
+def test_a_door_separates_two_spaces_and_a_gap_between_partitions_does_not():
+    from mapmgr.perception.separation import separates
+
+    def seen(segments, poses):
+        """Rays and points of 360-beam scans taken at ``poses`` (what the detector keeps)."""
+        rays, pts = [], []
+        for p in poses:
+            r = raycast(p, segments).astype(np.float64)
+            ok = np.isfinite(r)
+            rays.append((np.array(p), np.where(ok, r, 30.0), ANGLES))
+            a = ANGLES[ok] + p[2]
+            pts.append(np.column_stack((p[0] + r[ok] * np.cos(a), p[1] + r[ok] * np.sin(a))))
+        return rays, np.concatenate(pts)
+
+    path = [(0.0, y, math.pi / 2) for y in np.linspace(-1.5, 1.5, 7)]
+    jambs = np.array([[-0.4, 0.0], [0.4, 0.0]])
+    wall = [(-6, 0, -0.4, 0), (0.4, 0, 6, 0), (-6, -3, 6, -3), (-6, 3, 6, 3), (-6, -3, -6, 3), (6, -3, 6, 3)]
+    assert separates(*seen(wall, path), jambs)
+    # the same 0.8 m gap between two 1.2 m partitions standing in one room: a way around them
+    rows = [(-1.6, 0, -0.4, 0), (0.4, 0, 1.6, 0), (-6, -3, 6, -3), (-6, 3, 6, 3), (-6, -3, -6, 3), (6, -3, 6, 3)]
+    assert not separates(*seen(rows, path), jambs)

@@ -8,7 +8,7 @@ mount on the base). Time is the records' log time.
 Per scan (``scanfeatures``): door openings ahead and, on a 360 deg scan, behind (jambs by
 ``deriv_door_thr``; ``DoorSeen``), and the low-pass filtered scan's bounding box, whose
 persistent changes are criterion 3 (``envchange``: ``EnvironmentChanged`` only on a change that
-persists ``env_hold_s``, once per change).
+persists ``env_hold_s`` of log time, once per change).
 
 A door passage (``DoorPassed``) needs two of the three criteria, as in the seed:
 1. the door seen from the front; 2. the door confirmed behind the robot; 3. the environment
@@ -16,19 +16,24 @@ changed. How they are tied together depends on what the log gives:
 
 - WITH POSES (the normal case: any robot has odometry): ``passage`` ties every criterion to one
   door, measured as a line between its jambs in the odometry frame, and to one crossing of
-  that line by the base. Criterion 2 is the rear view on a 360 deg scan or ``gapcheck`` — the
-  robot drove through a gap of door width with walls on both sides, measured in the scans of
-  the last seconds. DEVIATION FROM THE SEED: the seed's criterion 2 (Fig. 2b, the door seen
-  from behind) needs a 360 deg scan; a front laser (FR079's 180 deg SICK) never sees behind,
-  so there the gap check replaces it. A robot that does not move crosses no line, so it passes
-  no door. The passage's ``crossing_time_ns`` is when the base crossed the door line and
-  ``door_xy_m`` the door's centre (``crossing_source="door_line"``).
-- WITHOUT POSES (a bare scan log): the seed's timer. Any criterion starts it; a passage needs a
-  second one within ``time_limit_door_detection`` s. Criterion 1 counts when a door seen ahead
-  is lost from view closer than ``pass_close_m``, criterion 2 when a door appears behind closer
-  than that (360 deg only), and no passage is reported while the scans say the robot stands
-  (their median range change over ``motion_window_s`` below ``motion_min_m``). The crossing
-  time is then estimated from the criteria's timing (``crossing_source="criteria"``).
+  that line by the base (``doortrack``). Criterion 2 is the rear view on a 360 deg scan, or
+  ``gapcheck``: the robot drove through a gap of door width with walls on both sides, measured
+  in the scans of the last seconds, and no way around it was seen (``separation``).
+  DEVIATION FROM THE SEED: the seed's criterion 2 (Fig. 2b, the door seen from behind) needs a
+  360 deg scan; a front laser (FR079's 180 deg SICK) never sees behind, so there the gap check
+  replaces it, and there criterion 2 is REQUIRED (front + gap or environment + gap): the box
+  of a half scan changes with every turn and every view through a side door, so criterion 3
+  cannot stand in for it (it may still replace criterion 1, as in the seed). A robot that
+  does not move crosses no line, so it passes no door. The passage's ``crossing_time_ns`` is
+  when the base crossed the door line, ``door_xy_m`` the door's centre
+  (``crossing_source="door_line"``).
+- WITHOUT POSES (a bare scan log): the seed's timer (``timedcriteria``). Any criterion starts
+  it; a passage needs a second one within ``time_limit_door_detection`` s. Criterion 1 counts
+  when a door seen ahead is lost from view closer than ``pass_close_m``, criterion 2 when a door
+  appears behind closer than that (360 deg only), and no passage is reported while the scans
+  say the robot stands (their median range change over ``motion_window_s`` below
+  ``motion_min_m``). The crossing time is then estimated from the criteria's timing
+  (``crossing_source="criteria"``).
 
 A link-point candidate (``CandidateTriggered``) is triggered by ``candidate_detections`` front
 detections in a row with the robot straight in front (centre within ``straight_bearing_deg``,
@@ -38,16 +43,20 @@ than ``candidate_max_motion_m`` over them), once per standing.
 Beyond the seed: the bounding box is taken in the odometry frame's orientation, so that turning
 on the spot does not sweep the box, and it is trimmed by ``env_trim_beams`` extreme points per
 side (see ``scanfeatures``).
+
+Tuned on: the simulated worlds of ``tests/test_perception_detector_sim.py`` (360 deg lidar),
+the office floors of ``tests/test_perception_detector_office.py`` (180 deg laser, seeds
+``TUNE_SEEDS``) and the door-free corridor stretches of the MIT CSAIL log; never on the FR079
+labels, which are the test set (``bench/bench_doors.py``).
 """
 from __future__ import annotations
 
 import math
-from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from mapmgr.events import CandidateTriggered, DoorPassed, DoorSeen, EnvironmentChanged, Event
+from mapmgr.events import CandidateTriggered, DoorSeen, EnvironmentChanged, Event
 from mapmgr.perception.envchange import EnvChange, EnvStep
 from mapmgr.perception.gapcheck import GapConfig, GapFinder, ScanHistory
 from mapmgr.perception.laserproj import LaserProjConfig, cloud_to_scan

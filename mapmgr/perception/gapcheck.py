@@ -5,18 +5,21 @@ Deviation from the seed. The seed confirms a door passage by seeing the door aga
 (its Fig. 2b), which needs a 360 deg scan. A front laser (e.g. a 180 deg SICK) has no view
 behind, but it has seen the doorway while approaching it: the jambs, the wall around them and
 the space beyond. Every scan's near points are kept in the odometry frame (``ScanHistory``,
-the last ``keep_s`` seconds), and the base's path is sampled every ``step_m``. At each sample
-the FREE WIDTH across the path is the distance to the nearest point on the left plus on the
-right, among the points within ``strip_m`` of the line through the sample across the path. A
-doorway is where that width has a minimum of door width (``width_min_m``..``width_max_m``)
-and is at least ``wide_margin_m`` wider within ``side_m`` of path before it AND after it (a
-corridor, a niche or furniture rows are narrow for longer), and where points continue along the
-door line beyond both jambs (``wall_cover`` of ``wall_m`` of wall on each side: a door sits in a
-wall; a gap between two objects in a room mostly does not). The two nearest points at the
-minimum are the jambs (``GapEvidence``); the detector treats them as a sighting of that door.
+the last ``keep_s`` seconds, static points only: a person walking by is no jamb), and the
+base's path is sampled every ``step_m``. At each sample the FREE WIDTH across the path is the
+distance to the nearest point on the left plus on the right, among the points within
+``strip_m`` of the line through the sample across the path (widths the robot could not have
+passed, below ``pass_min_m``, are something moving through the strip and are ignored). A
+doorway is the middle of the narrowest stretch where that width is of door width
+(``width_min_m``..``width_max_m``: a single-leaf door as measured, frames and stops included)
+and at least ``wide_margin_m`` wider within ``side_m`` of path before it AND after it (a
+corridor or a niche stays narrow), where points continue beyond both jambs (``wall_cover`` of
+``wall_m`` along the door line, one side may be a leaf or wall at a right angle: a door sits in
+a wall) and where no way around the gap was seen (``separation``: furniture in a room has one).
+The jambs are the mean points of the two sides' nearest reveals there (``GapEvidence``).
 
 With a 360 deg scan this check works too; the detector then accepts either it or the rear view
-as criterion 2.
+as criterion 2. ``trace`` (a list) records every narrowest point judged, with its margins.
 """
 from __future__ import annotations
 
@@ -26,6 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mapmgr.perception.separation import separates
+
 
 @dataclass(frozen=True)
 class GapConfig:

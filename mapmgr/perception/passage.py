@@ -2,20 +2,24 @@
 
 With poses (odometry), the detector does not chain criteria by time alone (the seed's timer,
 which joins the environment change of one door with the front view of the next): every
-criterion is tied to one door and one crossing of its line.
+criterion is tied to one door and one crossing of its line (``doortrack``).
 
 - criterion 1, ``front``: the door was seen ahead (``front_min_sightings`` scans) from the side
   the robot came from, within ``time_limit_door_detection`` before it crossed;
 - criterion 2, ``rear``: the same door seen behind from the side it went to, after crossing
   (360 deg scans), or ``gap``: the robot's path went through the door's gap (``gapcheck``,
-  any scan) within ``gap_window_s`` of the crossing;
+  any scan) within ``gap_window_s`` of the crossing, its centre within ``assoc_m``;
 - criterion 3, ``environment``: a persistent environment change (``envchange``) within
   ``env_window_s`` of the crossing.
 
-Two of the three make a ``DoorPassed``, as in the seed. Its crossing time is where the base
-crossed the door line; its position is the door's centre, both from the jambs. A crossing is
-decided once (reported, or given up ``time_limit_door_detection`` after it); a second door
-hypothesis of the same doorway (within ``dedupe_m`` and ``dedupe_s``) reports nothing.
+Two of the three make a ``DoorPassed``, as in the seed; with a partial scan criterion 2 must be
+one of them (see the detector's docstring). The door must also sit in a wall: wall around both
+jambs (``gapcheck.wall_coverage`` as the gap check measured it, else along the door line seen
+from ahead; a line across a corridor between two doors has none). The door reported, and the
+crossing time, are the gap check's (jambs measured in the doorway) where it fired, else the
+door seen ahead. A crossing is decided once (reported, or given up
+``time_limit_door_detection`` after it); a second door hypothesis of the same doorway (within
+``dedupe_m`` and ``dedupe_s``) reports nothing.
 """
 from __future__ import annotations
 
