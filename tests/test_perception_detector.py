@@ -389,3 +389,16 @@ def test_a_door_separates_two_spaces_and_a_gap_between_partitions_does_not():
     # the same 0.8 m gap between two 1.2 m partitions standing in one room: a way around them
     rows = [(-1.6, 0, -0.4, 0), (0.4, 0, 1.6, 0), (-6, -3, 6, -3), (-6, 3, 6, 3), (-6, -3, -6, 3), (6, -3, 6, 3)]
     assert not separates(*seen(rows, path), jambs)
+
+
+@pytest.mark.parametrize("with_odom", [True, False])
+def test_one_candidate_for_a_robot_standing_while_people_pass(with_odom):
+    det, events = EnvironmentDetector(), []
+    stand = (-1.5, 0.0, 0.0)
+    for k in range(100):  # 20 s at 5 Hz; every 4 s someone walks between robot and door
+        t = k / 5.0
+        person = [(-0.9, -0.2, -0.9, 0.2)] if int(t) % 4 == 1 else []
+        if with_odom:
+            det.update(odom_at(t, stand))
+        events += det.update(scan_at(t, stand, two_rooms() + person))
+    assert len([e for e in events if isinstance(e, CandidateTriggered)]) == 1

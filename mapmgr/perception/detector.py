@@ -38,7 +38,8 @@ changed. How they are tied together depends on what the log gives:
 A link-point candidate (``CandidateTriggered``) is triggered by ``candidate_detections`` front
 detections in a row with the robot straight in front (centre within ``straight_bearing_deg``,
 door line square within ``straight_door_deg``) and standing (the door distance varies by less
-than ``candidate_max_motion_m`` over them), once per standing.
+than ``candidate_max_motion_m`` over them), once per standing and place (a robot that has not
+moved since its last candidate triggers no other).
 
 Beyond the seed: the bounding box is taken in the odometry frame's orientation, so that turning
 on the spot does not sweep the box, and it is trimmed by ``env_trim_beams`` extreme points per
@@ -153,6 +154,8 @@ class EnvironmentDetector:
             cfg.gap.wall_cover), None if self.trace is None else self.trace["crossings"])
         self._streak: list[float] = []
         self._candidate_done = False
+        self._candidate_pose: np.ndarray | None = None
+        self._moved_since_candidate = True
         self._geometry: tuple | None = None
 
     # -- records ---------------------------------------------------------------------------
@@ -263,15 +266,18 @@ class EnvironmentDetector:
             events.append(DoorSeen(t_ns, "front", *f.front))
         if f.rear is not None:
             events.append(DoorSeen(t_ns, "rear", *f.rear))
-        events += self._candidate(t_ns, f.front)
         bbox = f.bbox
         suppress = laser is not None and not f.is_full_circle and self._turning(t_ns)
         rate, env = self._env.update(t_ns, bbox, suppress)
         if env is not None:
             events.append(EnvironmentChanged(t_ns, env.rate_mps, env.bbox_m))
         if base is None:
-            return events + self._timed.step(t_ns, f, rate, env, yaw)
-        return events + self._with_poses(t_ns, f, base, laser, env)
+            passed = self._timed.step(t_ns, f, rate, env, yaw)
+            self._moved_since_candidate |= self._timed.moving
+        else:
+            passed = self._with_poses(t_ns, f, base, laser, env)
+            self._moved_since_candidate |= self._candidate_pose is None or _moved(self._candidate_pose, base)
+        return events + self._candidate(t_ns, f.front, base) + passed
 
     def _with_poses(self, t_ns: int, f: ScanFeatures, base, laser, env: EnvStep | None) -> list[Event]:
         j = self._judge
@@ -296,16 +302,26 @@ class EnvironmentDetector:
         turn = abs((b[2] - a[2] + math.pi) % (2 * math.pi) - math.pi)
         return math.degrees(turn) / 0.5 > self.cfg.env_turn_max_degps
 
-    def _candidate(self, t_ns: int, front) -> list[Event]:
+    def _candidate(self, t_ns: int, front, base) -> list[Event]:
+        """Once per standing, and once per place: a robot that has not moved since its last
+        candidate (poses: 0.5 m or 45 deg; no poses: the scans never said it moved) triggers no
+        new one when people walking by break the streak."""
         if front is None or not front[3]:
             self._streak, self._candidate_done = [], False
             return []
         self._streak = (self._streak + [front[1]])[-self.cfg.candidate_detections:]
         if (self._candidate_done or len(self._streak) < self.cfg.candidate_detections
-                or max(self._streak) - min(self._streak) > self.cfg.candidate_max_motion_m):
+                or max(self._streak) - min(self._streak) > self.cfg.candidate_max_motion_m
+                or not self._moved_since_candidate):
             return []
-        self._candidate_done = True
+        self._candidate_done, self._moved_since_candidate = True, False
+        self._candidate_pose = None if base is None else np.array(base, dtype=np.float64)
         return [CandidateTriggered(t_ns, front[1], front[0])]
+
+
+def _moved(a: np.ndarray, b: np.ndarray) -> bool:
+    turn = abs((b[2] - a[2] + math.pi) % (2 * math.pi) - math.pi)
+    return bool(np.hypot(b[0] - a[0], b[1] - a[1]) > 0.5 or turn > math.radians(45))
 
 
 def _to_frame(pose: np.ndarray, pts: np.ndarray) -> np.ndarray:
