@@ -7,29 +7,26 @@ import sys
 
 import click
 
-from readers.core.config import load_yaml, overlay
+from cli.progress import progress as progress_bar
+from mapmgr.config import choice_config, load_config
 from mapmgr.events import event_to_dict
-from mapmgr.perception.configchoice import ConfigChoiceConfig
 from mapmgr.perception.detectlog import DetectResult, detect_log, pick_sources
-from mapmgr.perception.detector import DetectorConfig
-from readers.core.errors import ConfigError
+from readers.core.config import overlay
 from readers.open import open_log
 
 CRITERIA = ("range", "psnr", "ssim", "cnn")
 
 
 def load_configs(path: str | None, criteria, cnn_model: str | None):
-    data = load_yaml(path) if path else {}
-    unknown = set(data) - {"environment_detector", "config_choice"}
-    if unknown:
-        raise ConfigError(f"{path}: unknown section(s) {', '.join(sorted(unknown))}; expected "
-                          f"environment_detector, config_choice")
-    det = overlay(DetectorConfig(), data.get("environment_detector"), "environment_detector")
-    base = overlay(ConfigChoiceConfig(), data.get("config_choice"), "config_choice")
+    """The detector's and the chooser's settings from the Map Manager's one configuration (the
+    same params YAML ``replay`` reads), then the command's own options on top."""
+    cfg = load_config(path)
+    base = choice_config(cfg)
     if cnn_model:
         base = overlay(base, {"cnn_model_path": cnn_model}, "--cnn-model")
     crits = list(criteria) or [base.config_criterion]
-    return det, [overlay(base, {"config_criterion": c}, "--criterion") for c in crits]
+    return cfg.sections["environment_detector"], [overlay(base, {"config_criterion": c}, "--criterion")
+                                                  for c in crits]
 
 
 def to_dict(res: DetectResult, t0_ns: int) -> dict:
@@ -83,7 +80,8 @@ def render_text(d: dict) -> str:
                    "(default: config_criterion of the config, 'range').")
 @click.option("--cnn-model", type=click.Path(path_type=str), help="ONNX scene classifier (cnn).")
 @click.option("--config", "config_path", type=click.Path(path_type=str),
-              help="YAML with sections environment_detector and config_choice (seed names).")
+              help="The Map Manager's params YAML (as for replay; `mapmgr config dump` shows every key): "
+                   "the seed's config_criterion/range_thr/... and the section environment_detector.")
 @click.option("--seed", type=int, help="Simulator seed when LOG is a world file.")
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
 @click.option("--progress/--no-progress", default=None, help="Progress bar on stderr.")
@@ -102,14 +100,11 @@ def detect(logs, scan_topic, odom_topic, depth_topic, camera_topic, criteria, cn
     det_cfg, choice_cfgs = load_configs(config_path, criteria, cnn_model)
     show = sys.stderr.isatty() if progress is None else progress
     with open_log(list(logs), seed=seed) as log:
-        src = pick_sources(log.topics(), scan_topic=scan_topic, odom_topic=odom_topic,
+        src = pick_sources(log, scan_topic=scan_topic, odom_topic=odom_topic,
                            depth_topic=depth_topic, camera_topic=camera_topic)
         n = next((t.count for t in log.topics() if t.name == src.scan_topic), None)
-        if show:
-            with click.progressbar(length=n, label="detecting", file=sys.stderr) as bar:
-                res = detect_log(log, det_cfg, choice_cfgs, sources=src, progress=bar.update)
-        else:
-            res = detect_log(log, det_cfg, choice_cfgs, sources=src)
+        with progress_bar(n, "detecting", show) as update:
+            res = detect_log(log, det_cfg, choice_cfgs, sources=src, progress=update)
     t0 = res.segments[0].start_ns if res.segments else 0
     d = to_dict(res, t0)
     click.echo(json.dumps(d, indent=2) if as_json else render_text(d))

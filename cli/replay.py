@@ -7,8 +7,11 @@ from pathlib import Path
 
 import click
 
+from cli.progress import progress as progress_bar
 from mapmgr.config import load_config
-from mapmgr.replay import ReplayOptions, ReplayResult, TopicChoice, replay as run_replay
+from mapmgr.replay import ReplayOptions, ReplayResult, TopicChoice, replay as run_replay, select_topics
+from readers.core.errors import MapmgrError
+from readers.open import open_log
 
 
 def render_text(r: ReplayResult) -> str:
@@ -25,8 +28,8 @@ def render_text(r: ReplayResult) -> str:
         lines.append(f"configuration:   map {c['map_id']} {c['profile']} ({c['criterion']} {c['value']:.2f} vs "
                      f"threshold {c['threshold']:.2f})")
     for o in r.optimisations:
-        lines.append(f"optimisation:    error {o['error_before']:.4g} -> {o['error_after']:.4g}, largest link-point "
-                     f"gap {o['discrepancy_before_m']:.3f} -> {o['discrepancy_after_m']:.3f} m")
+        lines.append(f"optimisation:    error {o.error_before:.4g} -> {o.error_after:.4g}, largest link-point "
+                     f"gap {o.discrepancy_before_m:.3f} -> {o.discrepancy_after_m:.3f} m")
     total = sum(r.stage_s.values()) or 1.0
     lines.append("time per stage:  " + ", ".join(f"{k} {v:.2f} s" for k, v in r.stage_s.items() if v > 0)
                  + f" (total {total:.2f} s)")
@@ -37,14 +40,10 @@ def render_text(r: ReplayResult) -> str:
 
 def _total_records(logs, cfg, options: ReplayOptions) -> int | None:
     """How many records the replay will read (for the progress bar); None when unknown."""
-    from mapmgr.replay import select_topics
-    from readers.core.errors import MapmgrError
-    from readers.open import open_log
     try:
         with open_log(list(logs)) as log:
-            infos = log.topics()
-            wanted = set(select_topics(infos, cfg, options.mode, options.topics).wanted())
-            return sum(t.count for t in infos if t.name in wanted)
+            wanted = set(select_topics(log, cfg, options.mode, options.topics).wanted())
+            return sum(t.count for t in log.topics() if t.name in wanted)
     except MapmgrError:  # the replay itself reports a bad log properly
         return None
 
@@ -89,11 +88,9 @@ def replay(logs, workspace, config_path, manual, resume, force, on_map, scan_top
                             TopicChoice(scan_topic, cloud_topic, odom_topic, front_camera_topic,
                                         rear_camera_topic, depth_topic))
     show = sys.stderr.isatty() if progress is None else progress
-    if show:
-        with click.progressbar(length=_total_records(logs, cfg, options), label="replaying", file=sys.stderr) as bar:
-            result = run_replay(logs, workspace, config=cfg, options=options, progress=lambda r: bar.update(1))
-    else:
-        result = run_replay(logs, workspace, config=cfg, options=options)
+    total = _total_records(logs, cfg, options) if show else None
+    with progress_bar(total, "replaying", show) as update:
+        result = run_replay(logs, workspace, config=cfg, options=options, progress=lambda r: update(1))
     if as_json:
         click.echo(json.dumps(result.to_dict(), indent=2, default=str))
     else:

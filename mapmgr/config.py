@@ -24,7 +24,7 @@ import yaml
 from mapmgr.perception.configchoice import ConfigChoiceConfig
 from mapmgr.perception.detector import DetectorConfig
 from mapmgr.perception.icp import IcpConfig
-from mapmgr.perception.matcher import MatcherConfig
+from mapmgr.perception.feature_matcher import FeatureMatchingConfig
 from readers.core.config import load_yaml, overlay, suggest
 from readers.core.errors import ConfigError
 
@@ -115,7 +115,7 @@ def compose_config(values: Mapping[str, Any] | None = None, where: str = "config
         elif key in own:
             mm_values[key] = value
         else:
-            raise ConfigError(f"{where}: unknown key '{key}'{suggest(key, sorted(own | set(sections)))}")
+            raise ConfigError(f"{where}: unknown key {key!r}{suggest(key, sorted(own | set(sections)))}")
     mm = validate(overlay(MapManagerConfig(), mm_values, where), where)
     return EffectiveConfig(mm, out_sections)
 
@@ -148,7 +148,7 @@ class ReplayConfig:
 
 def sections() -> dict[str, Any]:
     """The composed sections by YAML key, each at its package's defaults."""
-    return {"environment_detector": DetectorConfig(), "feature_matching": MatcherConfig(),
+    return {"environment_detector": DetectorConfig(), "feature_matching": FeatureMatchingConfig(),
             "icp": IcpConfig(), "config_choice": ConfigChoiceConfig(), "replay": ReplayConfig()}
 
 

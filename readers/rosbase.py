@@ -8,7 +8,9 @@ here once.
 """
 from __future__ import annotations
 
+import logging
 import struct
+from collections import Counter
 from pathlib import Path
 from typing import Iterator, Sequence
 
@@ -19,6 +21,7 @@ from readers.fastdecode import fast_decoder, rosbags_path
 from readers.records import Record
 from readers.typesys import deserializer
 
+log = logging.getLogger(__name__)
 HEADER_TYPE = "std_msgs/msg/Header"
 _U32X2 = struct.Struct("<II")
 _I32U32 = struct.Struct("<iI")
@@ -34,6 +37,13 @@ class EmptyLogError(LogFormatError):
 
 
 TF_TYPES = ("tf2_msgs/msg/TFMessage", "tf/msg/tfMessage")
+
+
+def one_line(exc: BaseException, limit: int = 300) -> str:
+    """A library's exception text as one line (YAML and parser errors span several), shortened:
+    the project's errors are one line each."""
+    text = " ".join(str(exc).split())
+    return text if len(text) <= limit else text[:limit - 3] + "..."
 
 
 def starts_with(path: str | Path, magic: bytes) -> bool:
@@ -66,6 +76,7 @@ def first_transform_stamp(encoding: str, data) -> int | None:
 
 class RosReaderBase:
     format_name = "ROS log"
+    count_source = "the log's index"  # where the per-topic message counts come from
 
     def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
@@ -106,10 +117,17 @@ class RosReaderBase:
         """Image topics decode to Image or DepthImage depending on their encoding: peek once."""
         for ch in self.channels.values():
             if ch.msgtype in IMAGE_TYPES and ch.decode is not None and ch.count:
-                for key, _, data in self._raw({ch.key}):
-                    des = self._deserializer(ch.encoding)
-                    ch.record_type = image_kind(ch.msgtype, des(data, ch.msgtype))
-                    break
+                try:
+                    for key, _, data in self._raw({ch.key}):
+                        des = self._deserializer(ch.encoding)
+                        ch.record_type = image_kind(ch.msgtype, des(data, ch.msgtype))
+                        break
+                except MapmgrError:
+                    raise
+                except Exception as exc:  # a damaged chunk or payload (found by fuzzing)
+                    raise LogFormatError(f"{self.path}: topic {ch.topic}: cannot read its first "
+                                         f"message: {type(exc).__name__}: {one_line(exc)}"
+                                         ) from None
 
     def _deserializer(self, encoding: str):
         store = self.stores[encoding]
@@ -166,7 +184,21 @@ class RosReaderBase:
                  for k, c in chosen.items()}
         fast = {k: fast_decoder(self.stores[c.encoding], c.encoding, c.msgtype,
                                 rosbags_path(deser[k], c.decode)) for k, c in chosen.items()}
-        return iter_channel_records(self._raw(set(chosen)), chosen, deser, str(self.path), fast)
+        raw = self._counted(self._raw(set(chosen)), chosen)
+        return iter_channel_records(raw, chosen, deser, str(self.path), fast)
+
+    def _counted(self, raw: Iterator, chosen: dict[object, Channel]) -> Iterator:
+        """``raw`` unchanged; once it is exhausted, a logged warning for each channel that
+        yielded a different number of messages than the log declares (silent loss made loud;
+        ``mapmgr info`` reports the same per topic)."""
+        seen: Counter = Counter()
+        for item in raw:
+            seen[item[0]] += 1
+            yield item
+        for key, ch in chosen.items():
+            if seen[key] != ch.count:
+                log.warning("%s: topic %s: %s says %d messages but reading the log yielded %d",
+                            self.path, ch.topic, self.count_source, ch.count, seen[key])
 
     def iter_stamps(self) -> Iterator[tuple[Channel, int, int | None]]:
         """(channel, log_time_ns, header stamp_ns or None) of every message, without decoding."""
@@ -183,7 +215,7 @@ class RosReaderBase:
         except Exception as exc:
             where = f" topic {ch.topic}:" if ch else ""
             raise LogFormatError(f"{self.path}:{where} cannot read: {type(exc).__name__}: "
-                                 f"{exc}") from None
+                                 f"{one_line(exc)}") from None
 
     def _stamp_reader(self, ch: Channel):
         """How to read a channel's header stamp from its payload (None: it has no header)."""

@@ -14,13 +14,12 @@ from cli.graph import graph
 from cli.replay import replay as replay_cmd
 from cli.workspace import linkpoints, maps
 from mapmgr.store import Workspace
-from tests.test_replay import replayed_small, small_log
 
 
 @pytest.fixture()
-def ws(tmp_path_factory, tmp_path):
+def ws(replayed_small, tmp_path):
     dst = tmp_path / "ws"
-    shutil.copytree(replayed_small(tmp_path_factory), dst)
+    shutil.copytree(replayed_small, dst)
     return dst
 
 
@@ -50,7 +49,7 @@ def test_deleting_the_only_link_point_needs_yes(ws):
     out = run(linkpoints, ["delete", ws, 0, "--yes"])
     assert out.exit_code == 0 and "map(s) 1 are now cut off" in out.output
     with Workspace.open(ws, writable=False) as w:
-        assert w.link_points() == [] and w.events()[-1]["kind"] == "LinkPointDeleted"
+        assert w.link_points() == [] and w.events()[-1].kind == "LinkPointDeleted"
     assert before != (ws / "mapmanager.db").read_bytes()
 
 
@@ -59,7 +58,7 @@ def test_deleting_a_leaf_map_is_safe_and_removes_its_database(ws):
     assert out.exit_code == 0, out.output
     assert not (ws / "map_1.db").exists() and (ws / "map_0.db").exists()
     with Workspace.open(ws, writable=False) as w:
-        assert [m["map_id"] for m in w.maps()] == [0] and w.link_points() == []
+        assert [m.map_id for m in w.maps()] == [0] and w.link_points() == []
 
 
 def test_graph_json_plot_and_optimize(ws, tmp_path):
@@ -75,7 +74,10 @@ def test_graph_json_plot_and_optimize(ws, tmp_path):
     out = run(graph, [ws, "--optimize"])
     assert out.exit_code == 0 and "last optimisation" in out.output
     with Workspace.open(ws, writable=False) as w:
-        assert w.events()[-1]["kind"] == "GraphOptimised" and len(w.optimisations()) == 1
+        assert w.events()[-1].kind == "GraphOptimised" and len(w.optimisations()) == 1
+        (stored,) = w.optimisations()
+    opt = json.loads(run(graph, [ws, "--json"]).output)["optimisation"]
+    assert opt["seq"] == stored.seq and opt["error_after"] == stored.error_after <= opt["error_before"]
 
 
 def test_export_mcap_holds_the_rviz_view(ws, tmp_path):
@@ -104,15 +106,14 @@ def test_export_mcap_holds_the_rviz_view(ws, tmp_path):
     assert run(export_mcap, [ws, "-o", out_path]).exit_code != 0  # never overwritten
 
 
-def test_replay_command_prints_the_summary(tmp_path_factory, tmp_path):
-    log = small_log(tmp_path_factory)
-    out = run(replay_cmd, [log, "-w", tmp_path / "w", "--no-progress"])
+def test_replay_command_prints_the_summary(small_log, tmp_path):
+    out = run(replay_cmd, [small_log, "-w", tmp_path / "w", "--no-progress"])
     assert out.exit_code == 0, out.output
     text = out.output
     assert "maps:            2 (map 0 indoor, map 1 outdoor)" in text
     assert "link points:     1" in text and "loop closures:   0" in text and "configuration:   map 1 outdoor" in text
     assert str(tmp_path / "w" / "map_1.db") in text
-    js = run(replay_cmd, [log, "-w", tmp_path / "w", "--no-progress", "--json", "--force"])
+    js = run(replay_cmd, [small_log, "-w", tmp_path / "w", "--no-progress", "--json", "--force"])
     assert json.loads(js.output)["link_points"] == 1
-    again = run(replay_cmd, [log, "-w", tmp_path / "w", "--no-progress"])
+    again = run(replay_cmd, [small_log, "-w", tmp_path / "w", "--no-progress"])
     assert again.exit_code != 0 and "--force" in str(again.exception)

@@ -10,15 +10,16 @@ from click.testing import CliRunner
 from cli.eapd import eapd
 from eapd.builder import MapBuilder, ScanIntegrated, ScanSkipped, build_from_records
 from eapd.config import MapConfig
-from eapd.errors import PoseMissingError
-from eapd.grid import GridGeometry, OccupancyGrid, iou, rasterize_region
+from eapd.grid import iou, rasterize_region
 from eapd.polygons import count_self_intersections
-from eapd.poses import PoseTrack
-from exporters.geojson import (MapFileError, from_binary, load_binary, load_geojson, to_binary,
-                               write_geojson)
+from eapd.poses import pose_track
+from exporters.geojson import from_binary, load_binary, load_geojson, to_binary, write_geojson
+from readers.core.errors import MapFileError, PoseGapError
 from readers.records import Odometry, Pose2D
 from readers.core.geometry import quat_from_yaw
-from tests.test_eapd_support import box_walls, cast_scan, l_room_walls
+from readers.core.grid import GridGeometry, OccupancyGrid
+from readers.records import Odometry, Pose2D
+from tests.support.eapd_world import box_walls, cast_scan, l_room_walls
 
 NS = 1_000_000_000
 
@@ -51,16 +52,20 @@ def _pose_record(t_ns, p):
 
 
 def test_pose_track_interpolates_and_reports_gaps_and_ends():
-    tr = PoseTrack(max_gap_ns=NS)
-    tr.add(0, [0, 0, 3.0])
-    tr.add(NS // 2, [1, 2, -3.0])  # yaw crosses +-pi: interpolate the short way
-    p = tr.at(NS // 4)
+    tr = pose_track(max_gap_ns=NS)
+    tr.insert(0, [0, 0, 3.0])
+    tr.insert(5 * NS, [9, 9, 0])
+    tr.insert(NS // 2, [1, 2, -3.0])  # out of order: the track sorts it in
+    p = tr.at(NS // 4)  # yaw crosses +-pi: interpolated the short way
     assert np.allclose(p[:2], [0.5, 1.0]) and abs(abs(p[2]) - np.pi) < 0.2
-    tr.add(5 * NS, [9, 9, 0])
-    with pytest.raises(PoseMissingError, match="gap"):
+    with pytest.raises(PoseGapError, match="gap"):
         tr.at(2 * NS)
-    with pytest.raises(PoseMissingError, match="outside"):
+    with pytest.raises(PoseGapError, match="outside"):
         tr.at(6 * NS)
+    # a sample within 1 ms is the scan's pose, also beyond the end and across the gap
+    assert np.allclose(tr.at(5 * NS + 999_999), [9, 9, 0]) and np.allclose(tr.at(5 * NS - 999_999), [9, 9, 0])
+    with pytest.raises(PoseGapError, match="outside"):
+        tr.at(5 * NS + 1_000_001)
 
 
 def test_builder_skips_scans_without_pose_and_reports_why():
@@ -158,7 +163,7 @@ def test_polygon_free_space_matches_an_occupancy_grid_of_the_same_scans():
         s = cast_scan(walls, p, stamp_ns=k * NS, n_beams=360)
         b.update(_pose_record(k * NS, p))
         b.update(s)
-        grid.integrate(s, np.asarray(p), cfg.map_laser_range)
+        grid.integrate_scan(s, np.asarray(p), cfg.map_laser_range)
     b.finish()
     poly = rasterize_region(b.map.snapshot().free, geo)
     assert poly.sum() * 0.05 ** 2 == pytest.approx(33.0, rel=0.03)
@@ -234,3 +239,32 @@ def test_builder_with_tf_poses_reports_a_scan_frame_missing_from_the_tree():
     build_from_records(recs, b, evs.append)
     (ev,) = evs
     assert isinstance(ev, ScanSkipped) and "laser" in ev.reason
+
+
+def test_cli_build_with_slam_poses_maps_in_the_slam_frame(tmp_path):
+    """--poses slam: mapmgr's 2D SLAM places the scans (the CLI composes it with EAPD, which does
+    not import mapmgr). SLAM's frame starts at the first scan, which faces west at (7, 1.5) in the
+    world, so the L's arm (north of the corridor in the world, y > 3) lies at negative y."""
+    log = tmp_path / "room.log"
+    _write_carmen(log, l_room_walls(), _route())
+    out = tmp_path / "slam.geojson"
+    res = CliRunner().invoke(eapd, ["build", str(log), "--poses", "slam", "-o", str(out), "--json"])
+    assert res.exit_code == 0, res.output
+    summary = json.loads(res.output[res.output.index("{"):])
+    assert summary["scans_integrated"] == 30 and summary["files"]["geojson"] == str(out)
+    assert summary["pose_source"] == "slam" and summary["scan_topic"] == "/carmen/FLASER"
+    free = load_geojson(out).free
+    assert 20.0 < free.area_m2() < 60.0
+    lo = np.vstack(free.rings_m()).min(axis=0)
+    assert lo[1] < -3.0  # with the log's own poses the map has y >= 0
+
+
+def test_pose_choice_names_what_it_accepts():
+    from eapd.buildlog import PoseChoice
+    from eapd.errors import EapdError
+
+    assert PoseChoice.parse("tf:map") == PoseChoice("tf", "map") and str(PoseChoice.parse("tf:map")) == "tf:map"
+    assert str(PoseChoice.parse("odom")) == "odom"
+    for bad in ("tf", "odom:base", "gps"):
+        with pytest.raises(EapdError, match="expected log, odom, tf:FRAME"):
+            PoseChoice.parse(bad)

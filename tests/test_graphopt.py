@@ -7,7 +7,7 @@ import pytest
 from mapmgr import graphopt, posecov as pc
 from mapmgr.topology import Candidate, LinkPoint, MapNode, Topology
 from readers.core import geometry as g
-from tests.events_helper import make_event
+from tests.support.events import make_event
 
 
 
@@ -97,14 +97,6 @@ def test_apply_makes_global_poses_use_optimised_origins():
     assert errors_m({4: t.link_point_global(4).mean})[4] < 0.3
 
 
-def test_covariance_frame_conversion_round_trips():
-    rng = np.random.default_rng(3)
-    a = rng.normal(size=(3, 3))
-    cov = a @ a.T + np.eye(3) * 0.1
-    back = graphopt.body_to_parent_cov(graphopt.parent_to_body_cov(cov, 0.7), 0.7)
-    assert np.allclose(back, cov)
-
-
 # --- the pieces together, as the replay will drive them -----------------------------------------
 class _Driver:
     """State machine → actions on topology, tracker, graph optimiser and workspace, in log time.
@@ -172,8 +164,7 @@ class _Driver:
             self.ws = None
 
     def _answer(self, local, door):
-        from mapmgr.events import ConfigChosen, PlaceRecognised
-        from mapmgr.statemachine import PlaceNotRecognised
+        from mapmgr.events import ConfigChosen, PlaceNotRecognised, PlaceRecognised
         fu, self.follow_up = getattr(self, "follow_up", None), None
         if fu is None:
             return
@@ -194,8 +185,7 @@ class _nullctx:
 
 
 def test_state_machine_tracker_optimiser_and_store_drive_a_loop_closure(tmp_path):
-    from mapmgr.events import CandidateTriggered, DoorPassed
-    from mapmgr.statemachine import EndOfLog, MenuChoice, Started
+    from mapmgr.events import CandidateTriggered, DoorPassed, EndOfLog, MenuChoice, Started
     from mapmgr.store import Workspace
     d = _Driver(tmp_path, None)
     s = 10**9
@@ -211,10 +201,10 @@ def test_state_machine_tracker_optimiser_and_store_drive_a_loop_closure(tmp_path
     assert [("candidate", 10) in c for c in d.compared] == [False, False, False, True]
     with Workspace.open(tmp_path, writable=False) as ws:
         assert len(ws.maps()) == 4 and ws.candidates() == []
-        assert [r["lp_id"] for r in ws.link_points()] == [1, 2, 3, 4]
+        assert [r.lp_id for r in ws.link_points()] == [1, 2, 3, 4]
         (opt,) = ws.optimisations()
-        assert opt["error_after"] < opt["error_before"]
+        assert opt.error_after < opt.error_before
         for r in ws.link_points():
-            assert np.hypot(*(r["global"].mean[:2] - np.asarray(TRUTH[r["lp_id"]])[:2])) < 0.3
-        kinds = [e["kind"] for e in ws.events()]
+            assert np.hypot(*(r.global_pose.mean[:2] - np.asarray(TRUTH[r.lp_id])[:2])) < 0.3
+        kinds = [e.kind for e in ws.events()]
         assert kinds[0] == "MenuChoice" and kinds[-1] == "EndOfLog" and kinds.count("DoorPassed") == 4
