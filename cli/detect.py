@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import sys
+from collections import Counter
 
 import click
 
@@ -36,7 +37,8 @@ def to_dict(res: DetectResult, t0_ns: int) -> dict:
         "segments": [{"start_ns": s.start_ns, "end_ns": s.end_ns,
                       "t0_s": (s.start_ns - t0_ns) * 1e-9, "t1_s": (s.end_ns - t0_ns) * 1e-9,
                       "choices": {k: (None if v is None else
-                                      {"profile": v.profile, "value": v.value, "threshold": v.threshold})
+                                      {"profile": v.profile, "value": v.value, "threshold": v.threshold,
+                                       "margin": v.margin})
                                   for k, v in s.choices.items()}} for s in res.segments]}
 
 
@@ -47,25 +49,49 @@ def _event(e, t0_ns: int) -> dict:
     return d
 
 
+LISTED = ("DoorPassed", "CandidateTriggered")  # the text lists these one a line; the rest are counted
+
+
 def render_text(d: dict) -> str:
-    src = d["sources"]
+    """A summary readable on a long log: counts per event kind, one line per door passage and
+    link-point candidate (tens on a 20-minute log), the environment changes as a count and a
+    rate (hundreds; ``--json`` lists them), and one line per segment with its choices' margins."""
+    src, evs = d["sources"], d["events"]
+    span_s = (evs[-1]["t_s"] - evs[0]["t_s"]) if evs else 0.0
+    counts = Counter(e["kind"] for e in evs)
     lines = [f"scans: {d['n_scans']} from {src['scan_topic']}"
              f"{' (point cloud projected)' if src['scan_is_cloud'] else ''}; odometry: "
-             f"{src['odom_topic'] or 'none'}", "", "events:"]
-    for e in d["events"]:
-        if e["kind"] == "DoorPassed":
-            what = f"criteria {'+'.join(e['criteria'])}, crossed at {e['crossing_t_s']:.3f} s"
-        elif e["kind"] == "CandidateTriggered":
-            what = f"door {e['distance_m']:.2f} m ahead"
-        else:
-            what = f"bounding box rate {e['bbox_rate_mps']:.1f} m/s"
-        lines.append(f"  {e['t_s']:9.3f} s  {e['kind']:<19} {what}")
+             f"{src['odom_topic'] or 'none'}",
+             "events: " + (", ".join(f"{n} {k}" for k, n in sorted(counts.items())) or "none")]
+    passed = [e for e in evs if e["kind"] == "DoorPassed"]
+    if passed:
+        combos = Counter("+".join(e["criteria"]) for e in passed)
+        lines.append("  door passages by criteria: " + ", ".join(f"{k} {n}" for k, n in combos.most_common()))
+    n_env = counts.get("EnvironmentChanged", 0)
+    if n_env:
+        lines.append(f"  environment changes: {n_env} ({60.0 * n_env / max(span_s, 1e-9):.1f} per minute; "
+                     f"--json lists them)")
+    lines += ["", "door passages and link-point candidates:"]
+    listed = [e for e in evs if e["kind"] in LISTED]
+    lines += [_line(e) for e in listed] or ["  none"]
     lines += ["", "segments (maps):"]
     for s in d["segments"]:
-        ch = ", ".join(f"{k}: {v['profile']} ({v['value']:.2f} vs {v['threshold']:g})" if v else f"{k}: no data"
+        ch = ", ".join(f"{k}: {v['profile']} ({v['value']:.2f} vs {v['threshold']:g}, margin "
+                       f"{100 * v['margin']:.0f} %)" if v else f"{k}: no data"
                        for k, v in s["choices"].items())
         lines.append(f"  {s['t0_s']:9.3f} .. {s['t1_s']:9.3f} s  {ch}")
     return "\n".join(lines)
+
+
+def _line(e: dict) -> str:
+    if e["kind"] == "CandidateTriggered":
+        what = f"door {e['distance_m']:.2f} m ahead"
+    else:
+        what = f"crossed at {e['crossing_t_s']:.3f} s, criteria {'+'.join(e['criteria'])}"
+        if e.get("door_xy_m") is not None:
+            x, y = e["door_xy_m"]
+            what += f", door at ({x:.2f}, {y:.2f}) m, {e['door_width_m']:.2f} m wide"
+    return f"  {e['t_s']:9.3f} s  {e['kind']:<19} {what}"
 
 
 @click.command("detect")

@@ -86,6 +86,12 @@ class ConfigChosen(Event):
     value: float  # the measured quantity (m, dB, SSIM index, or P(outdoor))
     threshold: float
 
+    @property
+    def margin(self) -> float:
+        """How close the decision was: |value - threshold| as a fraction of the threshold (0.15
+        for a range of 10.35 m against 9 m). A small margin is a choice a little noise can flip."""
+        return abs(self.value - self.threshold) / max(abs(self.threshold), 1e-12)
+
 
 @dataclass(frozen=True)
 class PlaceRecognised(Event):

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import cv2
@@ -49,9 +50,20 @@ def test_detect_on_sample_logs_against_truth(name):
 
 
 def test_detect_text_output_and_bad_topic():
-    log, _ = sample("campus")
+    log, truth = sample("campus")
     r = run(detect, [str(log), "--no-progress"])
     assert r.exit_code == 0 and "DoorPassed" in r.output and "segments (maps):" in r.output
+    # a summary, not one line per event: environment changes are counted, never listed, so the
+    # text grows with the passages and candidates only (readable on a 20-minute log)
+    lines = r.output.splitlines()
+    n_doors = len(truth["door_crossings"])
+    assert sum("DoorPassed " in ln for ln in lines) == n_doors
+    assert not [ln for ln in lines if ln.lstrip().split("  ")[-1].startswith("EnvironmentChanged")]
+    assert re.search(r"\d+ EnvironmentChanged", r.output) and "environment changes:" in r.output
+    assert len(lines) <= 10 + 2 * n_doors + 2 * len(truth["area_over_time"])
+    # every passage gives the door's position and width; every choice its margin to the threshold
+    assert sum(bool(re.search(r"door at \(-?[\d.]+, -?[\d.]+\) m, [\d.]+ m wide", ln)) for ln in lines) == n_doors
+    assert sum("margin" in ln for ln in lines) == len(truth["area_over_time"])
     r = run(detect, [str(log), "--no-progress", "--scan-topic", "/nope"])
     assert r.exit_code != 0 and "not in the log" in str(r.exception)
 

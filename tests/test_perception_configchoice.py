@@ -175,6 +175,20 @@ def test_range_criterion_uses_the_median_not_one_far_beam():
         ConfigChooser(cfg).decide(1)
 
 
+def test_each_choice_says_how_close_it_was_to_its_threshold():
+    """Issue 11: an 11 m lab read 10.39 m against range_thr 9.0 was called outdoor; the choice
+    reports that margin (15 %), so a user can tell a near miss from a clear call."""
+    ch = ConfigChooser(ConfigChoiceConfig())
+    for _ in range(5):
+        ch.update(scan(np.full(360, 10.39)))
+    d = ch.decide(9)
+    assert d.profile == "outdoor" and d.margin == pytest.approx(1.39 / 9.0, rel=1e-3)
+    ch = ConfigChooser(ConfigChoiceConfig())
+    for _ in range(5):
+        ch.update(scan(np.full(360, 4.5)))
+    assert ch.decide(9).margin == pytest.approx(0.5, rel=1e-3)  # indoor, half-way to the threshold
+
+
 def test_psnr_and_ssim_reference_is_the_median_filtered_image():
     flat = np.full((60, 80), 0.5, np.float32)
     assert psnr_db(flat, cv2.medianBlur(flat, 5)) == math.inf
