@@ -402,3 +402,16 @@ def test_one_candidate_for_a_robot_standing_while_people_pass(with_odom):
             det.update(odom_at(t, stand))
         events += det.update(scan_at(t, stand, two_rooms() + person))
     assert len([e for e in events if isinstance(e, CandidateTriggered)]) == 1
+
+
+def test_no_near_point_in_the_whole_window_is_no_gap_and_no_crash():
+    """A generated open-space world: for seconds no return lies within the gap check's range
+    (an IndexError in the static-point filter before)."""
+    from mapmgr.perception.gapcheck import ScanHistory
+    h = ScanHistory(keep_s=3.0)
+    for k in range(5):
+        h.add(k * 100_000_000, np.zeros((0, 2)))
+    assert h.points().shape == (0, 2)
+    h.add(600_000_000, np.array([[1.0, 0.0]]))
+    h.add(1_300_000_000, np.array([[1.02, 0.01]]))
+    assert len(h.points()) == 2  # one cell hit over 0.7 s: static

@@ -98,6 +98,8 @@ class ScanHistory:
         if not self._scans:
             return np.zeros((0, 2))
         pts = np.concatenate([p for _, p in self._scans])
+        if not len(pts):  # nothing near in the whole window (open ground, a hall)
+            return np.zeros((0, 2))
         t = np.concatenate([np.full(len(p), (ts - self._scans[0][0]) * 1e-9) for ts, p in self._scans])
         ij = np.floor(pts / self.cell_m).astype(np.int64)
         key = ij[:, 0] * 1_000_003 + ij[:, 1]
