@@ -4,6 +4,7 @@
     .venv/bin/python bench/bench_doors.py --only fr079    # the real building, about 1 min
     .venv/bin/python bench/bench_doors.py --only sim      # 360 deg lidar worlds + sample logs
     .venv/bin/python bench/bench_doors.py --only office   # office floors with a 180 deg laser
+    .venv/bin/python bench/bench_doors.py --only generated  # readers/sim/worldsets.py: EVALUATION, TUNING
 
 FR079 is run as ``mapmgr detect`` runs it (``detect_log`` with the topics it picks: the
 FLASER scans and the ODOM poses) and scored with ``mapmgr.evaluation.doors`` against
@@ -14,6 +15,11 @@ crossings had it (the criteria that held for the crossing, from the detector's t
 combinations the passages were reported with. Then every passage and every missed crossing
 with the margins of its decisions against their thresholds (gap width, the free width
 before/after it, wall coverage, front sightings, the nearest environment change).
+
+The generated worlds are ``readers/sim/worldsets.py``'s sets, scored against the simulator's truth:
+the EVALUATION set is held out (run for the figures only, never tuned on), the TUNING set is
+what the detector may be tuned on. Their lidar turns at 2 Hz with 240 columns (a door is seen
+in few scans), the buildings have every door kind, the yards and halls people.
 
 The FR079 labels are a test set: nothing was tuned on them (see the detector's docstrings).
 """
@@ -116,6 +122,15 @@ def report_fr079() -> None:
     print("  passages reported with (hits): " + ", ".join(f"{k} {v}" for k, v in hit_combo.most_common()))
     fa_combo = Counter("+".join(sorted(p.criteria)) for p in _passages_at(r["passages"], s.false_alarms))
     print("  false passages reported with: " + (", ".join(f"{k} {v}" for k, v in fa_combo.most_common()) or "-"))
+    print("  each criterion's contribution (passages that would still have two criteria, one of "
+          "them criterion 2, without it):")
+    hits = [p for _, p in _hit_passages(s, r["passages"])]
+    fas = _passages_at(r["passages"], s.false_alarms)
+    for drop in ("front", "gap", "environment"):
+        keep_h, keep_f = sum(_survives(p, drop) for p in hits), sum(_survives(p, drop) for p in fas)
+        print(f"    without {drop:<11}: {keep_h} of {s.n_clear} clear crossings (recall "
+              f"{keep_h / max(s.n_clear, 1):.3f}), {keep_f} false passages (precision "
+              f"{keep_h / max(keep_h + keep_f, 1):.3f})")
     for h in s.hits:
         print(f"  hit   {h.crossing.t_s:8.2f} {h.crossing.door}  dt {h.time_error_s:+.2f} s  "
               f"pos {h.position_error_m:.2f} m  | {margins(trace, h.crossing.t_s)}")
@@ -123,6 +138,13 @@ def report_fr079() -> None:
         print(f"  false {d.t_s:8.2f}  at ({d.xy_m[0]:.2f}, {d.xy_m[1]:.2f})  | {margins(trace, d.t_s)}")
     for c in s.missed:
         print(f"  miss  {c.t_s:8.2f} {c.door}  | {margins(trace, c.t_s)}")
+
+
+def _survives(passage, drop: str) -> bool:
+    """Whether a passage reported with ``passage.criteria`` still has two criteria, criterion 2
+    (gap or rear) among them, without ``drop`` (the front-laser rule of the detector)."""
+    left = set(passage.criteria) - {drop}
+    return len(left) >= 2 and bool(left & {"gap", "rear"})
 
 
 def _hit_passages(score, passages):
@@ -137,50 +159,63 @@ def _passages_at(passages, dets):
 
 def report_sim(kind: str) -> None:
     """The simulated worlds scored against the simulator's truth (``match_passages``)."""
-    from readers.sim.reader import SimReader
-    from readers.sim.truth import door_crossings
+    from readers.sim.generate import write_world as write_generated
+    from readers.sim.worldsets import EVALUATION_SEEDS, TUNING_SEEDS, members
     from tests import test_perception_detector_office as office
     from tests import test_perception_detector_sim as sim
     with tempfile.TemporaryDirectory() as d:
         tmp = Path(d)
         if kind == "sim":
-            sets = {"360 deg lidar worlds + sample logs": {
+            sets = {"hand-written 360 deg lidar worlds + sample logs": {
                 **{n: sim.write_world(tmp, n, **kw) for n, kw in sim.CASES.items()},
                 **{n: sim.write_corridor(tmp, n, **kw) for n, kw in sim.ISSUE_CASES.items()},
                 **{p.stem: p for p in sorted(sim.SAMPLE_LOGS.glob("*.yaml"))}}}
-        else:
+        elif kind == "office":
             sets = {f"office floors, 180 deg laser, {name} seeds {seeds}": {
                 f"office_{s}": office.write_office(tmp, s) for s in seeds}
                 for name, seeds in (("tuning", office.TUNE_SEEDS), ("held-out", office.HELD_OUT_SEEDS))}
+        else:  # generated worlds (readers.sim.worldsets): 2 Hz 240-column lidar, people
+            sets = {f"generated worlds, {name} set (readers/sim/worldsets.py)": {
+                f"{k}_{s}": write_generated(s, tmp / f"{k}_{s}.yaml", kind=k) for k, s in members(seeds)}
+                for name, seeds in (("EVALUATION", EVALUATION_SEEDS), ("TUNING", TUNING_SEEDS))}
         for title, paths in sets.items():
-            tp = fp = n = 0
-            errs, kinds, combos = [], Counter(), Counter()
-            for name, p in paths.items():
-                with SimReader(p) as log:
-                    crossings = door_crossings(log.world)
-                    res = detect_log(log, choice_cfgs=[])
-                m = match_passages(res.passages(), crossings, tol_s=2.0)
-                tp, fp, n = tp + m["tp"], fp + m["fp"], n + len(crossings)
-                errs += m["time_errors_s"]
-                for i, c in enumerate(crossings):
-                    kinds[(c["door_kind"], i in m["matched"])] += 1
-                combos.update("+".join(sorted(e.criteria)) for e in res.passages())
-                print(f"  {name:24s} tp {m['tp']:2d} fp {m['fp']:2d} fn {m['fn']:2d}")
-            print(f"{title}: precision {tp / max(tp + fp, 1):.3f} recall {tp / max(n, 1):.3f} "
-                  f"({tp} of {n}, {fp} false) median |time error| {np.median(errs):.3f} s")
-            print("  recall by door kind: " + ", ".join(
-                f"{k} {kinds[(k, True)]}/{kinds[(k, True)] + kinds[(k, False)]}"
-                for k in ("ordinary", "glass", "perpendicular_wall")))
-            print("  passages reported with: " + ", ".join(f"{k} {v}" for k, v in combos.most_common()))
+            score_set(title, paths)
+
+
+def score_set(title: str, paths: dict[str, Path]) -> dict:
+    """Detect on every world of a set and score against its truth; print and return the sums."""
+    from readers.sim.reader import SimReader
+    from readers.sim.truth import door_crossings
+    tp = fp = n = 0
+    errs, kinds, combos = [], Counter(), Counter()
+    for name, p in paths.items():
+        with SimReader(p) as log:
+            crossings = door_crossings(log.world)
+            res = detect_log(log, choice_cfgs=[])
+        m = match_passages(res.passages(), crossings, tol_s=2.0)
+        tp, fp, n = tp + m["tp"], fp + m["fp"], n + len(crossings)
+        errs += m["time_errors_s"]
+        for i, c in enumerate(crossings):
+            kinds[(c["door_kind"], i in m["matched"])] += 1
+        combos.update("+".join(sorted(e.criteria)) for e in res.passages())
+        print(f"  {name:28s} tp {m['tp']:2d} fp {m['fp']:2d} fn {m['fn']:2d}", flush=True)
+    print(f"{title}: precision {tp / max(tp + fp, 1):.3f} recall {tp / max(n, 1):.3f} "
+          f"({tp} of {n}, {fp} false) median |time error| "
+          f"{np.median(errs) if errs else float('nan'):.3f} s")
+    print("  recall by door kind: " + ", ".join(
+        f"{k} {kinds[(k, True)]}/{kinds[(k, True)] + kinds[(k, False)]}"
+        for k in sorted({k for k, _ in kinds})))
+    print("  passages reported with: " + ", ".join(f"{k} {v}" for k, v in combos.most_common()), flush=True)
+    return {"tp": tp, "fp": fp, "n": n, "time_errors_s": errs}
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--only", choices=("fr079", "sim", "office"))
+    ap.add_argument("--only", choices=("fr079", "sim", "office", "generated"))
     a = ap.parse_args()
     if a.only in (None, "fr079"):
         report_fr079()
-    for kind in ("sim", "office"):
+    for kind in ("sim", "office", "generated"):
         if a.only in (None, kind):
             report_sim(kind)
 

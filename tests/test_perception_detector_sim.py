@@ -191,3 +191,25 @@ def test_passages_and_config_on_all_simulated_worlds(tmp_path):
         ok = [hit for c, hit in all_hits if c == crit]
         print(crit, "config correct", np.mean(ok), "of", len(ok))
         assert np.mean(ok) >= 0.95
+
+
+SLOW_LIDAR = {**LIGHT_SENSORS, "lidar": {"rate_hz": 2.0, "columns": 240}}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("case", [dict(), dict(kind="perpendicular_wall"), dict(b_kind="outdoor")],
+                         ids=["ordinary", "perpendicular_wall", "outdoor"])
+def test_a_2hz_lidar_finds_every_door_whatever_the_noise_seed(tmp_path, case):
+    """Issue 11: with the lidar at 2 Hz (the generated worlds' rate) a door was missed in 2 of 5
+    noise seeds. Every crossing is found in each of 5 seeds, no false passage, and every
+    segment's configuration choice is right."""
+    for seed in range(1, 6):
+        w = world(f"slow_{seed}", seed=seed, **case)
+        w["sensors"] = SLOW_LIDAR
+        p = tmp_path / f"slow_{seed}.yaml"
+        p.write_text(yaml.safe_dump(w, sort_keys=False))
+        res, crossings, areas = run_world(p, criteria=("range",))
+        m = match_passages(res.passages(), crossings, tol_s=2.0)
+        assert (m["tp"], m["fp"], m["fn"]) == (len(crossings), 0, 0), f"noise seed {seed}: {m}"
+        assert m["median_time_error_s"] <= 0.5
+        assert all(hit for _, hit in config_hits(res, areas)), f"noise seed {seed}"
