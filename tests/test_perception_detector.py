@@ -129,14 +129,27 @@ def test_turning_round_in_front_of_a_door_is_no_passage():
         assert any(isinstance(e, DoorSeen) and e.side == "rear" for e in events)
 
 
+def arrive_and_stand(t):
+    """Drive from x = -3.5 to -1.5 at 0.5 m/s (4 s), then stand 1.5 m in front of the door."""
+    return (-3.5 + 0.5 * min(t, 4.0), 0.0, 0.0)
+
+
 def test_candidate_when_standing_straight_in_front():
-    stand = lambda t: (-1.5, 0.0, 0.0)
-    events = drive(EnvironmentDetector(), two_rooms(), stand, 3.0, rate_hz=2.0)
+    events = drive(EnvironmentDetector(), two_rooms(), arrive_and_stand, 7.0, rate_hz=2.0)
     cands = [e for e in events if isinstance(e, CandidateTriggered)]
     assert len(cands) == 1  # once per standing, not every scan
-    # the third detection in a row triggers it: at t = 1.0 s with 2 Hz scans
-    assert cands[0].log_time_ns == 1_000_000_000 + 1_000_000_000
+    # standing from t = 4 s; the third detection in a row standing triggers it: t = 5 s at 2 Hz
+    assert cands[0].log_time_ns == 1_000_000_000 + 5_000_000_000
     assert cands[0].distance_m == pytest.approx(1.5, abs=0.05)
+
+
+@pytest.mark.parametrize("with_odom", [True, False])
+def test_a_robot_standing_since_the_log_began_triggers_no_candidate(with_odom):
+    """Issue 11: the leg_tracker bag (a robot that never moves) got a candidate; a robot that
+    has not moved since the log began arrived at no door."""
+    events = drive(EnvironmentDetector(), two_rooms(), lambda t: (-1.5, 0.0, 0.0), 10.0,
+                   rate_hz=5.0, with_odom=with_odom)
+    assert not [e for e in events if isinstance(e, (CandidateTriggered, DoorPassed))]
 
 
 def test_no_candidate_when_oblique_or_driving():
@@ -394,10 +407,10 @@ def test_a_door_separates_two_spaces_and_a_gap_between_partitions_does_not():
 @pytest.mark.parametrize("with_odom", [True, False])
 def test_one_candidate_for_a_robot_standing_while_people_pass(with_odom):
     det, events = EnvironmentDetector(), []
-    stand = (-1.5, 0.0, 0.0)
-    for k in range(100):  # 20 s at 5 Hz; every 4 s someone walks between robot and door
+    for k in range(120):  # 4 s arriving, 20 s standing at 5 Hz; every 4 s someone walks by
         t = k / 5.0
-        person = [(-0.9, -0.2, -0.9, 0.2)] if int(t) % 4 == 1 else []
+        person = [(-0.9, -0.2, -0.9, 0.2)] if int(t) % 4 == 1 and t > 4.5 else []
+        stand = arrive_and_stand(t)
         if with_odom:
             det.update(odom_at(t, stand))
         events += det.update(scan_at(t, stand, two_rooms() + person))

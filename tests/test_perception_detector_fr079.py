@@ -10,7 +10,7 @@ from __future__ import annotations
 import pytest
 
 from mapmgr.evaluation.doors import detections_from_passages, load_door_labels, score_detections
-from mapmgr.events import DoorPassed, EnvironmentChanged
+from mapmgr.events import CandidateTriggered, DoorPassed, EnvironmentChanged
 from mapmgr.perception.detectlog import detect_log
 from readers.open import open_log
 
@@ -64,6 +64,6 @@ def test_stationary_robot_passes_no_door(shared_data):
     with open_log([str(bag)]) as log:
         res = detect_log(log, choice_cfgs=[])
     # a robot standing still (no odometry in this bag; the scans say it stands) while people
-    # walk around it crosses no door
+    # walk around it crosses no door and, having arrived nowhere, stands in front of none
     assert res.n_scans == 1265
-    assert not [e for e in res.events if isinstance(e, DoorPassed)]
+    assert not [e for e in res.events if isinstance(e, (DoorPassed, CandidateTriggered))]

@@ -39,7 +39,7 @@ A link-point candidate (``CandidateTriggered``) is triggered by ``candidate_dete
 detections in a row with the robot straight in front (centre within ``straight_bearing_deg``,
 door line square within ``straight_door_deg``) and standing (the door distance varies by less
 than ``candidate_max_motion_m`` over them), once per standing and place (a robot that has not
-moved since its last candidate triggers no other).
+moved since its last candidate, or since the log began, triggers none).
 
 Beyond the seed: the bounding box is taken in the odometry frame's orientation, so that turning
 on the spot does not sweep the box, and it is trimmed by ``env_trim_beams`` extreme points per
@@ -145,7 +145,7 @@ class EnvironmentDetector:
                                  name="detector poses")
         self._base_frame: str | None = None
         self._mounts: dict[str, tuple[str, np.ndarray]] = {}
-        self._history = ScanHistory(cfg.gap.keep_s, cfg.gap.static_s)
+        self._history = ScanHistory(cfg.gap.keep_s, cfg.gap.static_s, memory_s=cfg.gap.memory_s)
         self._gap = GapFinder(cfg.gap, None if self.trace is None else self.trace["gaps"])
         self._judge = PassageJudge(JudgeConfig(
             cfg.time_limit_door_detection, cfg.front_min_sightings, cfg.gap_window_s,
@@ -154,8 +154,11 @@ class EnvironmentDetector:
             cfg.gap.wall_cover), None if self.trace is None else self.trace["crossings"])
         self._streak: list[float] = []
         self._candidate_done = False
+        # where the robot stood at its last candidate, or at its first pose: a robot must have
+        # moved before it can stand in front of a door it came to (the log's start is no arrival)
         self._candidate_pose: np.ndarray | None = None
-        self._moved_since_candidate = True
+        self._moved_since_candidate = False
+        self._candidate_ns = -(1 << 62)
         self._geometry: tuple | None = None
 
     # -- records ---------------------------------------------------------------------------
@@ -273,10 +276,14 @@ class EnvironmentDetector:
             events.append(EnvironmentChanged(t_ns, env.rate_mps, env.bbox_m))
         if base is None:
             passed = self._timed.step(t_ns, f, rate, env, yaw)
-            self._moved_since_candidate |= self._timed.moving
+            # the scans' motion lags by motion_window_s: what they say then is the arrival
+            if t_ns - self._candidate_ns > self.cfg.motion_window_s * 1e9:
+                self._moved_since_candidate |= self._timed.moving
         else:
             passed = self._with_poses(t_ns, f, base, laser, env)
-            self._moved_since_candidate |= self._candidate_pose is None or _moved(self._candidate_pose, base)
+            if self._candidate_pose is None:
+                self._candidate_pose = np.array(base, dtype=np.float64)
+            self._moved_since_candidate |= _moved(self._candidate_pose, base)
         return events + self._candidate(t_ns, f.front, base) + passed
 
     def _with_poses(self, t_ns: int, f: ScanFeatures, base, laser, env: EnvStep | None) -> list[Event]:
@@ -305,7 +312,8 @@ class EnvironmentDetector:
     def _candidate(self, t_ns: int, front, base) -> list[Event]:
         """Once per standing, and once per place: a robot that has not moved since its last
         candidate (poses: 0.5 m or 45 deg; no poses: the scans never said it moved) triggers no
-        new one when people walking by break the streak."""
+        new one when people walking by break the streak; nor does one that has not moved since
+        the log began (a stationary robot arrives at no door)."""
         if front is None or not front[3]:
             self._streak, self._candidate_done = [], False
             return []
@@ -314,7 +322,7 @@ class EnvironmentDetector:
                 or max(self._streak) - min(self._streak) > self.cfg.candidate_max_motion_m
                 or not self._moved_since_candidate):
             return []
-        self._candidate_done, self._moved_since_candidate = True, False
+        self._candidate_done, self._moved_since_candidate, self._candidate_ns = True, False, t_ns
         self._candidate_pose = None if base is None else np.array(base, dtype=np.float64)
         return [CandidateTriggered(t_ns, front[1], front[0])]
 

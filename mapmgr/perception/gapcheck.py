@@ -34,6 +34,7 @@ from mapmgr.perception.separation import separates
 @dataclass(frozen=True)
 class GapConfig:
     keep_s: float = 8.0  # scan history kept
+    memory_s: float = 8.0  # ... and for the separation test (the way around a gap)
     static_s: float = 0.6  # a point counts once its cell was hit over this span (not moving)
     near_m: float = 3.5  # only points this close to the sensor are kept
     step_m: float = 0.1  # path sampling
@@ -69,10 +70,14 @@ class ScanHistory:
     ``points()`` keeps only STATIC points: those in a ``cell_m`` cell hit by scans spanning at
     least ``static_s`` of log time. A wall or a jamb is hit scan after scan while in view; a
     person walking by leaves a cell within a fraction of a second (and would otherwise look
-    like a jamb or a wall)."""
+    like a jamb or a wall). ``memory()`` gives the rays and static points of the last
+    ``memory_s`` seconds (at least ``keep_s``) for the separation test: the longer the robot
+    has looked around a room, the likelier it has seen the way around a gap between furniture."""
 
-    def __init__(self, keep_s: float, static_s: float = 0.6, cell_m: float = 0.1):
+    def __init__(self, keep_s: float, static_s: float = 0.6, cell_m: float = 0.1,
+                 memory_s: float | None = None):
         self.keep_ns, self.static_ns, self.cell_m = int(keep_s * 1e9), int(static_s * 1e9), cell_m
+        self.memory_ns = max(self.keep_ns, int((memory_s or 0.0) * 1e9))
         self._scans: deque[tuple[int, np.ndarray]] = deque()
         self._rays: deque[tuple[int, tuple | None]] = deque()
         self._static: np.ndarray | None = None
@@ -81,26 +86,36 @@ class ScanHistory:
         """``ray``: (sensor pose, ranges, angles) of the scan, for the free space it saw."""
         self._scans.append((t_ns, np.asarray(pts_m, dtype=np.float64)))
         self._rays.append((t_ns, ray))
-        while self._scans and t_ns - self._scans[0][0] > self.keep_ns:
+        while self._scans and t_ns - self._scans[0][0] > self.memory_ns:
             self._scans.popleft()
             self._rays.popleft()
         self._static = None
 
     def rays(self) -> list:
+        """The rays of the ``memory_s`` window."""
         return [r for _, r in self._rays if r is not None]
 
     def points(self) -> np.ndarray:
+        """Static points of the ``keep_s`` window."""
         if self._static is None:
-            self._static = self._static_points()
+            self._static = self._static_points(self.keep_ns)
         return self._static
 
-    def _static_points(self) -> np.ndarray:
+    def memory(self) -> tuple[list, np.ndarray]:
+        """(rays, static points) of the ``memory_s`` window."""
+        if self.memory_ns == self.keep_ns:
+            return self.rays(), self.points()
+        return self.rays(), self._static_points(self.memory_ns)
+
+    def _static_points(self, window_ns: int) -> np.ndarray:
         if not self._scans:
             return np.zeros((0, 2))
-        pts = np.concatenate([p for _, p in self._scans])
+        t_end = self._scans[-1][0]
+        scans = [(ts, p) for ts, p in self._scans if t_end - ts <= window_ns]
+        pts = np.concatenate([p for _, p in scans])
         if not len(pts):  # nothing near in the whole window (open ground, a hall)
             return np.zeros((0, 2))
-        t = np.concatenate([np.full(len(p), (ts - self._scans[0][0]) * 1e-9) for ts, p in self._scans])
+        t = np.concatenate([np.full(len(p), (ts - scans[0][0]) * 1e-9) for ts, p in scans])
         ij = np.floor(pts / self.cell_m).astype(np.int64)
         key = ij[:, 0] * 1_000_003 + ij[:, 1]
         order = np.argsort(key, kind="stable")  # within a cell, points stay in time order
@@ -219,7 +234,7 @@ class GapFinder:
             ("wide_before", wb >= w + c.wide_margin_m), ("wide_after", wa >= w + c.wide_margin_m),
             ("walls", min(cover) >= c.wall_cover)) if not ok]
         if not fails and c.separation_radius_m > 0 and not separates(
-                history.rays(), pts, smp.jambs, c.separation_radius_m,
+                *history.memory(), smp.jambs, c.separation_radius_m,
                 clearance_m=max(0.2, c.separation_width_frac * w)):
             fails.append("way_around")
         if self.trace is not None:
