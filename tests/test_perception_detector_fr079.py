@@ -41,9 +41,9 @@ def test_fr079_crossing_times_and_door_positions_meet_the_aims(fr079):
 
 @pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason="issue 11's aim (precision and recall >= 0.9) is not met: "
-                   "measured precision 0.64 (13 false passages, all inside rooms, 6 of them in "
-                   "the room with tables), recall 0.88 (23 of 26 clear crossings); see "
-                   "bench/bench_doors.py --only fr079")
+                   "measured precision 0.639 (23 hits, 13 false passages, all inside rooms, 12 "
+                   "of them front+gap), recall 0.885 (23 of 26 clear crossings), median time "
+                   "error 0.094 s; see bench/bench_doors.py --only fr079")
 def test_fr079_precision_and_recall_meet_the_aims(fr079):
     _, s = _score(fr079)
     assert s.precision >= 0.9 and s.recall >= 0.9
@@ -56,6 +56,20 @@ def test_fr079_environment_changes_are_few(fr079):
     # a change that persists, once per change: far fewer than the 2388 (one scan in two) of the
     # per-scan rule, and fewer than one per 5 s of this 1061 s log
     assert n_env <= 1061 / 5
+
+
+@pytest.mark.slow
+def test_fr079_text_output_is_a_summary(fr079):
+    """``mapmgr detect``'s text on this 17.7-minute log: tens of lines (one per passage,
+    candidate and segment), not one per event (2388 EnvironmentChanged lines before)."""
+    from cli.detect import render_text, to_dict
+    res, _ = fr079
+    text = render_text(to_dict(res, res.segments[0].start_ns))
+    lines = text.splitlines()
+    n_listed = sum(isinstance(e, (DoorPassed, CandidateTriggered)) for e in res.events)
+    assert len(lines) <= 12 + n_listed + len(res.segments) < 150
+    assert not [ln for ln in lines if "EnvironmentChanged  " in ln]
+    assert f"{sum(isinstance(e, EnvironmentChanged) for e in res.events)} EnvironmentChanged" in text
 
 
 @pytest.mark.slow
