@@ -51,11 +51,11 @@ def scan_at(t_s, pose, segments):
                      raycast(pose, segments), 0.1, 30.0)
 
 
-def odom_at(t_s, yaw):
+def odom_at(t_s, pose):
     t_ns = int(1_000_000_000 + t_s * 1e9)
     z = np.zeros(3)
-    return Odometry("/odom", t_ns, t_ns, "odom", "base", z, quat_from_yaw(yaw), np.eye(6), z, z,
-                    np.eye(6))
+    return Odometry("/odom", t_ns, t_ns, "odom", "base", np.array([pose[0], pose[1], 0.0]),
+                    quat_from_yaw(pose[2]), np.eye(6), z, z, np.eye(6))
 
 
 def drive(detector, segments, poses_at, t_end_s, rate_hz=10.0, with_odom=True):
@@ -64,7 +64,7 @@ def drive(detector, segments, poses_at, t_end_s, rate_hz=10.0, with_odom=True):
         t = k / rate_hz
         pose = poses_at(t)
         if with_odom:
-            detector.update(odom_at(t, pose[2]))
+            detector.update(odom_at(t, pose))
         events += detector.update(scan_at(t, pose, segments))
     return events
 
@@ -129,14 +129,27 @@ def test_turning_round_in_front_of_a_door_is_no_passage():
         assert any(isinstance(e, DoorSeen) and e.side == "rear" for e in events)
 
 
+def arrive_and_stand(t):
+    """Drive from x = -3.5 to -1.5 at 0.5 m/s (4 s), then stand 1.5 m in front of the door."""
+    return (-3.5 + 0.5 * min(t, 4.0), 0.0, 0.0)
+
+
 def test_candidate_when_standing_straight_in_front():
-    stand = lambda t: (-1.5, 0.0, 0.0)
-    events = drive(EnvironmentDetector(), two_rooms(), stand, 3.0, rate_hz=2.0)
+    events = drive(EnvironmentDetector(), two_rooms(), arrive_and_stand, 7.0, rate_hz=2.0)
     cands = [e for e in events if isinstance(e, CandidateTriggered)]
     assert len(cands) == 1  # once per standing, not every scan
-    # the third detection in a row triggers it: at t = 1.0 s with 2 Hz scans
-    assert cands[0].log_time_ns == 1_000_000_000 + 1_000_000_000
+    # standing from t = 4 s; the third detection in a row standing triggers it: t = 5 s at 2 Hz
+    assert cands[0].log_time_ns == 1_000_000_000 + 5_000_000_000
     assert cands[0].distance_m == pytest.approx(1.5, abs=0.05)
+
+
+@pytest.mark.parametrize("with_odom", [True, False])
+def test_a_robot_standing_since_the_log_began_triggers_no_candidate(with_odom):
+    """Issue 11: the leg_tracker bag (a robot that never moves) got a candidate; a robot that
+    has not moved since the log began arrived at no door."""
+    events = drive(EnvironmentDetector(), two_rooms(), lambda t: (-1.5, 0.0, 0.0), 10.0,
+                   rate_hz=5.0, with_odom=with_odom)
+    assert not [e for e in events if isinstance(e, (CandidateTriggered, DoorPassed))]
 
 
 def test_no_candidate_when_oblique_or_driving():
@@ -216,8 +229,202 @@ def test_batch_run_equals_update():
     poses = straight_through(0.5)
     times = [int(1_000_000_000 + k * 1e8) for k in range(120)]
     ranges = np.stack([raycast(poses(k / 10.0), segs) for k in range(120)])
-    yaws = np.array([poses(k / 10.0)[2] for k in range(120)])
-    batch = EnvironmentDetector().run(times, ranges, ANGLES, yaws)
+    track = np.array([poses(k / 10.0) for k in range(120)])
+    batch = EnvironmentDetector().run(times, ranges, ANGLES, poses=track)
     streamed = drive(EnvironmentDetector(), segs, poses, 11.9, 10.0)
     assert batch == streamed
     assert passages(batch)
+
+
+# --- a 180 deg front laser with poses (criterion 2 by the gap check) ------------------------
+FRONT = -math.pi / 2 + math.radians(0.5) * np.arange(361)
+
+
+def front_scan_at(t_s, pose, segments):
+    t_ns = int(1_000_000_000 + t_s * 1e9)
+    x, y, yaw = pose
+    d = np.column_stack((np.cos(FRONT + yaw), np.sin(FRONT + yaw)))
+    best = np.full(len(FRONT), np.inf)
+    for x0, y0, x1, y1 in segments:
+        e, w = np.array([x1 - x0, y1 - y0]), np.array([x0 - x, y0 - y])
+        den = d[:, 0] * e[1] - d[:, 1] * e[0]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = (w[0] * e[1] - w[1] * e[0]) / den
+            s = (w[0] * d[:, 1] - w[1] * d[:, 0]) / den
+        hit = (np.abs(den) > 1e-12) & (t > 0) & (s >= 0) & (s <= 1)
+        best = np.where(hit & (t < best), t, best)
+    return LaserScan("/scan", t_ns, t_ns, "laser", float(FRONT[0]), math.radians(0.5),
+                     best.astype(np.float32), 0.1, 30.0)
+
+
+def drive_front(detector, segments, poses_at, t_end_s, rate_hz=5.0):
+    events = []
+    for k in range(int(t_end_s * rate_hz) + 1):
+        t = k / rate_hz
+        detector.update(odom_at(t, poses_at(t)))
+        events += detector.update(front_scan_at(t, poses_at(t), segments))
+    return events
+
+
+def corridor_with_room(door_w=0.8, obstacles=()):
+    """A corridor y in [-1, 1] along x in [-6, 6]; a room y in [1, 6], x in [-3, 3], entered by
+    a door of ``door_w`` centred on x = 0 in the wall y = 1."""
+    h = door_w / 2
+    return [(-6, -1, 6, -1), (-6, 1, -h, 1), (h, 1, 6, 1), (-6, -1, -6, 1), (6, -1, 6, 1),
+            (-3, 1, -3, 6), (3, 1, 3, 6), (-3, 6, 3, 6), *obstacles]
+
+
+def into_the_room(speed=0.35):
+    """Along the corridor to x = 0, turn left on the spot, drive through the door to y = 3."""
+    def pose(t):
+        if t < 10.0:
+            return (-4.0 + 0.4 * t, 0.0, 0.0)
+        if t < 12.0:
+            return (0.0, 0.0, math.pi / 2 * (t - 10.0) / 2.0)
+        return (0.0, min(speed * (t - 12.0), 3.0), math.pi / 2)
+    return pose
+
+
+def test_front_laser_passage_by_the_gap_with_door_position_and_crossing_time():
+    events = drive_front(EnvironmentDetector(), corridor_with_room(0.8), into_the_room(0.35), 24.0)
+    got = passages(events)
+    assert len(got) == 1
+    p = got[0]
+    assert "gap" in p.criteria and "rear" not in p.criteria  # no view behind: the gap check
+    assert p.crossing_source == "door_line"
+    # the door line y = 1 is crossed 1 / 0.35 s after the start of the drive at t = 12 s
+    assert abs((p.crossing_time_ns - 1_000_000_000) * 1e-9 - (12.0 + 1.0 / 0.35)) <= 0.3
+    assert p.door_xy_m == pytest.approx((0.0, 1.0), abs=0.1)
+    assert p.door_width_m == pytest.approx(0.8, abs=0.1)
+    assert math.sin(p.door_normal_rad) > 0.9  # it went north, into the room
+
+
+def test_front_laser_standing_in_the_doorway_and_backing_out_is_no_passage():
+    def pose(t):  # into the doorway (y = 1.1: 0.1 m past the line), stand, back out
+        if t < 4.0:
+            return (0.0, 0.2 + 0.225 * t, math.pi / 2)
+        if t < 8.0:
+            return (0.0, 1.1, math.pi / 2)
+        return (0.0, max(1.1 - 0.3 * (t - 8.0), 0.0), math.pi / 2)
+    assert passages(drive_front(EnvironmentDetector(), corridor_with_room(), pose, 14.0)) == []
+
+
+def test_front_laser_between_two_tables_is_no_passage():
+    # two tables (four legs each) in a big hall, 0.8 m apart; the robot drives between them
+    legs = []
+    for xa, xb in ((-1.6, -0.4), (0.4, 1.6)):
+        for lx, ly in ((xa, 2.7), (xb, 2.7), (xa, 3.3), (xb, 3.3)):
+            legs += [(lx - 0.02, ly, lx + 0.02, ly), (lx, ly - 0.02, lx, ly + 0.02)]
+    hall = [(-6, -1, 6, -1), (-6, 8, 6, 8), (-6, -1, -6, 8), (6, -1, 6, 8), *legs]
+    pose = lambda t: (0.0, min(0.35 * t, 5.0), math.pi / 2)
+    assert passages(drive_front(EnvironmentDetector(), hall, pose, 16.0)) == []
+
+
+def test_robot_that_does_not_move_passes_no_door():
+    stand = lambda t: (0.0, 0.5, math.pi / 2)  # facing the door from 0.5 m
+    events = drive_front(EnvironmentDetector(), corridor_with_room(), stand, 20.0)
+    assert passages(events) == []
+    # and without poses, from 360 deg scans only, with the door ahead and behind changing
+    # nothing: no passage either
+    assert passages(drive(EnvironmentDetector(), two_rooms(), lambda t: (-0.3, 0.0, 0.0), 20.0,
+                          with_odom=False)) == []
+
+
+def test_environment_change_only_when_it_persists_and_once():
+    from mapmgr.perception.envchange import EnvChange
+    box = np.array([-2.0, 2.0, -1.0, 1.0])
+    ns = lambda t: int(t * 1e9)
+
+    def run(boxes, rate_hz=5.0):
+        ev = EnvChange(thr_mps=6.0, hold_s=1.0, persist_frac=0.5)
+        return [s for k, b in enumerate(boxes) if (s := ev.update(ns(k / rate_hz), b)[1]) is not None]
+
+    # a far wall seen for one scan through a gap: 4 m in 0.2 s = 20 m/s, gone the next scan
+    flicker = [box] * 10 + [box + [0, 4, 0, 0]] + [box] * 10
+    assert run(flicker) == []
+    # the box grows by 4 m and stays so: one change, at the scan of the jump (t = 2.0 s), told
+    # once the new size has held 1 s; more jumps right after it are the same change
+    step = [box] * 10 + [box + [0, 4, 0, 0]] * 4 + [box + [0, 8, 0, 0]] * 16
+    got = run(step)
+    assert len(got) == 1
+    assert got[0].change_ns == ns(2.0) and got[0].confirmed_ns == ns(3.0)
+    assert got[0].rate_mps == pytest.approx(20.0)
+    # two steps 4 s apart, quiet between them: two changes
+    two = [box] * 10 + [box + [0, 4, 0, 0]] * 20 + [box + [0, 8, 0, 0]] * 10
+    assert [s.change_ns for s in run(two)] == [ns(2.0), ns(6.0)]
+
+
+def test_crossings_need_the_track_beyond_the_line_on_both_sides():
+    from mapmgr.perception.doortrack import DoorHypothesis, find_crossings
+    door = DoorHypothesis(0, np.array([[-0.4, 1.0], [0.4, 1.0]]), 1.0)
+    t = (np.arange(11) * 1e8).astype(np.int64)
+    through = np.column_stack((np.zeros(11), np.linspace(0.5, 1.5, 11)))  # y 0.5 -> 1.5
+    c = find_crossings(t, through, door, beyond_m=0.2, margin_m=0.3)
+    assert len(c) == 1 and c[0].t_ns == pytest.approx(5e8, abs=1) and c[0].direction == 1
+    shallow = np.column_stack((np.zeros(11), np.linspace(0.5, 1.1, 11)))  # only 0.1 m past
+    assert find_crossings(t, shallow, door, 0.2, 0.3) == []
+    beside = through + [1.0, 0.0]  # x = 1.0: 0.6 m beyond the jamb at 0.4
+    assert find_crossings(t, beside, door, 0.2, 0.3) == []
+
+
+def test_wall_coverage_of_a_door_in_a_wall_and_of_two_posts():
+    from mapmgr.perception.gapcheck import wall_coverage
+    jambs = np.array([[-0.4, 0.0], [0.4, 0.0]])
+    xs = np.concatenate([np.arange(-1.5, -0.4, 0.02), np.arange(0.42, 1.5, 0.02)])
+    wall = np.column_stack((xs, np.zeros_like(xs)))
+    assert wall_coverage(wall, jambs, 0.5, 0.15) == (1.0, 1.0)
+    posts = np.array([[-0.4, 0.0], [0.4, 0.0], [-1.6, 0.0], [1.6, 0.0]])  # nothing within 0.5 m
+    assert wall_coverage(posts, jambs, 0.5, 0.15) == (0.0, 0.0)
+    # a leaf standing open at a right angle at one jamb (the door wall behind it unseen)
+    leaf = np.column_stack((np.full(25, 0.42), np.arange(0.02, 0.52, 0.02)))
+    half = np.column_stack((xs[xs < 0], np.zeros((xs < 0).sum())))
+    assert min(wall_coverage(np.concatenate([half, leaf]), jambs, 0.5, 0.15)) == 1.0
+
+
+def test_a_door_separates_two_spaces_and_a_gap_between_partitions_does_not():
+    from mapmgr.perception.separation import separates
+
+    def seen(segments, poses):
+        """Rays and points of 360-beam scans taken at ``poses`` (what the detector keeps)."""
+        rays, pts = [], []
+        for p in poses:
+            r = raycast(p, segments).astype(np.float64)
+            ok = np.isfinite(r)
+            rays.append((np.array(p), np.where(ok, r, 30.0), ANGLES))
+            a = ANGLES[ok] + p[2]
+            pts.append(np.column_stack((p[0] + r[ok] * np.cos(a), p[1] + r[ok] * np.sin(a))))
+        return rays, np.concatenate(pts)
+
+    path = [(0.0, y, math.pi / 2) for y in np.linspace(-1.5, 1.5, 7)]
+    jambs = np.array([[-0.4, 0.0], [0.4, 0.0]])
+    wall = [(-6, 0, -0.4, 0), (0.4, 0, 6, 0), (-6, -3, 6, -3), (-6, 3, 6, 3), (-6, -3, -6, 3), (6, -3, 6, 3)]
+    assert separates(*seen(wall, path), jambs)
+    # the same 0.8 m gap between two 1.2 m partitions standing in one room: a way around them
+    rows = [(-1.6, 0, -0.4, 0), (0.4, 0, 1.6, 0), (-6, -3, 6, -3), (-6, 3, 6, 3), (-6, -3, -6, 3), (6, -3, 6, 3)]
+    assert not separates(*seen(rows, path), jambs)
+
+
+@pytest.mark.parametrize("with_odom", [True, False])
+def test_one_candidate_for_a_robot_standing_while_people_pass(with_odom):
+    det, events = EnvironmentDetector(), []
+    for k in range(120):  # 4 s arriving, 20 s standing at 5 Hz; every 4 s someone walks by
+        t = k / 5.0
+        person = [(-0.9, -0.2, -0.9, 0.2)] if int(t) % 4 == 1 and t > 4.5 else []
+        stand = arrive_and_stand(t)
+        if with_odom:
+            det.update(odom_at(t, stand))
+        events += det.update(scan_at(t, stand, two_rooms() + person))
+    assert len([e for e in events if isinstance(e, CandidateTriggered)]) == 1
+
+
+def test_no_near_point_in_the_whole_window_is_no_gap_and_no_crash():
+    """A generated open-space world: for seconds no return lies within the gap check's range
+    (an IndexError in the static-point filter before)."""
+    from mapmgr.perception.gapcheck import ScanHistory
+    h = ScanHistory(keep_s=3.0)
+    for k in range(5):
+        h.add(k * 100_000_000, np.zeros((0, 2)))
+    assert h.points().shape == (0, 2)
+    h.add(600_000_000, np.array([[1.0, 0.0]]))
+    h.add(1_300_000_000, np.array([[1.02, 0.01]]))
+    assert len(h.points()) == 2  # one cell hit over 0.7 s: static

@@ -1,0 +1,83 @@
+"""Door passages on a real building: ``mapmgr detect``'s detector on the FR079 log against the
+hand-labelled crossings in ``../shared/data/carmen/freiburg-079.doors.yaml`` (issue 11's aims).
+
+The labels are a test set: the detector was tuned on simulated worlds and on the CSAIL log's
+door-free stretches, never on them. ``bench/bench_doors.py --only fr079`` prints the same
+figures with every decision's margins.
+"""
+from __future__ import annotations
+
+import pytest
+
+from mapmgr.evaluation.doors import detections_from_passages, load_door_labels, score_detections
+from mapmgr.events import CandidateTriggered, DoorPassed, EnvironmentChanged
+from mapmgr.perception.detectlog import detect_log
+from readers.open import open_log
+
+
+@pytest.fixture(scope="module")
+def fr079(shared_data):
+    log_path = shared_data / "carmen" / "freiburg-079-corrected.log.gz"
+    with open_log([str(log_path)]) as log:
+        res = detect_log(log, choice_cfgs=[])
+    return res, load_door_labels(shared_data / "carmen" / "freiburg-079.doors.yaml")
+
+
+def _score(fr079):
+    res, labels = fr079
+    s = score_detections(detections_from_passages(res.passages()), labels)
+    print(s.summary())
+    return res, s
+
+
+@pytest.mark.slow
+def test_fr079_crossing_times_and_door_positions_meet_the_aims(fr079):
+    res, s = _score(fr079)
+    assert s.median_time_error_s <= 0.5
+    # every passage has the door it went through, from the jambs, near the labelled centre
+    assert all(p.door_xy_m is not None and p.crossing_source == "door_line" for p in res.passages())
+    assert s.median_position_error_m <= 0.3
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="issue 11's aim (precision and recall >= 0.9) is not met: "
+                   "measured precision 0.639 (23 hits, 13 false passages, all inside rooms, 12 "
+                   "of them front+gap), recall 0.885 (23 of 26 clear crossings), median time "
+                   "error 0.094 s; see bench/bench_doors.py --only fr079")
+def test_fr079_precision_and_recall_meet_the_aims(fr079):
+    _, s = _score(fr079)
+    assert s.precision >= 0.9 and s.recall >= 0.9
+
+
+@pytest.mark.slow
+def test_fr079_environment_changes_are_few(fr079):
+    res, _ = fr079
+    n_env = sum(isinstance(e, EnvironmentChanged) for e in res.events)
+    # a change that persists, once per change: far fewer than the 2388 (one scan in two) of the
+    # per-scan rule, and fewer than one per 5 s of this 1061 s log
+    assert n_env <= 1061 / 5
+
+
+@pytest.mark.slow
+def test_fr079_text_output_is_a_summary(fr079):
+    """``mapmgr detect``'s text on this 17.7-minute log: tens of lines (one per passage,
+    candidate and segment), not one per event (2388 EnvironmentChanged lines before)."""
+    from cli.detect import render_text, to_dict
+    res, _ = fr079
+    text = render_text(to_dict(res, res.segments[0].start_ns))
+    lines = text.splitlines()
+    n_listed = sum(isinstance(e, (DoorPassed, CandidateTriggered)) for e in res.events)
+    assert len(lines) <= 12 + n_listed + len(res.segments) < 150
+    assert not [ln for ln in lines if "EnvironmentChanged  " in ln]
+    assert f"{sum(isinstance(e, EnvironmentChanged) for e in res.events)} EnvironmentChanged" in text
+
+
+@pytest.mark.slow
+def test_stationary_robot_passes_no_door(shared_data):
+    bag = shared_data / "bags" / "leg_tracker" / "demo_stationary_simple_environment.bag"
+    with open_log([str(bag)]) as log:
+        res = detect_log(log, choice_cfgs=[])
+    # a robot standing still (no odometry in this bag; the scans say it stands) while people
+    # walk around it crosses no door and, having arrived nowhere, stands in front of none
+    assert res.n_scans == 1265
+    assert not [e for e in res.events if isinstance(e, (DoorPassed, CandidateTriggered))]
