@@ -94,7 +94,7 @@ def floor_plan_reference(name: str, geo, grid):
     for a, b in zip(geo.cells_of(seg.p0), geo.cells_of(seg.p1)):
         cv2.line(walls, tuple(int(v) for v in a), tuple(int(v) for v in b), 1)
     seen = cv2.dilate(grid.occupied_mask().astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
-    plan_free = rasterize_region(robot.truth(), geo)
+    plan_free = rasterize_region(robot.free_space(), geo)  # intersected with what the laser saw
     return walls.astype(bool) & seen, plan_free & grid.observed
 
 

@@ -75,7 +75,8 @@ def polygon_figures(snap, posed, resolution_m: float, n_scans: int) -> dict[str,
 
 
 def floorplan_figures(snap, posed, world, resolution_m: float) -> dict[str, float]:
-    plan = SimRobot.load(world).truth()
+    # the floor plan: the free space a robot of the map's radius can reach through open doors
+    plan = SimRobot.load(world).truth(snap.config.robot_radius)
     lo, hi = _bounds([plan, snap.free])
     geo = GridGeometry.covering(lo, hi, resolution_m, margin_m=0.5)
     truth = rasterize_region(plan, geo)

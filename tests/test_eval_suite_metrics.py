@@ -136,8 +136,8 @@ def test_eapd_explore_figures(more):
 
 
 def test_floorplan_iou_of_the_plan_itself_is_one():
-    plan = SimRobot.load(LOGS / "corridor.yaml").truth()
-    snap = SimpleNamespace(free=plan, config=SimpleNamespace(map_laser_range=5.0))
+    plan = SimRobot.load(LOGS / "corridor.yaml").truth(0.2)
+    snap = SimpleNamespace(free=plan, config=SimpleNamespace(map_laser_range=5.0, robot_radius=0.2))
     f = floorplan_figures(snap, [], LOGS / "corridor.yaml", 0.1)
     assert f["polygon_iou"] == 1.0 and f["grid_iou"] == 0.0  # no scan: an empty grid
 
