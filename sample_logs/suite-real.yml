@@ -49,4 +49,5 @@ cases:
     pipeline: eapd build
     pose_source: log
     metrics:
-      polygon_map: {min: {size_ratio: 20, grid_iou: 0.85, scans_integrated: 4791}}
+    # size_ratio 12 (was 20): the map now keeps its walls (eapd/walls.py), 2.4x the vertices; measured 14.8
+      polygon_map: {min: {size_ratio: 12, grid_iou: 0.85, scans_integrated: 4791}}

@@ -112,8 +112,9 @@ def _detect_case(name: str, thr: float, sweep: str = "") -> str:
 
 
 def test_compare_and_sweep_plot_through_the_command(tmp_path):
-    """Run 1: deriv_door_thr 0.5 (recall 5/6 on the corridor) and a sweep; run 2: the default 1.0
-    (recall 6/6), compared with run 1: the recall got better, and only the door figures moved."""
+    """Run 1: deriv_door_thr 0.5 and a sweep; run 2: the default 1.0, compared with run 1: every
+    door figure that moved between the two JSON reports is named better or worse in the direction
+    its values moved (the detector's figures themselves are the detector tests' business)."""
     first = tmp_path / "a"
     first.mkdir()
     sweep = "    sweep: {key: environment_detector.deriv_door_thr, values: [0.5, 1.0]}\n"
@@ -125,10 +126,20 @@ def test_compare_and_sweep_plot_through_the_command(tmp_path):
     assert "sweep s: environment_detector.deriv_door_thr" in r.stdout
     assert (tmp_path / "plots" / "sweep-s.png").stat().st_size > 1000
     b = _suite(tmp_path, _detect_case("c", 1.0))
-    r = subprocess.run([sys.executable, "-m", "cli.main", "eval", "suite", str(b), "--compare", str(tmp_path / "a.json")],
+    r = subprocess.run([sys.executable, "-m", "cli.main", "eval", "suite", str(b), "--compare", str(tmp_path / "a.json"),
+                        "--json", str(tmp_path / "b.json")],
                        capture_output=True, text=True, cwd=tmp_path, env=ENV, timeout=600)
     assert r.returncode == 0, r.stdout + r.stderr
     lines = [line.strip() for line in r.stdout[r.stdout.index("against "):].splitlines()]
-    assert "BETTER   c: doors.recall 0.833333 -> 1 (+20.0%)" in lines
-    assert "WORSE    c: doors.missed 1 -> 0" not in lines and "BETTER   c: doors.missed 1 -> 0 (-100.0%)" in lines
+    old = next(c for c in json.loads((tmp_path / "a.json").read_text())["cases"] if c["name"] == "c")["figures"]["doors"]
+    new = next(c for c in json.loads((tmp_path / "b.json").read_text())["cases"] if c["name"] == "c")["figures"]["doors"]
+    higher_is_better = {"recall": True, "precision": True, "hits": True, "missed": False, "false_alarms": False}
+    moved = 0
+    for fig, up_good in higher_is_better.items():
+        if fig not in old or old[fig] == new[fig]:
+            assert not any(f"c: doors.{fig} " in line for line in lines), (fig, lines)
+            continue
+        moved += 1
+        word = "BETTER" if (new[fig] > old[fig]) == up_good else "WORSE"
+        assert any(line.startswith(word) and f"c: doors.{fig} " in line for line in lines), (fig, old[fig], new[fig], lines)
     assert any(line.startswith("REMOVED  s[deriv_door_thr=0.5]") for line in lines)
