@@ -4,34 +4,20 @@ from __future__ import annotations
 
 import json
 import os
-import pty
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
 
+from tests.support.mapmgr_cli import in_terminal
+
 REPO = Path(__file__).resolve().parents[1]
 CAMPUS = REPO / "sample_logs" / "campus.mcap"
 
 
 def _in_terminal(args: list[str], cwd: Path) -> tuple[int, str]:
-    """Run ``mapmgr ARGS`` with stdin/stdout/stderr on a pseudo-terminal; (exit code, screen)."""
-    main, sub = pty.openpty()
-    p = subprocess.Popen([sys.executable, "-m", "cli.main", *args], stdin=sub, stdout=sub, stderr=sub,
-                         cwd=cwd, env={**os.environ, "COLUMNS": "100"}, close_fds=True)
-    os.close(sub)
-    out = bytearray()
-    while True:
-        try:
-            chunk = os.read(main, 65536)
-        except OSError:  # the child closed the terminal
-            break
-        if not chunk:
-            break
-        out += chunk
-    os.close(main)
-    return p.wait(timeout=600), out.decode(errors="replace")
+    return in_terminal(args, cwd, {**os.environ, "COLUMNS": "100"})
 
 
 @pytest.mark.parametrize("args", [

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import json
 import os
-import pty
 import signal
 import subprocess
 import sys
@@ -13,6 +12,8 @@ import time
 from pathlib import Path
 
 import psutil
+
+from tests.support.mapmgr_cli import in_terminal
 
 REPO = Path(__file__).resolve().parents[1]
 LOGS = REPO / "sample_logs"
@@ -38,22 +39,7 @@ def _suite(tmp_path: Path, *cases: str) -> Path:
 
 
 def _in_terminal(args: list[str], cwd: Path) -> tuple[int, str]:
-    """``mapmgr ARGS`` with stdin/stdout/stderr on a pseudo-terminal; (exit code, screen)."""
-    main, sub = pty.openpty()
-    p = subprocess.Popen([sys.executable, "-m", "cli.main", *args], stdin=sub, stdout=sub, stderr=sub,
-                         cwd=cwd, env=ENV, close_fds=True)
-    os.close(sub)
-    out = bytearray()
-    while True:
-        try:
-            chunk = os.read(main, 65536)
-        except OSError:  # the child closed the terminal
-            break
-        if not chunk:
-            break
-        out += chunk
-    os.close(main)
-    return p.wait(timeout=600), out.decode(errors="replace")
+    return in_terminal(args, cwd, ENV)
 
 
 def test_live_table_in_a_terminal(tmp_path):
@@ -134,12 +120,10 @@ def test_compare_and_sweep_plot_through_the_command(tmp_path):
     old = next(c for c in json.loads((tmp_path / "a.json").read_text())["cases"] if c["name"] == "c")["figures"]["doors"]
     new = next(c for c in json.loads((tmp_path / "b.json").read_text())["cases"] if c["name"] == "c")["figures"]["doors"]
     higher_is_better = {"recall": True, "precision": True, "hits": True, "missed": False, "false_alarms": False}
-    moved = 0
     for fig, up_good in higher_is_better.items():
         if fig not in old or old[fig] == new[fig]:
             assert not any(f"c: doors.{fig} " in line for line in lines), (fig, lines)
             continue
-        moved += 1
         word = "BETTER" if (new[fig] > old[fig]) == up_good else "WORSE"
         assert any(line.startswith(word) and f"c: doors.{fig} " in line for line in lines), (fig, old[fig], new[fig], lines)
     assert any(line.startswith("REMOVED  s[deriv_door_thr=0.5]") for line in lines)

@@ -24,3 +24,25 @@ def one_error_line(r: subprocess.CompletedProcess) -> str:
     lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
     assert len(lines) == 1 and lines[0].startswith("mapmgr: error: "), r.stderr
     return lines[0]
+
+
+def in_terminal(args: list[str], cwd: Path, env: dict[str, str]) -> tuple[int, str]:
+    """``python -m cli.main ARGS`` with stdin/stdout/stderr on a pseudo-terminal, as a user's
+    terminal runs it; (exit code, everything the screen showed)."""
+    import pty
+    import sys
+    main, sub = pty.openpty()
+    p = subprocess.Popen([sys.executable, "-m", "cli.main", *args], stdin=sub, stdout=sub, stderr=sub,
+                         cwd=cwd, env=env, close_fds=True)
+    os.close(sub)
+    out = bytearray()
+    while True:
+        try:
+            chunk = os.read(main, 65536)
+        except OSError:  # the child closed the terminal
+            break
+        if not chunk:
+            break
+        out += chunk
+    os.close(main)
+    return p.wait(timeout=600), out.decode(errors="replace")
