@@ -286,15 +286,20 @@ def test_other_images_are_not_recognised(stage):
     assert isinstance(ev, PlaceNotRecognised)
 
 
+
+def _laser_odometry_actions(ws, cfg):
+    """The replay's actions, wired as for an automated log of a laser and odometry."""
+    times = StageTimes()
+    journal = Journal(ws, Run("log", "automated", "", None), [], None, times)
+    topics = select_topics(log_of(("/scan", "LaserScan"), ("/odom", "Odometry")), cfg, "automated")
+    return build(ws, cfg, topics, ReplayOptions(), journal, times)[1]
+
 def test_a_candidate_at_an_open_candidates_door_is_the_same_door_and_is_not_stored_again(tmp_path):
     from mapmgr.events import CandidateTriggered
     from mapmgr.statemachine import State, Step
     cfg = load_config()
     with Workspace.create(tmp_path / "ws") as ws:
-        times = StageTimes()
-        journal = Journal(ws, Run("log", "automated", "", None), [], None, times)
-        topics = select_topics(log_of(("/scan", "LaserScan"), ("/odom", "Odometry")), cfg, "automated")
-        _, actions = build(ws, cfg, topics, ReplayOptions(), journal, times)
+        actions = _laser_odometry_actions(ws, cfg)
         actions.topo.add_map(MapNode(0, "indoor", T0))
 
         def trigger_at(x_m: float, t_ns: int) -> None:
@@ -369,10 +374,7 @@ def test_a_promotion_is_a_loop_closure_only_through_another_door(tmp_path, cand_
     from mapmgr.statemachine import State, Step
     cfg = load_config()
     with Workspace.create(tmp_path / "ws") as ws:
-        times = StageTimes()
-        journal = Journal(ws, Run("log", "automated", "", None), [], None, times)
-        topics = select_topics(log_of(("/scan", "LaserScan"), ("/odom", "Odometry")), cfg, "automated")
-        _, actions = build(ws, cfg, topics, ReplayOptions(), journal, times)
+        actions = _laser_odometry_actions(ws, cfg)
         topo = actions.topo
         topo.add_map(MapNode(0))
         topo.add_map(MapNode(1))
