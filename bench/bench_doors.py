@@ -2,6 +2,8 @@
 
     .venv/bin/python bench/bench_doors.py                 # everything (about 15 min)
     .venv/bin/python bench/bench_doors.py --only fr079    # the real building, about 1 min
+    .venv/bin/python bench/bench_doors.py --only fr079 --pictures DIR  # + a crop per false
+                                                          # passage and per missed crossing
     .venv/bin/python bench/bench_doors.py --only sim      # 360 deg lidar worlds + sample logs
     .venv/bin/python bench/bench_doors.py --only office   # office floors with a 180 deg laser
     .venv/bin/python bench/bench_doors.py --only generated  # readers/sim/worldsets.py: EVALUATION, TUNING
@@ -100,11 +102,13 @@ def margins(trace: dict, t_s: float, cfg: DetectorConfig = DetectorConfig()) -> 
     return "; ".join(parts)
 
 
-def report_fr079() -> None:
+def report_fr079(pictures: Path | None = None) -> None:
     if not FR079_LOG.is_file():
         print(f"FR079: {FR079_LOG} absent, skipped")
         return
     r = run_fr079()
+    if pictures is not None:
+        draw_fr079(r, pictures)
     s, labels, trace = r["score"], r["labels"], r["trace"]
     print(f"FR079 ({r['n_scans']} scans from {r['sources'].scan_topic}, poses from "
           f"{r['sources'].odom_topic}; detector {r['cpu_s']:.1f} s CPU)")
@@ -138,6 +142,63 @@ def report_fr079() -> None:
         print(f"  false {d.t_s:8.2f}  at ({d.xy_m[0]:.2f}, {d.xy_m[1]:.2f})  | {margins(trace, d.t_s)}")
     for c in s.missed:
         print(f"  miss  {c.t_s:8.2f} {c.door}  | {margins(trace, c.t_s)}")
+
+
+def draw_fr079(r: dict, out_dir: Path, half_m: float = 2.5) -> None:
+    """One picture per false passage and per missed clear crossing: the laser points of the
+    whole log (grey) and of the 8 s before the crossing (black, what the gap check kept), the
+    path +-20 s (blue, the dot at the crossing), the door line the detector reported (red) and
+    the labelled doorways (green). Poses are the log's corrected ones (its frame is the labels')."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from readers.records import LaserScan, Pose2D
+    out_dir.mkdir(parents=True, exist_ok=True)
+    t, ranges, poses, angles = [], [], {}, None
+    with open_log([str(FR079_LOG)]) as log:
+        for rec in log.iter_records(["/carmen/FLASER", "/carmen/FLASER/laser_pose"]):
+            if isinstance(rec, LaserScan):
+                t.append(rec.log_time_ns * 1e-9)
+                ranges.append(np.asarray(rec.ranges_m))
+                angles = rec.angles_rad()
+            elif isinstance(rec, Pose2D):
+                poses[rec.log_time_ns] = rec.as_array()
+    t, rng = np.array(t), np.array(ranges)
+    lp = np.array([poses[k] for k in sorted(poses)])
+    ok = (rng > 0.05) & (rng < 8.0)
+    X = lp[:, 0, None] + rng * np.cos(lp[:, 2, None] + angles[None])
+    Y = lp[:, 1, None] + rng * np.sin(lp[:, 2, None] + angles[None])
+    s, labels = r["score"], r["labels"]
+    by_t = {round(p.crossing_time_ns * 1e-9, 6): p for p in r["passages"]}
+    items = [("false", d.t_s, by_t.get(round(d.t_s, 6))) for d in s.false_alarms]
+    items += [("miss", c.t_s, None) for c in s.missed]
+    for kind, tc, p in items:
+        i = int(np.argmin(np.abs(t - tc)))
+        cx, cy = (p.door_xy_m if p is not None and p.door_xy_m else lp[i, :2])
+        box = ok & (np.abs(X - cx) < half_m) & (np.abs(Y - cy) < half_m)
+        recent = box & ((t <= tc) & (t >= tc - 8.0))[:, None]
+        fig, ax = plt.subplots(figsize=(5, 5))
+        ax.plot(X[box][::3], Y[box][::3], ",", color="0.75")
+        ax.plot(X[recent], Y[recent], ".", ms=1, color="k")
+        k = np.abs(t - tc) < 20
+        ax.plot(lp[k, 0], lp[k, 1], "-", color="b", lw=0.8)
+        ax.plot(lp[i, 0], lp[i, 1], "bo")
+        if p is not None and p.door_width_m:
+            u = np.array([-np.sin(p.door_normal_rad), np.cos(p.door_normal_rad)]) * p.door_width_m / 2
+            c = np.array(p.door_xy_m)
+            ax.plot([c[0] - u[0], c[0] + u[0]], [c[1] - u[1], c[1] + u[1]], "r-", lw=2)
+        for d in labels.doorways.values():
+            j = np.asarray(d.jambs_m)
+            ax.plot(j[:, 0], j[:, 1], "g-", lw=2)
+        ax.set_xlim(cx - half_m, cx + half_m)
+        ax.set_ylim(cy - half_m, cy + half_m)
+        ax.set_aspect("equal")
+        crit = "+".join(p.criteria) if p is not None else "-"
+        ax.set_title(f"{kind} t={tc:.2f} s {crit}")
+        fig.tight_layout()
+        fig.savefig(out_dir / f"{kind}_{tc:08.2f}.png", dpi=80)
+        plt.close(fig)
+    print(f"  pictures of {len(items)} false passages and missed crossings in {out_dir}")
 
 
 def _survives(passage, drop: str) -> bool:
@@ -212,9 +273,10 @@ def score_set(title: str, paths: dict[str, Path]) -> dict:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--only", choices=("fr079", "sim", "office", "generated"))
+    ap.add_argument("--pictures", type=Path, help="FR079: write a crop per false passage and miss here")
     a = ap.parse_args()
     if a.only in (None, "fr079"):
-        report_fr079()
+        report_fr079(a.pictures)
     for kind in ("sim", "office", "generated"):
         if a.only in (None, kind):
             report_sim(kind)

@@ -428,3 +428,27 @@ def test_no_near_point_in_the_whole_window_is_no_gap_and_no_crash():
     h.add(600_000_000, np.array([[1.0, 0.0]]))
     h.add(1_300_000_000, np.array([[1.02, 0.01]]))
     assert len(h.points()) == 2  # one cell hit over 0.7 s: static
+
+
+def test_seen_before_is_a_place_hit_by_an_older_scan():
+    from mapmgr.perception.gapcheck import ScanHistory
+    h = ScanHistory(keep_s=3.0)
+    h.add(0, np.array([[1.0, 0.0], [2.0, 2.0]]))
+    h.add(400_000_000, np.array([[3.0, 0.0]]))
+    got = h.seen_before(np.array([[1.05, 0.04], [2.5, 2.0], [3.0, 0.0]]), 500_000_000, 0.3, 1.5)
+    # next to the first scan's point; 0.5 m from any; only in a scan 0.1 s old (too recent)
+    assert got.tolist() == [True, False, False]
+
+
+def test_an_opening_whose_jamb_moves_is_not_observed():
+    """A person walking ahead is no jamb: an opening is kept only when the scans of 0.3-1.5 s
+    before hit both jambs' places (a wall's end is there scan after scan)."""
+    det = EnvironmentDetector()
+    wall = np.column_stack((np.linspace(2.0, 3.0, 11), np.full(11, -0.5)))
+    det._history.add(0, wall)
+    laser = np.array([0.0, 0.0, 0.0])
+    door_end = ("front", np.array([2.0, -0.5]), np.array([2.0, 0.4]), 2.0)  # 2nd jamb: new
+    both = ("front", np.array([2.0, -0.5]), np.array([2.5, -0.5]), 2.2)
+    far = ("front", np.array([4.0, -0.5]), np.array([4.0, 0.4]), 4.0)  # beyond near_m: not judged
+    kept = det._static_openings(500_000_000, [door_end, both, far], laser)
+    assert [k[2] for k in kept] == [2.2, 4.0]

@@ -41,9 +41,10 @@ def test_fr079_crossing_times_and_door_positions_meet_the_aims(fr079):
 
 @pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason="issue 11's aim (precision and recall >= 0.9) is not met: "
-                   "measured precision 0.639 (23 hits, 13 false passages, all inside rooms, 12 "
-                   "of them front+gap), recall 0.885 (23 of 26 clear crossings), median time "
-                   "error 0.094 s; see bench/bench_doors.py --only fr079")
+                   "measured precision 0.657 (23 hits, 12 false passages, all inside rooms: between "
+                   "furniture, between a wall and a chair row, beside an open door leaf; 11 of them "
+                   "front+gap), recall 0.885 (23 of 26 clear crossings), median time error 0.094 s; "
+                   "see bench/bench_doors.py --only fr079 --pictures DIR")
 def test_fr079_precision_and_recall_meet_the_aims(fr079):
     _, s = _score(fr079)
     assert s.precision >= 0.9 and s.recall >= 0.9

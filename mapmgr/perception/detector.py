@@ -66,6 +66,7 @@ from mapmgr.perception.scanfeatures import (OpeningCandidates, Openings, clean_r
                                             find_openings, lowpass_bbox, opening_candidates,
                                             rear_view)
 from mapmgr.perception.timedcriteria import TimedCriteria
+from readers.core.config import ranged
 from readers.core.geometry import se2_compose, yaw_from_quat
 from readers.core.poses import GapPolicy, PoseSeries
 from readers.records import LaserScan, Odometry, PointCloud, Pose2D, Transform
@@ -79,41 +80,45 @@ def lidar_projection() -> LaserProjConfig:
 
 @dataclass(frozen=True)
 class DetectorConfig:
-    deriv_door_thr: float = 1.0  # m, range jump between neighbouring beams at a jamb
+    deriv_door_thr: float = ranged(1.0, gt=0.0)  # m, range jump between neighbouring beams at a jamb
     # beyond the seed: one jamb may be a kink (see scanfeatures.find_openings); 0 turns it off
-    kink_door_rel: float = 0.02  # bend of the range profile, as a fraction of the range
-    time_limit_door_detection: float = 10.0  # s of log time for the criteria of a passage
-    deriv_range_thr: float = 6.0  # m/s, rate of change of a bounding-box side (criterion 3)
-    low_pass_filter_size_env: int = 5  # beams of the moving-average filter
-    door_window_deg: float = 60.0  # half-angle of the front (and rear) window
-    door_max_distance_m: float = 4.0  # jambs farther than this are ignored
-    door_width_min_m: float = 0.6  # jamb-to-jamb distance accepted as a door
-    door_width_max_m: float = 2.5
-    straight_bearing_deg: float = 10.0  # "straight in front": door centre within this bearing
-    straight_door_deg: float = 15.0  # ... and the door line within this of square to the view
-    candidate_detections: int = 3  # "three times in a row"
-    candidate_max_motion_m: float = 0.15  # standing: door distance spread over those detections
-    env_range_cap_m: float = 30.0  # no-return beams and longer ranges count as this
-    env_trim_beams: int = 5  # extreme points ignored per side of the bounding box
-    env_hold_s: float = 1.0  # a box change must persist this long (hysteresis, log time)
-    env_persist_frac: float = 0.5  # ... keeping at least this fraction of its jump
-    env_turn_max_degps: float = 20.0  # partial scans: turning faster starts no change
+    kink_door_rel: float = ranged(0.02, ge=0.0)  # bend of the range profile, as a fraction of the range
+    time_limit_door_detection: float = ranged(10.0, gt=0.0)  # s of log time for the criteria of a passage
+    deriv_range_thr: float = ranged(6.0, gt=0.0)  # m/s, rate of change of a bounding-box side (criterion 3)
+    low_pass_filter_size_env: int = ranged(5, ge=1)  # beams of the moving-average filter
+    door_window_deg: float = ranged(60.0, gt=0.0, le=180.0)  # half-angle of the front (and rear) window
+    door_max_distance_m: float = ranged(4.0, gt=0.0)  # jambs farther than this are ignored
+    door_width_min_m: float = ranged(0.6, ge=0.0)  # jamb-to-jamb distance accepted as a door
+    door_width_max_m: float = ranged(2.5, gt=0.0)
+    straight_bearing_deg: float = ranged(10.0, ge=0.0, le=180.0)  # "straight in front": door centre within this bearing
+    straight_door_deg: float = ranged(15.0, ge=0.0, le=90.0)  # ... and the door line within this of square to the view
+    candidate_detections: int = ranged(3, ge=1)  # "three times in a row"
+    candidate_max_motion_m: float = ranged(0.15, ge=0.0)  # standing: door distance spread over those detections
+    env_range_cap_m: float = ranged(30.0, gt=0.0)  # no-return beams and longer ranges count as this
+    env_trim_beams: int = ranged(5, ge=0)  # extreme points ignored per side of the bounding box
+    env_hold_s: float = ranged(1.0, ge=0.0)  # a box change must persist this long (hysteresis, log time)
+    env_persist_frac: float = ranged(0.5, ge=0.0, le=1.0)  # ... keeping at least this fraction of its jump
+    env_turn_max_degps: float = ranged(20.0, gt=0.0)  # partial scans: turning faster starts no change
     # with poses (see passage): how criteria are tied to a door and a crossing of its line
-    front_min_sightings: int = 2  # scans the door must be seen ahead before the crossing
-    gap_window_s: float = 1.5  # the gap check within this of the crossing
-    env_window_s: float = 1.5  # an environment change within this of the crossing
-    crossing_beyond_m: float = 0.2  # the base this far from the door line on both sides
-    crossing_margin_m: float = 0.3  # ... passing at most this far outside the jambs
-    crossing_width_max_m: float = 1.6  # doors wider than this (double doors) are not crossed
-    door_assoc_m: float = 0.4  # sightings whose jambs lie this close are one door
-    pose_max_age_s: float = 0.5  # a scan takes a pose extrapolated at most this far
+    front_min_sightings: int = ranged(2, ge=0)  # scans the door must be seen ahead before the crossing
+    gap_window_s: float = ranged(1.5, ge=0.0)  # the gap check within this of the crossing
+    env_window_s: float = ranged(1.5, ge=0.0)  # an environment change within this of the crossing
+    crossing_beyond_m: float = ranged(0.2, ge=0.0)  # the base this far from the door line on both sides
+    crossing_margin_m: float = ranged(0.3, ge=0.0)  # ... passing at most this far outside the jambs
+    crossing_width_max_m: float = ranged(1.6, gt=0.0)  # doors wider than this (double doors) are not crossed
+    door_assoc_m: float = ranged(0.4, gt=0.0)  # sightings whose jambs lie this close are one door
+    pose_max_age_s: float = ranged(0.5, ge=0.0)  # a scan takes a pose extrapolated at most this far
+    # a jamb within the gap check's near_m must have been hit by a scan this long before (a
+    # person walking by is no jamb; see _static_openings); 0 turns it off
+    jamb_seen_before_s: tuple[float, float] = ranged((0.3, 1.5), ge=0.0)
     gap: GapConfig = field(default_factory=GapConfig)
     # without poses (the seed's timer; see the module docstring)
-    pass_close_m: float = 1.0  # front lost / rear found closer than this = going through
-    max_heading_change_deg: float = 60.0  # with odometry yaw: turn allowed between front and rear
-    passage_holdoff_s: float = 4.0  # after a passage, its remaining criteria start nothing new
-    motion_window_s: float = 1.0
-    motion_min_m: float = 0.03
+    pass_close_m: float = ranged(1.0, ge=0.0)  # front lost / rear found closer than this = going through
+    max_heading_change_deg: float = ranged(60.0, ge=0.0, le=180.0)  # with odometry yaw: turn allowed,
+    # front to rear
+    passage_holdoff_s: float = ranged(4.0, ge=0.0)  # after a passage, its remaining criteria start nothing new
+    motion_window_s: float = ranged(1.0, gt=0.0)
+    motion_min_m: float = ranged(0.03, ge=0.0)
     projection: LaserProjConfig = field(default_factory=lidar_projection)
 
 
@@ -288,14 +293,32 @@ class EnvironmentDetector:
 
     def _with_poses(self, t_ns: int, f: ScanFeatures, base, laser, env: EnvStep | None) -> list[Event]:
         j = self._judge
-        for kind, a, b, dist in f.openings:
-            j.observe_opening(t_ns, kind, _to_frame(laser, np.stack([a, b])), base[:2], dist)
+        for kind, jambs, dist in self._static_openings(t_ns, f.openings, laser):
+            j.observe_opening(t_ns, kind, jambs, base[:2], dist)
         self._history.add(t_ns, _to_frame(laser, f.near_pts), (laser, f.ranges_m, f.angles_rad))
         for ev in self._gap.update(self._history):
             j.observe_gap(ev, self._base_at(ev.t_ns, base))
         if env is not None:
             j.observe_env(env)
         return j.decide(t_ns, self._poses, base[:2], self._history.points, f.is_full_circle)
+
+    def _static_openings(self, t_ns: int, openings: list, laser) -> list:
+        """The openings (kind, jambs in the odometry frame, distance) whose jambs stand still.
+
+        Beyond the seed: a person walking ahead of (or behind) the robot makes range jumps like
+        a jamb's, and with a wall beside it an "opening" of door width that moves with the
+        robot. A jamb is part of a wall: a scan ``jamb_seen_before_s`` earlier hit the same
+        place in the odometry frame. Jambs farther than the kept scan points (``gap.near_m``)
+        are not judged."""
+        lo, hi = self.cfg.jamb_seen_before_s
+        out = []
+        for kind, a, b, dist in openings:
+            jambs = _to_frame(laser, np.stack([a, b]))
+            near = np.hypot(*np.stack([a, b]).T) <= self.cfg.gap.near_m
+            if hi > 0 and near.any() and not self._history.seen_before(jambs[near], t_ns, lo, hi).all():
+                continue
+            out.append((kind, jambs, dist))
+        return out
 
     def _base_at(self, t_ns: int, fallback) -> np.ndarray:
         p = self._poses.get(t_ns)

@@ -29,29 +29,30 @@ from dataclasses import dataclass
 import numpy as np
 
 from mapmgr.perception.separation import separates
+from readers.core.config import ranged
 
 
 @dataclass(frozen=True)
 class GapConfig:
-    keep_s: float = 8.0  # scan history kept
-    memory_s: float = 8.0  # ... and for the separation test (the way around a gap)
-    static_s: float = 0.6  # a point counts once its cell was hit over this span (not moving)
-    near_m: float = 3.5  # only points this close to the sensor are kept
-    step_m: float = 0.1  # path sampling
-    strip_m: float = 0.12  # half-width of the strip across the path a width is measured in
-    lateral_max_m: float = 2.5  # nothing nearer than this on a side: that side is open
-    pass_min_m: float = 0.45  # narrower than the robot could pass: ignored
+    keep_s: float = ranged(8.0, gt=0.0)  # scan history kept
+    memory_s: float = ranged(8.0, ge=0.0)  # ... and for the separation test (the way around a gap)
+    static_s: float = ranged(0.6, ge=0.0)  # a point counts once its cell was hit over this span (not moving)
+    near_m: float = ranged(3.5, gt=0.0)  # only points this close to the sensor are kept
+    step_m: float = ranged(0.1, gt=0.0)  # path sampling
+    strip_m: float = ranged(0.12, gt=0.0)  # half-width of the strip across the path a width is measured in
+    lateral_max_m: float = ranged(2.5, gt=0.0)  # nothing nearer than this on a side: that side is open
+    pass_min_m: float = ranged(0.45, ge=0.0)  # narrower than the robot could pass: ignored
     # a door's clear width as measured here: frames, door stops and an open leaf's edge take
     # 0.05-0.15 m of a 0.7-1.0 m door (a single-leaf door is at most about 1.0 m)
-    width_min_m: float = 0.5
-    width_max_m: float = 1.1
-    side_m: float = 0.8  # path before and after the minimum searched for the wider space
-    wide_margin_m: float = 0.5  # how much wider it must get on both sides
-    wall_m: float = 0.5  # wall looked for beyond each jamb, along the door line
-    wall_band_m: float = 0.15  # ... within this of the door line
-    wall_cover: float = 0.6  # fraction of that wall (0.1 m bins) with points
-    separation_radius_m: float = 3.0  # no way around the gap seen within this (0: not checked)
-    separation_width_frac: float = 0.5  # a way around must be this much of the gap's width wide
+    width_min_m: float = ranged(0.5, ge=0.0)
+    width_max_m: float = ranged(1.1, gt=0.0)
+    side_m: float = ranged(0.8, ge=0.0)  # path before and after the minimum searched for the wider space
+    wide_margin_m: float = ranged(0.5, ge=0.0)  # how much wider it must get on both sides
+    wall_m: float = ranged(0.5, ge=0.0)  # wall looked for beyond each jamb, along the door line
+    wall_band_m: float = ranged(0.15, ge=0.0)  # ... within this of the door line
+    wall_cover: float = ranged(0.6, ge=0.0, le=1.0)  # fraction of that wall (0.1 m bins) with points
+    separation_radius_m: float = ranged(3.0, ge=0.0)  # no way around the gap seen within this (0: not checked)
+    separation_width_frac: float = ranged(0.5, ge=0.0)  # a way around must be this much of the gap's width wide
 
 
 @dataclass(frozen=True)
@@ -90,6 +91,23 @@ class ScanHistory:
             self._scans.popleft()
             self._rays.popleft()
         self._static = None
+
+    def seen_before(self, pts_m: np.ndarray, t_ns: int, min_age_s: float, max_age_s: float) -> np.ndarray:
+        """Whether each point (odometry frame) lies in or next to a ``cell_m`` cell that a scan
+        ``min_age_s`` to ``max_age_s`` older than ``t_ns`` hit: a wall or a jamb is there scan
+        after scan, a person walking moves away within a fraction of a second."""
+        old = [p for ts, p in self._scans if min_age_s * 1e9 <= t_ns - ts <= max_age_s * 1e9]
+        if not old or not len(pts_m):
+            return np.zeros(len(pts_m), dtype=bool)
+        ij = np.floor(np.concatenate(old) / self.cell_m).astype(np.int64)
+        cells = np.unique(ij[:, 0] * 1_000_003 + ij[:, 1])
+        q = np.floor(np.asarray(pts_m) / self.cell_m).astype(np.int64)
+        hit = np.zeros(len(q), dtype=bool)
+        for di in (-1, 0, 1):
+            for dj in (-1, 0, 1):
+                k = (q[:, 0] + di) * 1_000_003 + (q[:, 1] + dj)
+                hit |= np.isin(k, cells)
+        return hit
 
     def rays(self) -> list:
         """The rays of the ``memory_s`` window."""

@@ -25,20 +25,21 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from readers.core.config import ranged
 from readers.records import LaserScan, PointCloud
 
 
 @dataclass(frozen=True)
 class LaserProjConfig:
-    min_height: float = sys.float_info.min
-    max_height: float = sys.float_info.max
-    angle_min: float = -math.pi
-    angle_max: float = math.pi
-    angle_increment: float = math.pi / 180.0
-    scan_time: float = 1.0 / 30.0
-    range_min: float = 0.0
-    range_max: float = sys.float_info.max
-    inf_epsilon: float = 1.0
+    min_height: float = ranged(sys.float_info.min)
+    max_height: float = ranged(sys.float_info.max)
+    angle_min: float = ranged(-math.pi, ge=-2 * math.pi, le=2 * math.pi)
+    angle_max: float = ranged(math.pi, ge=-2 * math.pi, le=2 * math.pi)
+    angle_increment: float = ranged(math.pi / 180.0, gt=0.0)
+    scan_time: float = ranged(1.0 / 30.0, ge=0.0)
+    range_min: float = ranged(0.0, ge=0.0)
+    range_max: float = ranged(sys.float_info.max, gt=0.0)
+    inf_epsilon: float = ranged(1.0, ge=0.0)
     use_inf: bool = True
 
     @property

@@ -58,6 +58,15 @@ class ScanMatcherConfig:
     # younger one a proportional part of it (never below search_xy_m / search_yaw_deg): at 35 Hz
     # the prediction is 29 ms old and cannot be 0.4 m off
     no_odometry_full_window_s: float = ranged(0.2, ge=0.0)
+    # degenerate matches (``mapmgr.slam.degeneracy``): along the scan's weakest direction the score
+    # stays within degenerate_score_drop of its best over +-degenerate_window_m (a corridor's
+    # axis): the odometry's position along it is kept (window 0: off)
+    degenerate_window_m: float = ranged(0.3, ge=0.0)
+    degenerate_score_drop: float = ranged(0.1, ge=0.0, le=1.0)
+    # ... unless the match moves along it by at most this (plus this per metre of predicted step)
+    # from the prediction: a weak match that agrees with the odometry still corrects its drift
+    degenerate_gate_m: float = ranged(0.02, ge=0.0)
+    degenerate_gate_per_m: float = ranged(0.1, ge=0.0)
 
 
 @dataclass(frozen=True)

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mapmgr.slam.config import SlamConfig
+from mapmgr.slam.degeneracy import keep_prediction_along, probe
 from mapmgr.slam.errors import SlamError
 from mapmgr.slam.events import InputWarning, KeyframeAdded, ScanPosed, ScanRefined
 from mapmgr.slam.graph import Constraint, PoseGraph, odometry_cov
@@ -75,6 +76,7 @@ class Slam2D:
         self.chain = ScanChain(cfg.smoothing)
         self._posed: list[ScanPosed] = []  # every posed scan, for the final smoothing
         self._tail: tuple[int, LaserScan] | None = None  # the last scan the motion filter left out
+        self.n_degenerate = 0  # matches whose position along a direction came from the odometry
 
     # -- stream -------------------------------------------------------------------------
     def update(self, record) -> list:
@@ -262,7 +264,25 @@ class Slam2D:
                                        f"scan at {scan.stamp_ns} ns matched with score {res.score:.2f} "
                                        f"< {self.cfg.matcher.min_score}; keeping the prediction"))
             return guess, res.score
-        return res.pose, res.score
+        return self._undegenerate(target, pts, res.pose, guess, trust), res.score
+
+    def _undegenerate(self, target, pts, pose, guess, trust) -> np.ndarray:
+        """``pose``, with the odometry prediction's position along a direction the scan does
+        not fix (``mapmgr.slam.degeneracy``: a corridor's axis)."""
+        mc = self.cfg.matcher
+        if trust != "odom" or mc.degenerate_window_m <= 0.0:
+            return pose
+        d = probe(target.field, pts, pose, mc.degenerate_window_m, mc.resolution_m, mc.degenerate_score_drop)
+        if not d.degenerate:
+            return pose
+        # a weak match that agrees with the odometry still corrects its drift (scale error along
+        # a corridor); one that contradicts it by more than the odometry's error is not used
+        step_m = float(np.hypot(*se2_between(self._last_local, guess)[:2])) if self._last_local is not None else 0.0
+        along_m = abs(float(d.direction_xy @ (np.asarray(guess[:2]) - pose[:2])))
+        if along_m <= mc.degenerate_gate_m + mc.degenerate_gate_per_m * step_m:
+            return pose
+        self.n_degenerate += 1
+        return keep_prediction_along(pose, guess, d.direction_xy)
 
     def _velocity_disagreement(self, scan, guess, trust) -> float:
         """|yaw| between the odometry prediction and the constant-velocity one (matched motion of

@@ -2,6 +2,12 @@
 covariances, robust (Cauchy / Huber / DCS) noise for loop closures, iSAM2 updates per keyframe,
 a consistency check that removes closures the optimised graph disagrees with, and a final batch
 Levenberg-Marquardt pass.
+
+gtsam's iSAM2 cannot be pickled, and a fresh iSAM2 fed the final factors in one batch is not the
+incremental one (relinearisation depends on the order of updates). So the graph keeps what its
+iSAM2 was built from, the log of its updates (which constraints and initial values went in, which
+factor was removed), and a pickled graph (a replay's checkpoint) rebuilds its iSAM2 by feeding a
+fresh one the same updates in the same order: the same arithmetic, the same estimate.
 """
 from __future__ import annotations
 
@@ -28,6 +34,13 @@ def _pose(p) -> gtsam.Pose2:
     return gtsam.Pose2(float(p[0]), float(p[1]), float(p[2]))
 
 
+def _values(nodes) -> gtsam.Values:
+    v = gtsam.Values()
+    for node_id, p in nodes:
+        v.insert(node_id, _pose(p))
+    return v
+
+
 def _arr(p: gtsam.Pose2) -> np.ndarray:
     return np.array([p.x(), p.y(), p.theta()])
 
@@ -40,26 +53,70 @@ def _robust(base, cfg: LoopClosureConfig):
     return base if est is None else gtsam.noiseModel.Robust.Create(est(), base)
 
 
+@dataclass(frozen=True)
+class IsamUpdate:
+    """One call of iSAM2's update, as data: the constraints (indices) and initial node values fed,
+    the factor removed, and how many extra iterations followed."""
+
+    cidx: tuple[int, ...] = ()
+    values: tuple[tuple[int, tuple[float, float, float]], ...] = ()
+    removed_factor: int | None = None
+    extra_iterations: int = 0
+
+
 class PoseGraph:
     def __init__(self, graph_cfg: GraphConfig, loop_cfg: LoopClosureConfig):
         self.graph_cfg = graph_cfg
         self.loop_cfg = loop_cfg
-        params = gtsam.ISAM2Params()
-        params.setRelinearizeThreshold(graph_cfg.isam_relinearize_threshold)
-        params.relinearizeSkip = 1
-        self._isam = gtsam.ISAM2(params)
+        self._isam = self._new_isam()
         self.constraints: list[Constraint] = []
         self._factor_index: dict[int, int] = {}  # constraint index -> isam factor index
         self._estimate: dict[int, np.ndarray] = {}
         self._pending_values = gtsam.Values()
+        self._pending_nodes: list[tuple[int, tuple[float, float, float]]] = []  # the same, as data
         self._pending_factors = gtsam.NonlinearFactorGraph()
         self._pending_cidx: list[int] = []
+        self._updates: list[IsamUpdate] = []  # what the iSAM2 was built from (a checkpoint rebuilds it)
+
+    def _new_isam(self) -> gtsam.ISAM2:
+        params = gtsam.ISAM2Params()
+        params.setRelinearizeThreshold(self.graph_cfg.isam_relinearize_threshold)
+        params.relinearizeSkip = 1
+        return gtsam.ISAM2(params)
+
+    # -- checkpoints: the gtsam objects as the data they are built from ----------------
+    def __getstate__(self) -> dict:
+        state = dict(self.__dict__)
+        for k in ("_isam", "_pending_values", "_pending_factors"):
+            del state[k]
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        """Rebuild the iSAM2 by feeding a fresh one the logged updates in order (see the module)."""
+        self.__dict__.update(state)
+        self._isam = self._new_isam()
+        for u in self._updates:
+            if u.removed_factor is not None:
+                self._isam.update(gtsam.NonlinearFactorGraph(), gtsam.Values(), [u.removed_factor])
+            else:
+                self._isam.update(self._factors(u.cidx), _values(u.values))
+            for _ in range(u.extra_iterations):
+                self._isam.update()
+        self._pending_values = _values(self._pending_nodes)
+        self._pending_factors = self._factors(self._pending_cidx)
+
+    def _factors(self, cidx) -> gtsam.NonlinearFactorGraph:
+        g = gtsam.NonlinearFactorGraph()
+        for i in cidx:
+            g.add(self._factor(self.constraints[i]))
+        return g
 
     # -- building -----------------------------------------------------------------------
     def add_node(self, node_id: int, initial) -> None:
         if node_id in self._estimate:
             raise ValueError(f"node {node_id} exists")
         self._pending_values.insert(node_id, _pose(initial))
+        self._pending_nodes.append((int(node_id), tuple(float(v) for v in np.asarray(initial)[:3])))
         self._estimate[node_id] = np.asarray(initial, dtype=np.float64).copy()
         if not self.constraints:
             self._add(Constraint(node_id, node_id, "prior", np.asarray(initial, float),
@@ -89,8 +146,11 @@ class PoseGraph:
         res = self._isam.update(self._pending_factors, self._pending_values)
         for cidx, fidx in zip(self._pending_cidx, res.getNewFactorsIndices()):
             self._factor_index[cidx] = int(fidx)
+        self._updates.append(IsamUpdate(tuple(self._pending_cidx), tuple(self._pending_nodes),
+                                        extra_iterations=extra_iterations))
         self._pending_factors = gtsam.NonlinearFactorGraph()
         self._pending_values = gtsam.Values()
+        self._pending_nodes = []
         self._pending_cidx = []
         for _ in range(extra_iterations):
             self._isam.update()
@@ -116,6 +176,7 @@ class PoseGraph:
         if fidx is not None:
             self._isam.update(gtsam.NonlinearFactorGraph(), gtsam.Values(), [fidx])
             self._isam.update()
+            self._updates.append(IsamUpdate(removed_factor=int(fidx), extra_iterations=1))
             self._refresh()
 
     def optimize_batch(self) -> None:
