@@ -6,6 +6,7 @@ help, so that ``mapmgr --help`` lists every command without importing the heavy 
 from __future__ import annotations
 
 import importlib
+import os
 import sys
 
 import click
@@ -54,8 +55,19 @@ class LazyGroup(click.Group):
             formatter.write_dl(rows)
 
 
+INTERNAL_ERROR_EXIT = 70  # sysexits' EX_SOFTWARE: a bug of mapmgr, not of the input (2) nor a threshold (1)
+_debug = {"on": False}  # --debug: an unexpected exception shows its traceback
+
+
+def _set_debug(ctx, param, value) -> None:
+    if value:
+        _debug["on"] = True
+
+
 @click.group(cls=LazyGroup, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(package_name="mapmgr")
+@click.option("--debug", is_flag=True, expose_value=False, is_eager=True, callback=_set_debug,
+              help="Show the traceback of an internal error (also: MAPMGR_DEBUG=1).")
 def cli():
     """mapmgr: replay robot logs through the Map Manager and EAPD.
 
@@ -81,8 +93,22 @@ def fail(message: str) -> None:
     sys.exit(2)
 
 
+def internal_error_line(e: BaseException) -> str:
+    """An unexpected exception as one line: what it was, how to see more, that it is a bug."""
+    message = " ".join(str(e).split()) or "(no message)"
+    return (f"mapmgr: internal error: {type(e).__name__}: {message} (run with MAPMGR_DEBUG=1 or --debug "
+            "for the traceback; please report)")
+
+
+def debugging() -> bool:
+    return _debug["on"] or os.environ.get("MAPMGR_DEBUG", "") not in ("", "0")
+
+
 def main(argv=None) -> None:
-    """Run the command; every error is ``mapmgr: error: ...`` and exit 2, an interrupt 130."""
+    """Run the command; every error is ``mapmgr: error: ...`` and exit 2, an interrupt 130, an
+    unexpected exception (a bug) one ``mapmgr: internal error:`` line and exit 70. What a command
+    committed before the exception stays: the workspace writes one transaction per event."""
+    _debug["on"] = False
     try:
         cli.main(args=argv, prog_name="mapmgr", standalone_mode=False)
     except click.exceptions.Abort:
@@ -101,6 +127,12 @@ def main(argv=None) -> None:
     except KeyboardInterrupt:
         click.echo("mapmgr: interrupted", err=True)
         sys.exit(130)
+    except Exception as e:  # noqa: BLE001 - the top level: a bug becomes one line, never a traceback
+        if debugging():
+            import traceback
+            traceback.print_exc()
+        click.echo(internal_error_line(e), err=True)
+        sys.exit(INTERNAL_ERROR_EXIT)
 
 
 if __name__ == "__main__":

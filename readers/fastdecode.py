@@ -248,23 +248,45 @@ def tf_message_ros1(data: bytes, topic: str, log_time_ns: int):
 def _ros1_first_echoes(data: bytes, p: int, empty: float) -> tuple[np.ndarray, int]:
     """The first value of every ``LaserEcho`` of the ROS1 array at ``p`` (``empty`` for a beam
     without echoes) and the position after the array. Every field is 4 bytes, so the array is
-    walked as uint32 words from ``p``: one Python step per beam, the floats gathered at once."""
+    walked as uint32 words from ``p`` (``_echo_starts``), the floats gathered at once."""
     n = _R1_U32(data, p)[0]
-    words = memoryview(data)[p + 4:p + 4 + 4 * ((len(data) - p - 4) // 4)].cast("I")
-    first = []
-    i = 0
-    for _ in range(n):
-        k = words[i]
-        first.append(i + 1 if k else -1)
-        i += 1 + k
-    if i > len(words):
+    words = np.frombuffer(data, np.dtype("<u4"), (len(data) - p - 4) // 4, p + 4)
+    starts, end = _echo_starts(words, n)
+    if end > len(words):
         raise ValueError("LaserEcho array runs past the payload")
-    idx = np.array(first, dtype=np.int64)
-    has = idx >= 0
+    has = words[starts] > 0 if n else np.zeros(0, dtype=bool)
     out = np.full(n, empty, dtype=np.float32)
-    out[has] = np.frombuffer(data, F4, i, p + 4)[idx[has]]
+    out[has] = np.frombuffer(data, F4, end, p + 4)[starts[has] + 1]
     out.setflags(write=False)
-    return out, p + 4 + 4 * i
+    return out, p + 4 + 4 * end
+
+
+def _echo_starts(words: np.ndarray, n: int) -> tuple[np.ndarray, int]:
+    """Word positions of the ``n`` echo counts (each echo is its count, then that many floats)
+    and the position after the last echo: the chain i -> i + 1 + words[i] from 0, walked by
+    pointer doubling in numpy (log2 n steps over the words) instead of one Python step a beam
+    (a 1079-beam MultiEchoLaserScan at 35 Hz spent more time here than in its bz2 chunks)."""
+    if n == 0:
+        return np.zeros(0, dtype=np.int64), 0
+    size = len(words)
+    if size == 0:
+        return np.zeros(n, dtype=np.int64), size + 1
+    # positions past the words jump to the sentinel ``size``, which stays there
+    nxt = np.minimum(np.arange(1, size + 1, dtype=np.int64) + words.astype(np.int64), size)
+    nxt = np.append(nxt, size)
+    starts = np.zeros(1, dtype=np.int64)
+    jump = nxt
+    while len(starts) < n + 1:
+        starts = np.concatenate((starts, jump[starts]))
+        jump = jump[jump]
+    starts = starts[:n + 1]
+    end = int(starts[n]) if starts[n] < size or _lands_on_end(words, starts[n - 1]) else size + 1
+    return starts[:n], end
+
+
+def _lands_on_end(words: np.ndarray, last: int) -> bool:
+    """The last echo (count at ``last``) ends exactly at the end of the words."""
+    return last < len(words) and last + 1 + int(words[last]) == len(words)
 
 
 def multi_echo_scan_ros1(data: bytes, topic: str, log_time_ns: int):

@@ -67,6 +67,17 @@ def test_slam_config_out_of_range_stops_before_the_run(value, shown, tmp_path):
     ("feature_matching:\n  affine_tilts: [2.0, .nan]\n", "feature_matching.affine_tilts[1]: must be a number >= 1"),
     ("ssim_thr: 3\n", "ssim_thr: must be a number in [-1, 1], got 3.0"),
     ("num_depth_imgs: 0\n", "num_depth_imgs: must be an integer >= 1, got 0"),
+    ("environment_detector:\n  door_width_max_m: -1\n",
+     "environment_detector.door_width_max_m: must be a number > 0, got -1.0"),
+    ("environment_detector:\n  env_persist_frac: 1.5\n",
+     "environment_detector.env_persist_frac: must be a number in [0, 1], got 1.5"),
+    ("environment_detector:\n  candidate_detections: 0\n",
+     "environment_detector.candidate_detections: must be an integer >= 1, got 0"),
+    ("environment_detector:\n  gap:\n    wall_cover: 2\n",
+     "environment_detector.gap.wall_cover: must be a number in [0, 1], got 2.0"),
+    ("environment_detector:\n  projection:\n    angle_increment: 0\n",
+     "environment_detector.projection.angle_increment: must be a number > 0, got 0.0"),
+    ("replay:\n  checkpoint_every_s: 0\n", "replay.checkpoint_every_s: must be a number > 0, got 0.0"),
 ])
 def test_config_check_says_the_valid_range(yaml_text, expected, tmp_path):
     cfg = tmp_path / "params.yaml"
@@ -83,15 +94,60 @@ def test_config_check_still_accepts_the_dump(tmp_path):
     assert r.returncode == 0 and r.stdout.strip() == f"{cfg}: ok", r.stderr
 
 
-def test_every_numeric_map_manager_key_declares_a_range():
-    """The Map Manager's own keys (mapmgr/config.py) all say their valid range."""
+def _numeric_keys_without_range(classes) -> list[str]:
+    """The int and float fields of the config dataclasses (and of those nested in them) that
+    declare no range."""
     import dataclasses
     import typing
 
-    from mapmgr.config import GraphOptConfig, MapManagerConfig, ReplayConfig, TrackerConfig
     from readers.core.config import field_range
 
-    missing = [f"{cls.__name__}.{f.name}" for cls in (MapManagerConfig, TrackerConfig, GraphOptConfig, ReplayConfig)
-               for f in dataclasses.fields(cls)
-               if typing.get_type_hints(cls)[f.name] in (int, float) and field_range(cls, f.name) is None]
-    assert missing == []
+    missing, todo, seen = [], list(classes), set()
+    while todo:
+        cls = todo.pop()
+        if cls in seen:
+            continue
+        seen.add(cls)
+        hints = typing.get_type_hints(cls)
+        for f in dataclasses.fields(cls):
+            if dataclasses.is_dataclass(hints[f.name]):
+                todo.append(hints[f.name])
+            elif hints[f.name] in (int, float) and field_range(cls, f.name) is None:
+                missing.append(f"{cls.__name__}.{f.name}")
+    return sorted(missing)
+
+
+def test_every_numeric_map_manager_key_declares_a_range():
+    """The Map Manager's own keys (mapmgr/config.py) all say their valid range."""
+    from mapmgr.config import GraphOptConfig, MapManagerConfig, ReplayConfig, TrackerConfig
+
+    assert _numeric_keys_without_range([MapManagerConfig, TrackerConfig, GraphOptConfig, ReplayConfig]) == []
+
+
+def test_every_numeric_detector_and_eapd_key_declares_a_range():
+    """The environment detector's keys (with its gap check and cloud projection) and EAPD's map,
+    planner and exploration keys all say their valid range."""
+    from eapd.config import ExploreConfig, MapConfig, PlannerConfig
+    from mapmgr.perception.detector import DetectorConfig
+
+    assert _numeric_keys_without_range([DetectorConfig, MapConfig, PlannerConfig, ExploreConfig]) == []
+
+
+@pytest.mark.parametrize("yaml_text, expected", [
+    ("robot_radius: -0.1\n", "robot_radius: must be a number >= 0, got -0.1"),
+    ("batch_scans: 0\n", "batch_scans: must be an integer >= 1, got 0"),
+])
+def test_eapd_build_config_out_of_range_stops_before_the_run(yaml_text, expected, tmp_path):
+    cfg = tmp_path / "eapd.yaml"
+    cfg.write_text(yaml_text)
+    out = tmp_path / "map.geojson"
+    line = one_error_line(mapmgr("eapd", "build", CAMPUS, "-o", out, "--config", cfg))
+    assert expected in line and not out.exists()
+
+
+def test_eapd_explore_refuses_an_out_of_range_exploration_key(tmp_path):
+    cfg = tmp_path / "explore.yaml"
+    cfg.write_text("coverage_goal: 1.5\n")
+    out = tmp_path / "run"
+    line = one_error_line(mapmgr("eapd", "explore", SAMPLE_LOGS / "corridor.yaml", "-o", out, "--config", cfg))
+    assert "coverage_goal: must be a number in (0, 1], got 1.5" in line and not out.exists()

@@ -353,3 +353,21 @@ def test_multi_echo_payload_cut_short_goes_to_rosbags():
     with pytest.raises(ValueError):
         parse(ok[:-9], "/t", 1)  # the last beam's echoes run past the payload
     assert parse(ok + b"\0\0\0\0", "/t", 1) is None  # trailing bytes
+
+
+def test_echo_starts_walks_the_laser_echo_chain():
+    """``_echo_starts`` (pointer doubling) finds every echo count where a beam-by-beam walk
+    does, and an array cut short runs past the words (the caller's error)."""
+    from readers.fastdecode import _echo_starts
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        ks = rng.integers(0, 4, int(rng.integers(1, 40)))
+        words = np.array([w for k in ks for w in [int(k)] + [7] * int(k)] + [0] * int(rng.integers(0, 3)),
+                         dtype=np.uint32)
+        starts, end = _echo_starts(words, len(ks))
+        walked, i = [], 0
+        for k in ks:
+            walked.append(i)
+            i += 1 + int(k)
+        assert starts.tolist() == walked and end == i
+        assert _echo_starts(words[:i - 1], len(ks))[1] > i - 1

@@ -88,7 +88,7 @@ def test_workspace_is_wal_with_versioned_schema_and_records_events(tmp_path):
     chain_workspace(tmp_path)
     con = sqlite3.connect(f"file:{tmp_path / DB_NAME}?mode=ro", uri=True)
     assert con.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
-    assert con.execute("PRAGMA user_version").fetchone()[0] == SCHEMA_VERSION == 1
+    assert con.execute("PRAGMA user_version").fetchone()[0] == SCHEMA_VERSION == 2
     con.close()
     with Workspace.open(tmp_path) as ws:
         with ws.record(_DoorCrossed(123, ("front", "rear"), 100), run_id=1) as tx:

@@ -13,15 +13,16 @@ deletions). Outside this package nobody writes SQL on a workspace.
 """
 from mapmgr.store.codecs import CLOUD_CODEC, decode_cloud, decode_image, encode_cloud, encode_image
 from mapmgr.store.errors import ConfirmationRequired, OverwriteError, SchemaError, StoreError, WorkspaceLockedError
-from mapmgr.store.rows import (CandidateRow, EdgeRow, EventRow, GlobalPoseRow, ImageRow, LinkPointRow, MapRow,
-                               OptimisationRow, RunRow)
+from mapmgr.store.rows import (CandidateRow, CheckpointRow, EdgeRow, EventRow, GlobalPoseRow, ImageRow, LinkPointRow,
+                               MapRow, OptimisationRow, RunRow, SessionRow)
 from mapmgr.store.schema import DB_NAME, LOCK_NAME, OWNER_KINDS, SCHEMA_VERSION, slam_db_path
 from mapmgr.store.tx import Tx
 from mapmgr.store.workspace import Workspace
 
 __all__ = [
     "CLOUD_CODEC", "DB_NAME", "LOCK_NAME", "OWNER_KINDS", "SCHEMA_VERSION",
-    "CandidateRow", "ConfirmationRequired", "EdgeRow", "EventRow", "GlobalPoseRow", "ImageRow", "LinkPointRow",
-    "MapRow", "OptimisationRow", "OverwriteError", "RunRow", "SchemaError", "StoreError", "Tx", "Workspace",
+    "CandidateRow", "CheckpointRow", "ConfirmationRequired", "EdgeRow", "EventRow", "GlobalPoseRow", "ImageRow",
+    "LinkPointRow", "MapRow", "OptimisationRow", "OverwriteError", "RunRow", "SchemaError", "SessionRow", "StoreError",
+    "Tx", "Workspace",
     "WorkspaceLockedError", "decode_cloud", "decode_image", "encode_cloud", "encode_image", "slam_db_path",
 ]

@@ -5,6 +5,7 @@ topology, to derive the edges; ``meta``). No SQL on the workspace is written out
 """
 from __future__ import annotations
 
+import dataclasses
 import json
 import sqlite3
 
@@ -13,8 +14,8 @@ import numpy as np
 from mapmgr import posecov as pc
 from mapmgr.store.codecs import CLOUD_CODEC, decode_cloud, pose_from_cols
 from mapmgr.store.errors import SchemaError, StoreError
-from mapmgr.store.rows import (CandidateRow, EdgeRow, EventRow, GlobalPoseRow, ImageRow, LinkPointRow, MapRow,
-                               OptimisationRow, RunRow)
+from mapmgr.store.rows import (CandidateRow, CheckpointRow, EdgeRow, EventRow, GlobalPoseRow, ImageRow, LinkPointRow,
+                               MapRow, OptimisationRow, RunRow, SessionRow)
 from mapmgr.store.schema import ID_TABLES, owner_table
 from mapmgr.topology import Candidate, LinkPoint, MapNode, Topology
 
@@ -45,6 +46,56 @@ def events(con: sqlite3.Connection, after_seq: int) -> list[EventRow]:
 def runs(con: sqlite3.Connection) -> list[RunRow]:
     rows = con.execute("SELECT run_id, source, mode, on_map, config_yaml, started_seq FROM runs ORDER BY run_id")
     return [RunRow(*r) for r in rows]
+
+
+def checkpoint(con: sqlite3.Connection, run_id: int) -> CheckpointRow | None:
+    row = con.execute("SELECT run_id, n_records, n_events, log_time_ns, state FROM checkpoints WHERE run_id=?",
+                      (run_id,)).fetchone()
+    return None if row is None else CheckpointRow(row[0], row[1], row[2], row[3], bytes(row[4]))
+
+
+_START_EVENTS = ("Relocalised", "NotRelocalised")
+
+
+def sessions(con: sqlite3.Connection) -> list[SessionRow]:
+    """Every run as a session: its log span, how it started (its Relocalised/NotRelocalised
+    event), the maps its events created (by event order) and its link points (see below)."""
+    rs = runs(con)
+    ends = [r.started_seq for r in rs[1:]] + [None]
+    lps = con.execute("SELECT lp_id, map_a, map_b, created_log_time_ns FROM link_points ORDER BY lp_id").fetchall()
+    out = []
+    for i, (run, end) in enumerate(zip(rs, ends)):
+        t0, t1 = con.execute("SELECT MIN(log_time_ns), MAX(log_time_ns) FROM events WHERE run_id=?",
+                             (run.run_id,)).fetchone()
+        finished = con.execute("SELECT 1 FROM events WHERE run_id=? AND kind='EndOfLog' LIMIT 1",
+                               (run.run_id,)).fetchone() is not None
+        ev = con.execute(f"SELECT kind, payload FROM events WHERE run_id=? AND kind IN "
+                         f"({','.join('?' * len(_START_EVENTS))}) ORDER BY seq LIMIT 1",
+                         (run.run_id, *_START_EVENTS)).fetchone()
+        maps_sql = "SELECT map_id FROM maps WHERE created_seq >= ?" + ("" if end is None else " AND created_seq < ?")
+        made = tuple(r[0] for r in con.execute(maps_sql + " ORDER BY map_id",
+                                               (run.started_seq,) if end is None else (run.started_seq, end)))
+        row = _session(run, i, t0, t1, finished, None, ev, made)
+        touched = set(made) | ({row.map_id} if row.map_id is not None else set())
+        # a link point has no event of its own: it is the session's when made in its log span
+        # and on a map the session made or started on (a log replayed twice has one span twice)
+        lp_made = tuple(k for k, a, b, t in lps if t0 is not None and t0 <= t <= t1 and {a, b} & touched)
+        out.append(dataclasses.replace(row, link_points_created=lp_made))
+    return out
+
+
+def _session(run: RunRow, index: int, t0, t1, finished: bool, lp_made, ev, made) -> SessionRow:
+    if ev is None:
+        start = "new_workspace" if index == 0 else ("on_map" if run.on_map is not None else "new_workspace")
+        return SessionRow(run.run_id, run.source, t0, t1, finished, start, run.on_map, None, None, None, None,
+                          made, lp_made)
+    kind, p = ev[0], json.loads(ev[1])
+    start = ("initial_pose" if p.get("method") == "initial_pose" else "relocalised") if kind == "Relocalised" \
+        else "not_relocalised"
+    pose = tuple(float(v) for v in p["pose"]) if p.get("pose") is not None and kind == "Relocalised" else None
+    return SessionRow(run.run_id, run.source, t0, t1, finished, start,
+                      p.get("map_id") if kind == "Relocalised" else None, pose, p.get("score"),
+                      p.get("runner_up_score"), p.get("reason"), made, lp_made)
 
 
 def next_id(con: sqlite3.Connection, kind: str) -> int:

@@ -105,3 +105,37 @@ class GlobalPoseRow:
     map_id: int
     local_pose: np.ndarray  # float64[3] (x, y, yaw) in map_id's frame
     global_pose: pc.PoseCov | None  # in the world frame, when the tracker had one
+
+
+@dataclass(frozen=True, slots=True)
+class CheckpointRow:
+    """A run's replay state after its first ``n_records`` records, when it had committed
+    ``n_events`` events (``state``: the replay's own bytes; the store does not read them)."""
+
+    run_id: int
+    n_records: int
+    n_events: int
+    log_time_ns: int
+    state: bytes
+
+
+@dataclass(frozen=True, slots=True)
+class SessionRow:
+    """One recording replayed into the workspace (a run), with where its log was placed: a
+    first session maps from scratch; a later one was relocalised in a stored map, or not (then
+    it started a map with no link to the others)."""
+
+    run_id: int
+    source: str  # the logs replayed
+    first_log_time_ns: int | None  # the log time span the session's events cover
+    last_log_time_ns: int | None
+    finished: bool  # the run ended with EndOfLog (not interrupted)
+    start: str  # new_workspace, relocalised, not_relocalised, initial_pose, on_map (an old run's --on-map)
+    map_id: int | None  # the stored map the session started on
+    pose: tuple[float, float, float] | None  # the laser's pose at the log's first scan in that map
+    score: float | None  # the localisation's score, and the runner-up's
+    runner_up_score: float | None
+    reason: str | None  # the localisation's one-line reason
+    maps_created: tuple[int, ...]
+    link_points_created: tuple[int, ...] | None  # made in the session's log span, on a map it made or started on
+

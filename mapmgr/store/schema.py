@@ -16,7 +16,7 @@ from mapmgr.store.errors import SchemaError, StoreError, WorkspaceLockedError
 
 DB_NAME = "mapmanager.db"
 LOCK_NAME = "mapmanager.lock"
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2  # 2: the replay checkpoints (a version-1 file gets the table when opened to write)
 OWNER_KINDS = ("link_point", "candidate")
 # the table and key column of each kind of id (images and clouds belong to the last two)
 ID_TABLES = {"map": ("maps", "map_id"), "link_point": ("link_points", "lp_id"),
@@ -75,6 +75,16 @@ CREATE TABLE global_poses (
   gx REAL, gy REAL, gyaw REAL, g_cov TEXT);
 CREATE INDEX global_poses_time ON global_poses(log_time_ns);
 """
+# the tables of later versions: in every new file, and MIGRATIONS adds each to an older one
+
+
+CHECKPOINTS_SQL = """
+CREATE TABLE checkpoints (
+  run_id INTEGER PRIMARY KEY REFERENCES runs(run_id), n_records INTEGER NOT NULL,
+  n_events INTEGER NOT NULL, log_time_ns INTEGER NOT NULL, state BLOB NOT NULL);
+"""
+SCHEMA_SQL += CHECKPOINTS_SQL
+MIGRATIONS = {2: CHECKPOINTS_SQL}  # version -> what turns the version before it into it
 
 
 def slam_db_path(workspace: str | Path, map_id: int) -> Path:
@@ -167,6 +177,14 @@ def connect(db: Path) -> sqlite3.Connection:
     # every event (measured 4.6 ms against 0.27 ms per event transaction).
     con.execute("PRAGMA synchronous=NORMAL")
     return con
+
+
+def migrate(con: sqlite3.Connection) -> None:
+    """Bring an older workspace up to ``SCHEMA_VERSION`` (the writer's connection), one
+    transaction per version, so a kill leaves it at one version or the next."""
+    version = con.execute("PRAGMA user_version").fetchone()[0]
+    for v in range(version + 1, SCHEMA_VERSION + 1):
+        con.executescript("BEGIN IMMEDIATE;" + MIGRATIONS[v] + f"PRAGMA user_version={v}; COMMIT;")
 
 
 def connect_read_only(db: Path) -> sqlite3.Connection:

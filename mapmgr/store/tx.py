@@ -15,7 +15,16 @@ from mapmgr import posecov as pc
 from mapmgr.store import reads
 from mapmgr.store.codecs import CLOUD_CODEC, encode_cloud, encode_image, payload_json, pose_cols
 from mapmgr.store.errors import OverwriteError, StoreError
+from mapmgr.store.rows import CheckpointRow
 from mapmgr.store.schema import owner_table
+
+
+def save_checkpoint(con: sqlite3.Connection, row: CheckpointRow) -> None:
+    """The run's replay state, replacing its older one (a resume needs only the newest)."""
+    con.execute("INSERT INTO checkpoints(run_id, n_records, n_events, log_time_ns, state) VALUES (?,?,?,?,?) "
+                "ON CONFLICT(run_id) DO UPDATE SET n_records=excluded.n_records, n_events=excluded.n_events, "
+                "log_time_ns=excluded.log_time_ns, state=excluded.state",
+                (row.run_id, row.n_records, row.n_events, row.log_time_ns, row.state))
 
 
 class Tx:
@@ -41,6 +50,14 @@ class Tx:
                                 "VALUES (?,?,?,?,?)", (source, mode, on_map, config_yaml, self.seq))
         self._con.execute("UPDATE events SET run_id = ? WHERE seq = ?", (cur.lastrowid, self.seq))
         return int(cur.lastrowid)
+
+    def save_checkpoint(self, row: CheckpointRow) -> None:
+        """A run's replay state, inside this event's transaction (the state before its first record)."""
+        save_checkpoint(self._con, row)
+
+    def drop_checkpoint(self, run_id: int) -> None:
+        """The run ended: nothing left to resume, its state goes."""
+        self._con.execute("DELETE FROM checkpoints WHERE run_id=?", (run_id,))
 
     # --- maps, link points, candidates -----------------------------------------------------
     def add_map(self, map_id: int, profile: str, config: dict[str, Any],

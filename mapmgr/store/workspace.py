@@ -19,9 +19,9 @@ from mapmgr import posecov as pc
 from mapmgr.store import reads, schema
 from mapmgr.store.codecs import payload_json
 from mapmgr.store.errors import ConfirmationRequired, OverwriteError, StoreError
-from mapmgr.store.rows import (CandidateRow, EdgeRow, EventRow, GlobalPoseRow, ImageRow, LinkPointRow, MapRow,
-                               OptimisationRow, RunRow)
-from mapmgr.store.tx import Tx
+from mapmgr.store.rows import (CandidateRow, CheckpointRow, EdgeRow, EventRow, GlobalPoseRow, ImageRow, LinkPointRow,
+                               MapRow, OptimisationRow, RunRow, SessionRow)
+from mapmgr.store.tx import Tx, save_checkpoint
 from mapmgr.topology import DeletionImpact, Topology
 
 
@@ -68,6 +68,7 @@ class Workspace:
             schema.probe(db)  # again: another writer may have changed it before we held the lock
             con = schema.connect(db)
             con.execute("PRAGMA journal_mode=WAL")  # already so; kept for files made by hand
+            schema.migrate(con)
         except BaseException:
             lock.release()
             raise
@@ -122,6 +123,22 @@ class Workspace:
         finally:
             self._in_tx = False
 
+    def checkpoint(self, row: CheckpointRow) -> None:
+        """Store a run's replay state between two records (its own transaction, not an event:
+        the state is between events, and it replaces the run's older checkpoint)."""
+        if self._lock is None:
+            raise StoreError(f"workspace {self.folder} was opened read-only")
+        if self._in_tx:
+            raise StoreError("a checkpoint is stored between events, not inside one")
+        con = self._connection()
+        con.execute("BEGIN IMMEDIATE")
+        try:
+            save_checkpoint(con, row)
+            con.execute("COMMIT")
+        except BaseException:
+            con.execute("ROLLBACK")
+            raise
+
     def record(self, ev, *, run_id: int | None = None):
         """``event(...)`` for an event dataclass of ``mapmgr.events``: its fields are the payload."""
         from mapmgr.events import event_to_dict
@@ -137,6 +154,14 @@ class Workspace:
 
     def runs(self) -> list[RunRow]:
         return reads.runs(self._connection())
+
+    def last_checkpoint(self, run_id: int) -> CheckpointRow | None:
+        """The run's stored replay state (None: it has none)."""
+        return reads.checkpoint(self._connection(), run_id)
+
+    def sessions(self) -> list[SessionRow]:
+        """Every recording replayed into the workspace, with where it was localised."""
+        return reads.sessions(self._connection())
 
     def meta(self, key: str) -> str | None:
         return reads.meta(self._connection(), key)
