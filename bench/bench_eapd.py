@@ -31,7 +31,7 @@ from eapd.polygons import count_self_intersections  # noqa: E402
 from eapd.errors import NoPathError  # noqa: E402
 from eapd.planning import VisibilityPlanner  # noqa: E402
 from eapd.planning_reference import VisibilityGraph  # noqa: E402
-from exporters.geojson import to_binary, to_geojson  # noqa: E402
+from exporters.geojson import from_geojson, to_binary, to_geojson  # noqa: E402
 from readers.carmen import CarmenReader  # noqa: E402
 from readers.core.grid import GridGeometry, OccupancyGrid  # noqa: E402
 
@@ -85,7 +85,10 @@ def bench_maps(name):
           f"{snap.free.n_vertices()} vertices in {len(snap.free.paths)} rings, "
           f"{len(snap.obstacle_lines_m)} obstacle / {len(snap.frontier_lines_m)} frontier lines")
     print(f"self-intersections in the free space: {count_self_intersections(snap.free.rings_m())}")
-    gj = len(json.dumps(to_geojson(snap), separators=(",", ":")).encode())
+    t = time.process_time()
+    doc = to_geojson(snap)
+    gj = len(json.dumps(doc, separators=(",", ":")).encode())
+    t_gj = time.process_time() - t
     bn = len(to_binary(snap))
     lo = np.min([r.min(axis=0) for r in snap.free.rings_m()], axis=0)
     hi = np.max([r.max(axis=0) for r in snap.free.rings_m()], axis=0)
@@ -99,7 +102,9 @@ def bench_maps(name):
     pgm, i8 = pgm_bytes(rows, cols), rows * cols
     print(f"occupancy grid 0.05 m of the same scans ({tg:.1f} s): {cols} x {rows} cells; "
           f"PGM {pgm} B, int8 {i8} B")
-    print(f"polygon map: GeoJSON {gj} B, compact binary {bn} B")
+    print(f"polygon map: GeoJSON {gj} B ({t_gj:.1f} s CPU to write), compact binary {bn} B; "
+          f"GeoJSON of format 2 (lines drawn apart, a Polygon per piece) {format_2_bytes(snap)} B")
+    geojson_round_trip(snap, doc)
     print(f"ratio grid/polygon: PGM/GeoJSON {pgm / gj:.1f}x, PGM/binary {pgm / bn:.1f}x, "
           f"int8/GeoJSON {i8 / gj:.1f}x, int8/binary {i8 / bn:.1f}x")
     poly = rasterize_region(snap.free, geo)
@@ -109,6 +114,35 @@ def bench_maps(name):
     no_obst = rasterize_region(snap.free.difference(snap.obstacles), geo)
     print(f"IoU(polygon free minus obstacle bands, grid free) = {iou(no_obst, gfree):.4f}")
     return snap, poses
+
+
+def format_2_bytes(snap) -> int:
+    """The GeoJSON layout before format 3, for comparison in the same run: a Polygon feature
+    per piece and the obstacle and frontier lines drawn again as MultiLineStrings, at 1 cm."""
+    coords = lambda a, close: np.round(np.vstack([a, a[:1]]) if close else a, 2).tolist()  # noqa: E731
+    feats = [{"type": "Feature", "geometry": None, "properties": {"kind": "parameters"}}]
+    for outer, holes in snap.free.rings_with_holes_m():
+        feats.append({"type": "Feature", "properties": {"kind": "free"},
+                      "geometry": {"type": "Polygon", "coordinates": [coords(r, True) for r in (outer, *holes)]}})
+    for kind, lines in (("obstacle", snap.obstacle_lines_m), ("frontier", snap.frontier_lines_m)):
+        feats.append({"type": "Feature", "properties": {"kind": kind},
+                      "geometry": {"type": "MultiLineString", "coordinates": [coords(l, False) for l in lines]}})
+    return len(json.dumps({"type": "FeatureCollection", "features": feats}, separators=(",", ":")).encode())
+
+
+def geojson_round_trip(snap, doc) -> None:
+    """What the GeoJSON's rounding did: the region read back against the map, its validity."""
+    written = [np.asarray(r, dtype=float)[:-1] for p in doc["features"][1]["geometry"]["coordinates"] for r in p]
+    back = from_geojson(doc)
+    a, b = snap.free, back.free
+    sym = a.difference(b).area_m2() + b.difference(a).area_m2()
+    length = lambda lines: sum(np.hypot(*np.diff(l, axis=0).T).sum() for l in lines)  # noqa: E731
+    print(f"GeoJSON read back: {sum(map(len, written))} vertices in {len(written)} rings (map: "
+          f"{snap.free.n_vertices()} in {len(snap.free.paths)}), {count_self_intersections(written)} "
+          f"self-intersections; symmetric difference {sym:.3f} m2 of {a.area_m2():.1f} m2 "
+          f"(IoU {a.intersection(b).area_m2() / a.union(b).area_m2():.4f}); obstacle lines "
+          f"{length(back.obstacle_lines_m):.1f} m (map {length(snap.obstacle_lines_m):.1f}), frontier "
+          f"{length(back.frontier_lines_m):.1f} m (map {length(snap.frontier_lines_m):.1f})")
 
 
 def _add_timed(pm, scans, poses):

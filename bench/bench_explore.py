@@ -75,6 +75,9 @@ def print_table(results: list[dict]) -> None:
         print(line)
     left = Counter(d["reason"] for r in results for d in r["eapd"]["dropped_frontiers"])
     print(f"\nEAPD frontiers left at the end, by reason: {dict(left)}")
+    for s in ("eapd", "grid"):  # re-tested from the start against the final map: should be none
+        bad = [r["name"] for r in results if r[s].get("reachable_frontiers_left")]
+        print(f"{s}: runs ending with frontiers still reachable from the start: {len(bad)} {bad}")
 
 
 def main() -> None:

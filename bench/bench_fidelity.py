@@ -4,7 +4,13 @@ occupancy grid of the same poses and scans, and on the simulated sample worlds a
 floor plans.
 
     .venv/bin/python bench/bench_fidelity.py                  # every data set (~10 min)
-    .venv/bin/python bench/bench_fidelity.py --only FR079 --png fr079.png   # + picture
+    .venv/bin/python bench/bench_fidelity.py --only FR079 --pictures out/fidelity   # + pictures
+
+``--pictures DIR`` writes ``DIR/<set>_before.png`` (wall evidence off: the union of the scans
+only) and ``DIR/<set>_after.png`` (the map as built), each titled with its figures, the after
+map as ``DIR/<set>_after.geojson`` (+ ``.eapd``, ``.svg``), and ``DIR/<set>_false_free.png``:
+where the after map claims free space the reference does not (red on occupied cells, magenta on
+cells it never saw free; the counts by kind are ``false_free`` in the printed figures).
 
 FR079 and ACES use the GMapping-corrected poses the logs carry (``--poses log``); CSAIL is raw,
 so its poses come from mapmgr's 2D SLAM (``--poses slam``); campus and corridor use the
@@ -98,7 +104,7 @@ def floor_plan_reference(name: str, geo, grid):
     return walls.astype(bool) & seen, plan_free & grid.observed
 
 
-def evaluate(name: str, pairs, png: str | None) -> dict:
+def evaluate(name: str, pairs, pictures: str | None) -> dict:
     out = {"scans": len(pairs)}
     for keep in (False, True):
         snap, cpu = build(pairs, keep)
@@ -111,22 +117,53 @@ def evaluate(name: str, pairs, png: str | None) -> dict:
         f = fidelity.measure(snap, occ, free, geo)
         out["with_walls" if keep else "union_only"] = {**f.to_dict(), "build_cpu_s": round(cpu, 1),
                                                         "free_vertices": snap.free.n_vertices()}
-        if png and keep:
-            from exporters.eapd_outputs import write_map_files
-            write_map_files(snap, str(Path(png).with_suffix(".geojson")))
+        if keep:
+            bd = fidelity.false_free_breakdown(snap, occ, free, geo)
+            out["false_free"] = {k: v for k, v in bd.items() if k != "mask"}
+        if pictures:
+            _picture(Path(pictures), name, snap, keep, f)
+            if keep:
+                _false_free_picture(Path(pictures) / f"{name}_false_free.png", occ, free, bd["mask"])
     return out
+
+
+def _false_free_picture(path: Path, occ, free, bad) -> None:
+    """White: free in both; grey: free in the reference only; black: occupied; red: polygon
+    free on occupied cells; magenta: polygon free on cells the reference did not see as free."""
+    img = np.full(occ.shape + (3,), 150, np.uint8)  # BGR, unseen
+    img[free] = (210, 210, 210)
+    img[free & ~bad] = (255, 255, 255)
+    img[occ] = (0, 0, 0)
+    img[bad & occ] = (0, 0, 255)
+    img[bad & ~occ] = (255, 0, 255)
+    cv2.imwrite(str(path), cv2.resize(img[::-1], None, fx=2, fy=2, interpolation=cv2.INTER_NEAREST))
+    print(f"wrote {path}", flush=True)
+
+
+def _picture(outdir: Path, name: str, snap, keep: bool, f) -> None:
+    from exporters.eapd_outputs import write_map_files
+    from exporters.polygon_render import write_png
+    outdir.mkdir(parents=True, exist_ok=True)
+    stem = outdir / f"{name}_{'after' if keep else 'before'}"
+    if keep:
+        write_map_files(snap, stem.with_suffix(".geojson"))  # its .png is overwritten below, titled
+    what = "wall evidence kept" if keep else "wall evidence off (union of the scans)"
+    write_png(snap, stem.with_suffix(".png"), title=f"{name}, {what}: wall recall {f.wall_recall:.3f}, "
+              f"free precision {f.free_precision:.3f}, IoU {f.free_iou:.3f}")
+    print(f"wrote {stem.with_suffix('.png')}", flush=True)
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--only", choices=["FR079", "ACES", "CSAIL", *SIM])
-    ap.add_argument("--png", help="also write the map (with walls) as GeoJSON + PNG beside this path")
+    ap.add_argument("--pictures", metavar="DIR", help="write <set>_before.png (wall evidence off) and "
+                    "<set>_after.png (+ the after map's GeoJSON) into DIR")
     args = ap.parse_args()
     loaders = {"FR079": lambda: carmen_pairs("FR079"), "ACES": lambda: carmen_pairs("ACES"),
                "CSAIL": csail_pairs, **{n: (lambda n=n: sim_pairs(n)) for n in SIM}}
     for name, load in loaders.items():
         if args.only in (None, name):
-            print(name, json.dumps(evaluate(name, load(), args.png)), flush=True)
+            print(name, json.dumps(evaluate(name, load(), args.pictures)), flush=True)
 
 
 if __name__ == "__main__":

@@ -8,12 +8,13 @@ from pathlib import Path
 
 import click
 
-from cli.params import force_option, number, refuse_existing
+from cli.params import field_type, force_option, refuse_existing
 from cli.progress import progress
 import numpy as np
 
 from eapd.buildlog import PoseChoice, build_log_map
 from eapd.config import ExploreConfig, MapConfig
+from eapd.corrections import load_corrections
 from eapd.errors import EapdError
 from eapd.explore_world import explore_world, run_names
 from eapd.particle_build import build_particle_map
@@ -104,14 +105,31 @@ def eapd():
                    "best particle's map is written. 0: use --poses.")
 @click.option("--best-pose-only", is_flag=True,
               help="With --particles: one map along the best pose (gmapping_particles 0), not one per particle.")
+@click.option("--refine", "refine_path", type=click.Path(exists=True, dir_okay=False), default=None,
+              help="Refine the map after the loop closures listed in this YAML file (format below).")
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
 @force_option
-def build(log, poses, scan_topic, output, config_path, laser_offset, particles, best_pose_only, as_json, force):
+def build(log, poses, scan_topic, output, config_path, laser_offset, particles, best_pose_only, refine_path,
+          as_json, force):
     """Build the polygon map of LOG with the chosen pose source.
 
     map_laser_range (default 5 m, the EAPD thesis value; set it with --config) decides what the
     map can hold: beams are cut there and end in frontiers, so walls farther than that from
     every pose are not in the map. A log whose scans mostly reach beyond it gets a warning.
+
+    --refine CORRECTIONS.yaml (EAPD thesis 4.3): every pose and scan is kept, with a checkpoint
+    map every map_frequency scans. Once the scan `current` is mapped, its correction is spread
+    over the poses from `previous` to `current`, each coordinate in proportion to that step's
+    share of the movement (thesis eqs. 4.1/4.2); later scans move by the whole correction; the
+    map is rebuilt from the last checkpoint before `previous`. Indexes count the scans mapped,
+    from 0. Not with --particles. The file:
+
+    \b
+      map_frequency: 50            # optional, scans between checkpoints
+      corrections:                 # in the order the loops closed
+        - previous: 120            # scan where the loop starts
+          current: 480             # scan where it closes
+          correction: [0.12, -0.05, 0.01]   # x m, y m, yaw rad added at `current`
 
     \b
     Examples:
@@ -127,6 +145,10 @@ def build(log, poses, scan_topic, output, config_path, laser_offset, particles, 
     except EapdError as e:
         raise click.BadParameter(str(e), param_hint="--poses") from None
     offset = _parse_offset(laser_offset)
+    corrections = load_corrections(refine_path) if refine_path else None  # a bad file fails before the log is read
+    if corrections is not None and particles:
+        raise click.BadParameter("--refine applies to --poses maps; it cannot be combined with --particles",
+                                 param_hint="--refine")
     with open_log(list(log)) as source:
         scan_topic = choose_topic(source, LaserScan, scan_topic)
         total = next((t.count for t in source.topics() if t.name == scan_topic), 0)
@@ -139,7 +161,7 @@ def build(log, poses, scan_topic, output, config_path, laser_offset, particles, 
             else:
                 result = build_log_map(source, cfg, poses=choice, scan_topic=scan_topic, T_base_laser=offset,
                                        place_scans=_slam_places_scans(tick) if choice.kind == "slam" else None,
-                                       progress=tick)
+                                       progress=tick, corrections=corrections)
     for w in result.warnings:
         click.echo(f"warning: {w}", err=True)
     files = write_map_files(result.build.snapshot, output)
@@ -156,7 +178,8 @@ def build(log, poses, scan_topic, output, config_path, laser_offset, particles, 
               help="Frontier selection (default: the config's, nearest).")
 @click.option("--baseline/--no-baseline", default=True, show_default=True,
               help="Also run the explore_lite-style grid baseline on the same world.")
-@click.option("--max-time", "max_time_s", type=number(gt=0.0), default=None, help="Simulated seconds at most (> 0).")
+@click.option("--max-time", "max_time_s", type=field_type(ExploreConfig, "max_time_s"), default=None,
+              help="Simulated seconds at most (> 0).")
 @click.option("--json", "as_json", is_flag=True, help="Print the comparison as JSON.")
 def explore(world, outdir, config_path, strategy, baseline, max_time_s, as_json):
     """Explore a simulated WORLD with EAPD (and the grid baseline) until no frontier is left.

@@ -42,8 +42,10 @@ class MapBuilder:
     def __init__(self, config: MapConfig | None = None, *, pose_source: PoseSource = "log",
                  scan_topic: str | None = None, tf_frame: str | None = None,
                  T_base_laser: np.ndarray | None = None, max_pending: int = 10_000,
-                 max_pose_gap_ns: int = 500_000_000, merge: str = "tree") -> None:
-        self.map = PolygonMap(config, merge=merge)
+                 max_pose_gap_ns: int = 500_000_000, merge: str = "tree", into=None) -> None:
+        # into: a map to fill instead of a new PolygonMap (anything with add_scan and snapshot,
+        # e.g. eapd.corrections.OnlineRefiningMap)
+        self.map = into if into is not None else PolygonMap(config, merge=merge)
         self.pose_source = pose_source
         self.scan_topic = scan_topic
         self.tf_frame = tf_frame
@@ -137,10 +139,10 @@ class BuildResult:
 def build_map(records: Iterable[Record], config: MapConfig | None = None, *,
               pose_source: PoseSource = "log", scan_topic: str | None = None,
               tf_frame: str | None = None, T_base_laser: np.ndarray | None = None,
-              on_event=None) -> BuildResult:
+              on_event=None, into=None) -> BuildResult:
     """A whole record stream -> the polygon map (the library call behind ``eapd build``)."""
     builder = MapBuilder(config, pose_source=pose_source, scan_topic=scan_topic,
-                         tf_frame=tf_frame, T_base_laser=T_base_laser)
+                         tf_frame=tf_frame, T_base_laser=T_base_laser, into=into)
     reasons: list[str] = []
 
     def see(ev):
@@ -155,9 +157,9 @@ def build_map(records: Iterable[Record], config: MapConfig | None = None, *,
 
 
 def build_from_posed_scans(pairs: Iterable[tuple[LaserScan, np.ndarray]],
-                           config: MapConfig | None = None) -> BuildResult:
+                           config: MapConfig | None = None, into=None) -> BuildResult:
     """Scans that already carry their laser pose (e.g. from a SLAM run)."""
-    pm = PolygonMap(config)
+    pm = into if into is not None else PolygonMap(config)
     n = n_invalid = 0
     for scan, T in pairs:
         sp = pm.add_scan(scan, np.asarray(T, dtype=float))

@@ -16,6 +16,7 @@ import numpy as np
 
 from eapd.builder import BuildResult, ScanIntegrated, ScanSkipped, build_from_posed_scans, build_map
 from eapd.config import MapConfig
+from eapd.corrections import CorrectionsFile, OnlineRefiningMap
 from eapd.errors import EapdError
 from readers.core.errors import TopicError
 from readers.open import choose_topic, topics_of
@@ -47,6 +48,7 @@ class LogMapResult:
     pose_source: str
     build: BuildResult
     warnings: tuple = ()
+    refinements: tuple = ()  # eapd.refine.Refinement, one per correction applied
 
     def to_dict(self) -> dict:
         b, snap = self.build, self.build.snapshot
@@ -54,24 +56,30 @@ class LogMapResult:
                 "scans_integrated": b.n_integrated, "scans_skipped": b.n_skipped,
                 "invalid_beams": b.n_invalid_beams, "skip_reasons": list(b.first_skip_reasons),
                 "free_area_m2": round(snap.free.area_m2(), 3), "free_vertices": snap.free.n_vertices(),
-                "frontiers": len(snap.frontier_lines_m), "warnings": list(self.warnings)}
+                "frontiers": len(snap.frontier_lines_m), "warnings": list(self.warnings),
+                **({"refinements": len(self.refinements),
+                    "refine_cpu_s": round(sum(r.cpu_s for r in self.refinements), 4),
+                    "scans_rebuilt": sum(r.n_rebuilt for r in self.refinements)} if self.refinements else {})}
 
 
 def build_log_map(source, cfg: MapConfig | None = None, *, poses: PoseChoice = PoseChoice("log"),
                   scan_topic: str | None = None, T_base_laser: np.ndarray | None = None,
                   place_scans: PlaceScans | None = None,
-                  progress: Callable[[], None] | None = None) -> LogMapResult:
+                  progress: Callable[[], None] | None = None,
+                  corrections: CorrectionsFile | None = None) -> LogMapResult:
     """The map of ``source`` (an open ``readers.open`` LogSet) from the scans of ``scan_topic``
     (None: the log's one LaserScan topic). ``T_base_laser`` places the laser on the base for
     ``odom`` and ``tf``; ``progress()`` is called once per scan placed or skipped. Raises
-    ``EapdError`` when no scan could be placed (the reasons of the first skips)."""
+    ``EapdError`` when no scan could be placed (the reasons of the first skips). With
+    ``corrections`` the map is refined after each loop closure they name (``eapd.corrections``)."""
     cfg = cfg or MapConfig()
+    into = OnlineRefiningMap(corrections, cfg) if corrections is not None else None
     scan_topic = choose_topic(source, LaserScan, scan_topic)
     reach = RangeReach(cfg.map_laser_range, scan_topic)
     if poses.kind == "slam":
         if place_scans is None:
             raise EapdError("pose source 'slam' needs place_scans (a SLAM that places the scans)")
-        build = build_from_posed_scans(place_scans(reach.watch(source.iter_records()), scan_topic), cfg)
+        build = build_from_posed_scans(place_scans(reach.watch(source.iter_records()), scan_topic), cfg, into)
     else:
         def tick(event) -> None:
             if progress is not None and isinstance(event, (ScanIntegrated, ScanSkipped)):
@@ -79,11 +87,14 @@ def build_log_map(source, cfg: MapConfig | None = None, *, poses: PoseChoice = P
         topics = [scan_topic] + pose_topics(source, poses.kind, scan_topic)
         build = build_map(reach.watch(source.iter_records(topics)), cfg, pose_source=poses.kind, scan_topic=scan_topic,
                           tf_frame=poses.frame, T_base_laser=None if poses.kind == "log" else T_base_laser,
-                          on_event=tick)
+                          on_event=tick, into=into)
     if build.n_integrated == 0:
         raise EapdError(f"no scan of {scan_topic} could be placed: {build.n_skipped} had no pose "
                         f"({'; '.join(build.first_skip_reasons[:2])})")
-    return LogMapResult(scan_topic, str(poses), build, tuple(w for w in [reach.warning()] if w))
+    if into is not None:
+        into.check_all_applied()
+    return LogMapResult(scan_topic, str(poses), build, tuple(w for w in [reach.warning()] if w),
+                        tuple(into.refinements) if into is not None else ())
 
 
 class RangeReach:

@@ -28,6 +28,7 @@ from readers.records import LaserScan
 
 
 _BUMP_HALF_WIDTH_M = 0.1
+_BEYOND_FRONTIER_M = 0.15  # a scan whose free space reaches this far past the goal's frontier spends the goal
 
 
 def bump_segment(robot_xy, contact_xy) -> np.ndarray:
@@ -55,7 +56,11 @@ class Strategy(Protocol):
 
     def plan(self, robot_xy: np.ndarray, exclude_xy: list) -> Plan: ...
 
+    def keeps_plan(self) -> bool: ...
+
     def dropped_frontiers(self) -> list[dict]: ...
+
+    def reachable_frontiers(self, from_xy: np.ndarray) -> list[dict]: ...
 
     def on_blocked(self, robot_xy: np.ndarray, contact_xy: np.ndarray) -> None: ...
 
@@ -76,15 +81,27 @@ class PolygonStrategy:
         self.map = PolygonMap(cfg.map)
         self._verdicts: tuple = ()
         self._bumps: list[np.ndarray] = []
+        self._beyond_goal_xy: np.ndarray | None = None  # a point just past the goal's frontier
 
     def integrate(self, scan, pose_xyyaw) -> None:
-        self.map.add_scan(scan, pose_xyyaw)
+        sp = self.map.add_scan(scan, pose_xyyaw)
+        if self._beyond_goal_xy is not None and sp.free.contains_xy(*self._beyond_goal_xy):
+            self._beyond_goal_xy = None  # seen past the frontier: the goal is spent
+
+    def keeps_plan(self) -> bool:
+        """True while the current path is still worth following at a replan time: no scan has
+        seen past the goal's frontier yet and the bumper has not stopped the robot. Why: a
+        replan rebuilds the snapshot, the C-space and the visibility graph (most of EAPD's
+        compute), and replanning every ``replan_period_s`` while driving a long path through
+        known free space changes nothing but the cost."""
+        return self._beyond_goal_xy is not None
 
     def on_blocked(self, robot_xy, contact_xy) -> None:
         """The bumper stopped the robot at something the map has too close or not at all
         (glass the laser sees through, a wall end between two beams): a short virtual wall at
         the contact, kept out of the C-space from now on."""
         self._bumps.append(bump_segment(robot_xy, contact_xy))
+        self._beyond_goal_xy = None
 
     def blocked_region(self) -> Region | None:
         if not self._bumps:
@@ -109,11 +126,27 @@ class PolygonStrategy:
         if sel.goal is None:
             raise ExplorationFinished(f"no reachable frontier left ({summarise(sel.verdicts)})")
         line = snap.frontier_lines_m[sel.goal.frontier_index]
-        near = line[np.argmin(np.hypot(*(line - sel.goal.goal_xy).T))]
+        near, normal = _nearest_on_line(line, sel.goal.goal_xy)
+        self._beyond_goal_xy = near + _BEYOND_FRONTIER_M * normal
         return Plan(np.vstack([robot_xy, sel.path.points_m]), near)  # via the snapped start
 
     def dropped_frontiers(self) -> list[dict]:
         return [v.to_dict() for v in self._verdicts if v.reason != "goal"]
+
+    def reachable_frontiers(self, from_xy) -> list[dict]:
+        """Every frontier of the current map that is a goal from ``from_xy`` (the run's start)
+        against the current C-space, with nothing excluded: the check that a finished run left
+        nothing it could reach, independent of where the robot happened to stop."""
+        snap = self.map.snapshot()
+        blocked = self.blocked_region()
+        cspace = snap.cspace() if blocked is None else snap.cspace().difference(blocked)
+        far = replace(self.cfg.planner, start_snap_m=self.cfg.recovery_snap_m)
+        try:
+            sel = rank_frontiers(snap, from_xy, far, VisibilityPlanner(cspace), (),
+                                 bounds=self.bounds, blocked=blocked)
+        except PlanningError as e:
+            return [{"reason": f"not re-tested: {e}"}]
+        return [v.to_dict() for v in sel.verdicts if v.reason == "goal"]
 
     def covered_m2(self, truth: Region) -> float:
         return self.map.raw_free().intersection(truth).area_m2()
@@ -122,6 +155,19 @@ class PolygonStrategy:
         s = self.map.snapshot()
         n = s.free.n_vertices() + sum(len(l) for l in s.obstacle_lines_m + s.frontier_lines_m)
         return {"vertices": n, "float64_bytes": 16 * n}
+
+
+def _nearest_on_line(line: np.ndarray, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The point of a frontier line nearest to xy, and the unit normal there pointing into the
+    unknown: frontier lines keep the free boundary's orientation (free space on the left), so
+    it is the right-hand normal of the segment."""
+    a, b = line[:-1], line[1:]
+    ab = b - a
+    t = np.clip(((xy - a) * ab).sum(axis=1) / np.maximum((ab * ab).sum(axis=1), 1e-18), 0.0, 1.0)
+    proj = a + t[:, None] * ab
+    k = int(np.argmin(np.hypot(*(proj - xy).T)))
+    d = ab[k]
+    return proj[k], np.array([d[1], -d[0]]) / max(float(np.hypot(*d)), 1e-12)
 
 
 @dataclass
@@ -143,6 +189,8 @@ class ExploreResult:
     time_to_95_s: float | None = None
     memory: dict = field(default_factory=dict)
     dropped_frontiers: list = field(default_factory=list)  # at the end: each left frontier and why
+    # at the end: frontiers still a goal from the start against the final map (none when finished well)
+    reachable_frontiers_left: list = field(default_factory=list)
 
 
 class _Run:
@@ -236,6 +284,7 @@ def run_exploration(strategy: Strategy, sensor: Callable, contact: Callable, sta
     res.track_xyyaw = np.vstack(run.track)
     res.memory = strategy.memory_bytes()
     res.dropped_frontiers = strategy.dropped_frontiers()
+    res.reachable_frontiers_left = run.timed(strategy.reachable_frontiers, np.asarray(start_xyyaw, dtype=float)[:2])
     return res
 
 
@@ -267,7 +316,9 @@ def _follow(run: _Run, plan: Plan) -> None:
                     run.excluded.append(path[-1].copy())  # bumping on: give the goal up
                 return
             if run.t_s >= t_end:
-                return
+                if not run.s.keeps_plan():
+                    return
+                t_end = run.t_s + run.cfg.replan_period_s
     if plan.look_at_xy is not None:
         _turn_to(run, plan.look_at_xy)
 

@@ -39,7 +39,8 @@ class StrategyRun:
                 "path_to_95pct_m": None if r.path_to_95_m is None else round(r.path_to_95_m, 2),
                 "time_s": round(r.time_s, 1), "compute_s": round(r.compute_s, 2),
                 "plans": r.n_plans, "blocked": r.n_blocked, "plan_failures": r.n_plan_failures,
-                "memory": r.memory, "dropped_frontiers": r.dropped_frontiers}
+                "memory": r.memory, "dropped_frontiers": r.dropped_frontiers,
+                "reachable_frontiers_left": r.reachable_frontiers_left}
 
     def iter_records(self) -> Iterator[Record]:
         """The run as a replayable log: each scan after the robot's true pose at its stamp."""

@@ -133,3 +133,24 @@ def measure_against_grid(snapshot, posed_scans, resolution_m: float = 0.05) -> t
     geo = geometry_around(snapshot, resolution_m)
     grid = reference_grid(posed_scans, geo, snapshot.config.map_laser_range)
     return measure(snapshot, grid.occupied_mask(), grid.free_mask(), geo), grid
+
+
+def false_free_breakdown(snapshot, occupied: np.ndarray, free: np.ndarray, geometry: GridGeometry) -> dict:
+    """Where the polygon map claims free space the reference does not: its cells split by what
+    the reference says (occupied / not seen) and by where they lie (``thin``: in free parts under
+    three cells wide, beams through gaps; ``boundary``: within one cell of the polygon boundary,
+    what rasterising a boundary that runs through the wall cells and the frontier cells costs;
+    ``interior``: the rest, free space that swallowed what the grid saw). Counts, and the cells
+    as ``mask``."""
+    poly = rasterize_region(snapshot.free, geometry)
+    bad = poly & ~free
+    inside = cv2.distanceTransform(poly.astype(np.uint8), cv2.DIST_L2, 5)
+    opened = cv2.morphologyEx(poly.astype(np.uint8), cv2.MORPH_OPEN, np.ones((3, 3), np.uint8)).astype(bool)
+    where = {"thin": ~opened, "boundary": opened & (inside <= 1.0)}
+    where["interior"] = opened & (inside > 1.0)
+    out = {"polygon_cells": int(poly.sum()), "false_free_cells": int(bad.sum())}
+    for ref, ref_mask in (("occupied", occupied), ("unseen", ~occupied)):
+        for w, w_mask in where.items():
+            out[f"{ref}_{w}"] = int((bad & ref_mask & w_mask).sum())
+    out["mask"] = bad
+    return out

@@ -291,6 +291,31 @@ def _snap_start(graph: VisibilityPlanner, xy: np.ndarray, snap_m: float) -> np.n
     e = b[edge[0]] - a[edge[0]]
     inward = np.array([-e[1], e[0]]) / max(np.hypot(*e), 1e-12)
     p = proj[0] + _START_MARGIN_M * inward
-    if graph.cspace.contains_xy(*p):
+    if graph.component_of(p) is not None:
         return p
-    return xy if inside else proj[0]
+    deeper = _nearest_interior_point(graph, xy, snap_m)
+    if deeper is None:
+        raise StartNotFreeError(f"robot at ({xy[0]:.2f}, {xy[1]:.2f}) has no point of the C-space "
+                                f"within start_snap_m={snap_m} (it is in a gap the C-space has left)")
+    return deeper
+
+
+def _nearest_interior_point(graph: VisibilityPlanner, xy: np.ndarray, snap_m: float) -> np.ndarray | None:
+    """The nearest point at least ``_START_MARGIN_M`` inside a piece of the C-space, within
+    ``snap_m`` of xy; None if there is none. Why: the robot can end up where the C-space has
+    since vanished (a gap between a wall and a box, too narrow once both are mapped); its
+    nearest boundary point there is a corner or a sliver whose inward step leaves the
+    C-space again, and from a point outside every piece all frontiers look unreachable."""
+    inner = graph.cspace.offset(-_START_MARGIN_M, round_joins=False)
+    a, b = _edges(inner)
+    if len(a) == 0:
+        return None
+    proj, dist, edge = nearest_on_edges(xy[None], a, b)
+    if dist[0] > snap_m + _START_MARGIN_M:
+        return None
+    e = b[edge[0]] - a[edge[0]]
+    inward = np.array([-e[1], e[0]]) / max(np.hypot(*e), 1e-12)
+    for p in (proj[0] + 0.5 * _START_MARGIN_M * inward, proj[0]):
+        if graph.component_of(p) is not None:
+            return p
+    return None

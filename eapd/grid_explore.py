@@ -67,19 +67,33 @@ class GridStrategy:
         self.grid.observed[rows[ok], cols[ok]] = True
 
     # ---- costmap --------------------------------------------------------------------------
-    def costmap(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
-        """(lethal, free, unknown) at the planning resolution, and that resolution."""
+    def costmap(self, robot_xy=None) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+        """(lethal, free, unknown) at the planning resolution, and that resolution. With
+        ``robot_xy``, the cells within ``robot_radius`` of the robot that are not occupied are
+        not lethal: the robot's footprint, cleared as move_base clears it. Why: the bumper lets
+        the robot closer to a wall than ``robot_radius``; there every neighbour of its cell
+        was lethal, the frontier search found nothing and the run "finished" in mid-room."""
         f = self.plan_factor
-        occ, free, unk = self.grid.occupied_mask(), self.grid.free_mask(), self.grid.unknown_mask()
+        occ, free = self.grid.occupied_mask(), self.grid.free_mask()
         rows, cols = occ.shape
         crop = lambda m: m[: rows - rows % f, : cols - cols % f].reshape(rows // f, f, cols // f, f)  # noqa: E731
-        occ, free, unk = crop(occ).any(axis=(1, 3)), crop(free).all(axis=(1, 3)), crop(unk).all(axis=(1, 3))
+        occ, free = crop(occ).any(axis=(1, 3)), crop(free).all(axis=(1, 3))
+        # a cell part free, part unknown is unknown: were it neither, such cells would line every
+        # free/unknown boundary that is not axis-aligned, and no free cell would touch an
+        # unknown one there (the frontier search would miss whole rooms seen through a door)
+        unk = ~occ & ~free
         res = self.grid.geometry.resolution_m * f
         r_cells = int(np.ceil(self.cfg.map.robot_radius / res))
         lethal = np.zeros_like(occ)
         yy, xx = np.mgrid[-r_cells:r_cells + 1, -r_cells:r_cells + 1]
         for dy, dx in zip(*np.nonzero(np.hypot(yy, xx) * res <= self.cfg.map.robot_radius)):
             lethal |= _shift(occ, dy - r_cells, dx - r_cells)
+        if robot_xy is not None:
+            r, c = self._cell(robot_xy, res)
+            y0, x0 = max(r - r_cells, 0), max(c - r_cells, 0)
+            yy, xx = np.mgrid[y0:min(r + r_cells + 1, rows // f), x0:min(c + r_cells + 1, cols // f)]
+            near = np.hypot(yy - r, xx - c) * res <= self.cfg.map.robot_radius
+            lethal[yy[near], xx[near]] &= occ[yy[near], xx[near]]
         return lethal, free & ~lethal, unk & ~lethal, res
 
     def _cell(self, xy, res) -> tuple[int, int]:
@@ -94,7 +108,7 @@ class GridStrategy:
     # ---- frontiers ------------------------------------------------------------------------
     def frontiers(self, robot_xy) -> list[tuple[float, np.ndarray, int]]:
         """(cost, goal xy, size in cells) of every frontier cluster reachable from the robot."""
-        lethal, free, unknown, res = self._costmap = self.costmap()
+        lethal, free, unknown, res = self._costmap = self.costmap(robot_xy)
         s = self._cell(robot_xy, res)
         dist = _bfs(free, s)
         near_unknown = np.zeros_like(free)
@@ -135,6 +149,10 @@ class GridStrategy:
             self._goal = None
             raise
 
+    def keeps_plan(self) -> bool:
+        """Never: explore_lite replans at its planner frequency (``replan_period_s``)."""
+        return False
+
     def _progress(self, robot_xy, exclude_xy) -> None:
         """Blacklist the current goal when the robot got no closer to it for the timeout."""
         if self._goal is None:
@@ -161,6 +179,12 @@ class GridStrategy:
     # ---- reporting ------------------------------------------------------------------------
     def dropped_frontiers(self) -> list[dict]:
         return list(self._left)
+
+    def reachable_frontiers(self, from_xy) -> list[dict]:
+        """Frontier clusters of the final grid the BFS reaches from ``from_xy`` (the run's
+        start), blacklisted ones included: none when the run finished with nothing left."""
+        return [{"x_m": round(float(g[0]), 2), "y_m": round(float(g[1]), 2), "cells": n, "reason": "goal"}
+                for _, g, n in self.frontiers(np.asarray(from_xy, dtype=float))]
 
     def covered_m2(self, truth: Region) -> float:
         if self._truth_mask is None:

@@ -100,24 +100,38 @@ def count_self_intersections(rings: list[np.ndarray], chunk: int = 512, tol_m: f
     rounding (Clipper snaps to 0.1 mm and may leave a vertex a fraction of a unit across an
     edge it touches), not a self-intersection, and is not counted.
     """
+    return len(crossing_edges(rings, chunk, tol_m)[0])
+
+
+def crossing_edges(rings: list[np.ndarray], chunk: int = 512, tol_m: float = 1e-4) -> tuple[np.ndarray, np.ndarray]:
+    """The pairs of edges that cross (see ``count_self_intersections``), as two arrays of edge
+    indices into ``ring_edges(rings)`` (edge k of ring r is ``sum(len(rings[:r])) + k``)."""
     a, b, _ = ring_edges(rings)
-    n = len(a)
     lo, hi = np.minimum(a, b), np.maximum(a, b)
-    total = 0
-    for s in range(0, n, chunk):
-        e = slice(s, min(s + chunk, n))
-        overlap = ((lo[e, None, 0] <= hi[None, :, 0]) & (hi[e, None, 0] >= lo[None, :, 0])
-                   & (lo[e, None, 1] <= hi[None, :, 1]) & (hi[e, None, 1] >= lo[None, :, 1]))
+    order = np.argsort(lo[:, 0], kind="stable")  # chunks of edges sorted by x meet few others
+    lo_x = lo[order, 0]
+    found_i, found_j = [], []
+    for s in range(0, len(a), chunk):
+        e = order[s:s + chunk]
+        reach = np.searchsorted(lo_x, hi[e, 0].max(), side="right")
+        cand = order[:reach]
+        cand = cand[hi[cand, 0] >= lo[e, 0].min()]
+        overlap = ((lo[e, None, 0] <= hi[None, cand, 0]) & (hi[e, None, 0] >= lo[None, cand, 0])
+                   & (lo[e, None, 1] <= hi[None, cand, 1]) & (hi[e, None, 1] >= lo[None, cand, 1]))
         ii, jj = np.nonzero(overlap)
-        ii = ii + s
+        ii, jj = e[ii], cand[jj]
         m = jj > ii
         ii, jj = ii[m], jj[m]
         if len(ii):
             hit = segments_cross(a[ii], b[ii], a[jj], b[jj])
             ii, jj = ii[hit], jj[hit]
             if len(ii):
-                total += int((_min_end_distance(a[ii], b[ii], a[jj], b[jj]) >= tol_m).sum())
-    return total
+                real = _min_end_distance(a[ii], b[ii], a[jj], b[jj]) >= tol_m
+                found_i.append(ii[real])
+                found_j.append(jj[real])
+    if not found_i:
+        return np.zeros(0, dtype=int), np.zeros(0, dtype=int)
+    return np.concatenate(found_i), np.concatenate(found_j)
 
 
 def _min_end_distance(p1, p2, q1, q2) -> np.ndarray:

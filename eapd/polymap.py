@@ -176,6 +176,10 @@ class PolygonMap:
 
 
 def build_snapshot(free_raw: Region, obst_raw: Region, cfg: MapConfig, n_scans: int) -> MapSnapshot:
+    """The published map. Holes smaller than ``min_hole_area_m2`` go; free pieces that small
+    stay: on FR079 362 of the 487 pieces are such slivers beside wall cuts (0.1 m2 in all, a
+    tenth of the vertices), but dropping them takes wall recall from 0.963 to 0.954, since the
+    obstacle edges on them are walls the rest of the boundary does not follow."""
     eps = cfg.poly_epsilon
     obstacles = obst_raw
     if cfg.clean_map and not obstacles.is_empty():

@@ -25,6 +25,7 @@ import numpy as np
 from eapd.config import MapConfig
 from eapd.errors import EapdError
 from eapd.polymap import MapSnapshot, PolygonMap
+from eapd.scan_polygon import ScanPolygon
 from readers.records import LaserScan
 
 
@@ -62,15 +63,16 @@ class RefiningMap:
         self.poses = np.zeros((0, 3))
         self._checkpoints: dict[int, PolygonMap] = {0: self.map.copy()}  # index: maps of scans [0, index)
 
-    def add_scan(self, scan: LaserScan, T_map_laser) -> None:
+    def add_scan(self, scan: LaserScan, T_map_laser) -> ScanPolygon:
         self.scans.append(scan)
         self.poses = np.vstack([self.poses, np.asarray(T_map_laser, dtype=float)[None, :3]])
-        self._integrate(len(self.scans) - 1)
+        return self._integrate(len(self.scans) - 1)
 
-    def _integrate(self, i: int) -> None:
-        self.map.add_scan(self.scans[i], self.poses[i])
+    def _integrate(self, i: int) -> ScanPolygon:
+        sp = self.map.add_scan(self.scans[i], self.poses[i])
         if (i + 1) % self.map_frequency == 0:
             self._checkpoints[i + 1] = self.map.copy()
+        return sp
 
     def snapshot(self) -> MapSnapshot:
         return self.map.snapshot()

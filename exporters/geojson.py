@@ -1,11 +1,17 @@
 """Polygon maps as GeoJSON (RFC 7946 layout, local metric coordinates) and a compact binary.
 
 GeoJSON: a FeatureCollection whose first feature (``geometry: null``) has
-``properties.kind = "parameters"`` (the map config and scan count); then one ``Polygon``
-feature per free-space piece (outer ring counter-clockwise, holes clockwise, first vertex
-repeated, ``kind: "free"``), one ``MultiLineString`` with ``kind: "obstacle"`` and one with
-``kind: "frontier"``. Coordinates are metres in the map frame, rounded to 1 cm (well below
-``poly_epsilon``); a foreign member ``"crs_note"`` says so, since GeoJSON assumes WGS84.
+``properties.kind = "parameters"`` (the map config and scan count), then one ``MultiPolygon``
+feature with ``kind: "free"``: every free-space piece (outer ring counter-clockwise, holes
+clockwise, first vertex repeated). The obstacle and frontier lines are pieces of that boundary,
+so they are not drawn a second time: ``properties.edges`` holds, per polygon and ring, the label
+of every edge (``o`` obstacle, ``f`` frontier, ``-`` neither) run-length coded (``"o12-3f5"``,
+see ``exporters.map_rings``), and the reader rebuilds the lines as the runs. Coordinates are
+metres in the map frame on a lattice of ``poly_epsilon / 5`` (1 cm at the default 5 cm, written
+with as many decimals as that needs); vertices rounding left on a straight line are dropped, so
+the file holds each vertex once. A foreign member ``"crs_note"`` says the frame is not WGS84.
+Files of format version 2 (a ``Polygon`` feature per piece and two ``MultiLineString``
+features) are read too.
 
 Compact binary (``.eapd``): ``b"EAPD"``, uint16 version, uint32 JSON-header length, the JSON
 header (parameters, the quantum, the vertex count of every free-space ring), then one zlib
@@ -28,39 +34,56 @@ from pathlib import Path
 
 import numpy as np
 
-from eapd.clipper import Region, buffer_polylines
+from eapd.clipper import Region, buffer_polylines, quantise_m
 from eapd.config import MapConfig
 from eapd.polymap import MapSnapshot
+from exporters.map_rings import (FRONTIER, OBSTACLE, edge_runs, expand, labelled_rings, lines_of, rounded_rings,
+                                 run_length)
 from readers.core.config import overlay
 from readers.core.errors import MapFileError
 
-FORMAT_VERSION = 2
+FORMAT_VERSION = 2  # of the binary
+GEOJSON_FORMAT_VERSION = 3  # one MultiPolygon with edge labels; 2 drew the lines separately
 _MAGIC = b"EAPD"
-GEOJSON_DECIMALS = 2  # 1 cm: a fifth of poly_epsilon
 BINARY_QUANTUM_M = 0.005  # 5 mm
 
 
-def _coords(a: np.ndarray, close: bool) -> list:
-    a = np.round(np.asarray(a, dtype=float), GEOJSON_DECIMALS)
-    if close:
-        a = np.vstack([a, a[:1]])
-    return [[float(x), float(y)] for x, y in a]
+def geojson_quantum_m(cfg: MapConfig) -> float:
+    """The coordinate lattice of the GeoJSON: a fifth of ``poly_epsilon`` (1 cm by default),
+    so rounding moves a vertex by at most 0.07 ``poly_epsilon``."""
+    return cfg.poly_epsilon / 5.0
+
+
+def _coords(ring_m: np.ndarray) -> list:
+    """A closed GeoJSON ring. Values go through the region adapter's lattice (``quantise_m``), so
+    a vertex on the 1 cm lattice prints as ``12.35``, not ``12.350000000000001``, and a refined
+    one keeps its digits; integral values are written without a fraction."""
+    return [[_number(x), _number(y)] for x, y in quantise_m(np.vstack([ring_m, ring_m[:1]]))]
+
+
+def _number(v: float):
+    return int(v) if v == int(v) else float(v)
 
 
 def to_geojson(snap: MapSnapshot) -> dict:
-    params = {"kind": "parameters", "format_version": FORMAT_VERSION, "n_scans": snap.n_scans,
+    params = {"kind": "parameters", "format_version": GEOJSON_FORMAT_VERSION, "n_scans": snap.n_scans,
               **dataclasses.asdict(snap.config)}
-    feats = [{"type": "Feature", "geometry": None, "properties": params}]
-    for outer, holes in snap.free.rings_with_holes_m():
-        rings = [_coords(outer, True)] + [_coords(h, True) for h in holes]
-        feats.append({"type": "Feature", "properties": {"kind": "free"},
-                      "geometry": {"type": "Polygon", "coordinates": rings}})
-    for kind, lines in (("obstacle", snap.obstacle_lines_m), ("frontier", snap.frontier_lines_m)):
-        feats.append({"type": "Feature", "properties": {"kind": kind},
-                      "geometry": {"type": "MultiLineString",
-                                   "coordinates": [_coords(l, False) for l in lines]}})
+    quantum = geojson_quantum_m(snap.config)
+    pieces = snap.free.rings_with_holes_m()
+    flat = [r for outer, holes in pieces for r in (outer, *holes)]
+    labelled = iter(rounded_rings(labelled_rings(flat, snap.obstacle_lines_m, snap.frontier_lines_m), quantum))
+    polygons, edges = [], []
+    for outer, holes in pieces:
+        rings = [next(labelled) for _ in range(1 + len(holes))]
+        if rings[0] is None:  # an outer ring narrower than the quantum: its holes go with it
+            continue
+        rings = [rings[0]] + [h for h in rings[1:] if h is not None]
+        polygons.append([_coords(r.xy_m) for r in rings])
+        edges.append([run_length(r.labels) for r in rings])
+    free = {"type": "Feature", "properties": {"kind": "free", "edges": edges},
+            "geometry": {"type": "MultiPolygon", "coordinates": polygons}}
     return {"type": "FeatureCollection", "crs_note": "local map frame, metres (not WGS84)",
-            "features": feats}
+            "features": [{"type": "Feature", "geometry": None, "properties": params}, free]}
 
 
 def write_geojson(snap: MapSnapshot, path: str | Path) -> int:
@@ -92,16 +115,34 @@ def from_geojson(doc: dict, where: str = "geojson") -> MapSnapshot:
         free, obst, front = [], [], []
         for f in feats[1:]:
             kind, geom = f["properties"]["kind"], f["geometry"]
-            if kind == "free":
+            if kind == "free" and geom["type"] == "MultiPolygon":
+                _read_labelled(geom["coordinates"], f["properties"]["edges"], free, obst, front)
+            elif kind == "free":
                 free += [np.asarray(r, dtype=float)[:-1] for r in geom["coordinates"]]
             elif kind in ("obstacle", "frontier"):
                 (obst if kind == "obstacle" else front).extend(
                     np.asarray(l, dtype=float) for l in geom["coordinates"])
             else:
                 raise MapFileError(f"{where}: unknown feature kind {kind!r}")
-    except (KeyError, IndexError, TypeError) as e:
+    except (KeyError, IndexError, TypeError, ValueError) as e:
         raise MapFileError(f"{where}: not an EAPD polygon map ({type(e).__name__}: {e})") from None
     return _snapshot(_config_from(params, where), int(params.get("n_scans", 0)), free, obst, front)
+
+
+def _read_labelled(polygons, edges, free: list, obst: list, front: list) -> None:
+    """The rings of a version-3 ``free`` feature, and the lines their edge labels spell."""
+    if len(edges) != len(polygons):
+        raise ValueError(f"{len(polygons)} polygons but edge labels for {len(edges)}")
+    for rings, labels in zip(polygons, edges):
+        if len(labels) != len(rings):
+            raise ValueError(f"a polygon of {len(rings)} rings has edge labels for {len(labels)}")
+        for ring, coded in zip(rings, labels):
+            xy, lab = np.asarray(ring, dtype=float)[:-1], expand(coded)
+            if len(lab) != len(xy):
+                raise ValueError(f"a ring of {len(xy)} edges has {len(lab)} edge labels")
+            free.append(xy)
+            obst += lines_of(xy, lab, OBSTACLE)
+            front += lines_of(xy, lab, FRONTIER)
 
 
 def load_geojson(path: str | Path) -> MapSnapshot:
@@ -145,27 +186,6 @@ def _edge_labels(rings: list[np.ndarray], lines, chunk: int = 256) -> np.ndarray
     return out
 
 
-def _runs(ring: np.ndarray, on: np.ndarray) -> list[np.ndarray]:
-    """Maximal runs of consecutive labelled edges of a closed ring, as polylines."""
-    n = len(ring)
-    if not on.any():
-        return []
-    if on.all():
-        return [np.vstack([ring, ring[:1]])]
-    start = int(np.flatnonzero(~on)[0]) + 1
-    runs, cur = [], []
-    for k in (np.arange(n) + start) % n:
-        if on[k]:
-            cur = cur or [int(k)]
-            cur.append(int((k + 1) % n))
-        elif cur:
-            runs.append(cur)
-            cur = []
-    if cur:
-        runs.append(cur)
-    return [ring[r] for r in runs]
-
-
 def to_binary(snap: MapSnapshot) -> bytes:
     free = snap.free.rings_m()  # orientation (outer CCW, hole CW) survives the rounding
     header = {"params": {"n_scans": snap.n_scans, **dataclasses.asdict(snap.config)},
@@ -204,8 +224,8 @@ def from_binary(data: bytes, where: str = "binary") -> MapSnapshot:
     for c in counts:
         ring = np.cumsum(flat[k:k + c].astype(np.int64), axis=0) * float(header["quantum_m"])
         rings.append(ring)
-        obst += _runs(ring, bits[k:k + c].astype(bool))
-        front += _runs(ring, bits[n + k:n + k + c].astype(bool))
+        obst += edge_runs(ring, bits[k:k + c].astype(bool))
+        front += edge_runs(ring, bits[n + k:n + k + c].astype(bool))
         k += c
     params = header["params"]
     return _snapshot(_config_from(params, where), int(params.get("n_scans", 0)), rings, obst, front)

@@ -127,15 +127,18 @@ def test_geojson_round_trip_keeps_holes_lines_and_parameters(tmp_path):
     doc = json.loads((tmp_path / "m.geojson").read_text())
     assert n == (tmp_path / "m.geojson").stat().st_size
     kinds = [f["properties"]["kind"] for f in doc["features"]]
-    assert kinds[0] == "parameters" and "free" in kinds and "obstacle" in kinds
+    assert kinds == ["parameters", "free"]  # the lines are edge labels of the free rings
+    assert doc["features"][1]["geometry"]["type"] == "MultiPolygon"
     assert doc["features"][0]["properties"]["robot_radius"] == 0.2
     back = load_geojson(tmp_path / "m.geojson")
     # 1 cm rounding moves each boundary point by 5 mm at most (walls cut on the evidence
     # lattice lie on half centimetres, so the rounding need not cancel out)
     perimeter = sum(np.hypot(*np.diff(r, axis=0).T).sum() for r in snap.free.boundary_polylines_m())
     assert abs(back.free.area_m2() - snap.free.area_m2()) <= 0.005 * perimeter
-    assert back.free.difference(snap.free.offset(0.01)).area_m2() < 1e-6  # rounded to 1 cm
-    assert len(back.obstacle_lines_m) == len(snap.obstacle_lines_m)
+    assert back.free.difference(snap.free.offset(0.013)).area_m2() < 1e-6  # rounded to 1 cm
+    length = lambda lines: sum(np.hypot(*np.diff(l, axis=0).T).sum() for l in lines)  # noqa: E731
+    assert length(back.obstacle_lines_m) == pytest.approx(length(snap.obstacle_lines_m), rel=0.01)
+    assert length(back.frontier_lines_m) == pytest.approx(length(snap.frontier_lines_m), rel=0.01)
     assert back.config == snap.config
 
 

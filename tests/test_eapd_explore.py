@@ -159,3 +159,49 @@ def test_robot_pushed_out_of_the_cspace_plans_from_the_nearest_cspace_point():
     np.testing.assert_allclose(plan.points_m[0], robot)
     cs = strat.map.snapshot().cspace()
     assert cs.offset(0.03).contains_xy(*plan.points_m[1]) and not cs.contains_xy(*robot)
+
+
+def test_robot_in_a_gap_the_cspace_lost_plans_from_inside_a_piece_not_from_a_sliver():
+    # TUNING indoor 11: the robot drove between a wall and a box; once both were mapped the
+    # C-space there was a sliver 1 cm wide, the robot 1 cm outside it. The old snap moved it
+    # 2 cm "inward" off the sliver, outside every piece, and every frontier looked unreachable.
+    from eapd.errors import StartNotFreeError
+    from eapd.frontiers import _snap_start
+    from eapd.planning import VisibilityPlanner
+    ring = lambda x0, y0, x1, y1: np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]], dtype=float)  # noqa: E731
+    sliver, room = ring(0.50, 1.0, 0.51, 3.0), ring(1.0, 0.0, 5.0, 4.0)
+    planner = VisibilityPlanner(Region.from_rings([sliver, room]))
+    robot = np.array([0.49, 2.0])
+    with pytest.raises(StartNotFreeError):  # the room is 0.51 m away: beyond start_snap_m
+        _snap_start(planner, robot, 0.3)
+    start = _snap_start(planner, robot, 1.0)  # the recovery snap
+    assert planner.component_of(start) is not None
+    assert 1.0 < start[0] < 1.05 and abs(start[1] - 2.0) < 1e-6
+
+
+def test_eapd_keeps_its_path_until_a_scan_sees_past_the_goal_frontier_or_it_bumps():
+    strat = PolygonStrategy(ExploreConfig())
+    strat.integrate(_sensor(START, 0.0), START)  # facing east: the room's west half is unseen
+    plan = strat.plan(START[:2], [])
+    assert strat.keeps_plan()  # nothing seen past the frontier yet
+    strat.integrate(_sensor(START, 0.2), START)  # the same view again sees nothing new
+    assert strat.keeps_plan()
+    goal = plan.points_m[-1]
+    look = np.arctan2(*(plan.look_at_xy - goal)[::-1])
+    strat.integrate(_sensor(np.array([*goal, look]), 0.4), np.array([*goal, look]))
+    assert not strat.keeps_plan()  # at the goal, looking at the frontier: spent
+    strat.plan(START[:2], [])
+    strat.on_blocked(START[:2], START[:2] + [0.15, 0.0])
+    assert not strat.keeps_plan()  # the bumper: replan at once
+
+
+def test_grid_baseline_finds_frontiers_from_closer_than_robot_radius_to_a_wall():
+    # the bumper (body_radius_m) lets the robot within robot_radius of a wall, where every cell
+    # around it is lethal; without clearing its footprint the frontier search found nothing
+    # and the run "finished" with most of the world unseen (EVALUATION indoor 1012: 16 %)
+    cfg = ExploreConfig()
+    g = GridStrategy(cfg, GridGeometry.covering(np.array([0.0, 0.0]), np.array([9.0, 8.0]), 0.05, 1.0))
+    g.integrate(_sensor(START, 0.0), START)
+    assert cfg.body_radius_m < 0.16 < cfg.map.robot_radius
+    near_wall = g.frontiers(np.array([2.0, 0.16]))  # 0.16 m above the wall y = 0
+    assert len(near_wall) == len(g.frontiers(START[:2])) >= 1

@@ -63,12 +63,12 @@ def _finished_everywhere_reachable(res) -> None:
     assert r.finished and r.stop_reason.startswith("no reachable frontier left"), r.stop_reason
     assert r.coverage >= 0.95, (res.world, r.coverage)
     assert {d["reason"] for d in r.dropped_frontiers} <= set(DROP_REASONS) - {"failed before"}
+    assert r.reachable_frontiers_left == [], r.reachable_frontiers_left  # re-tested on the final map
 
 
+# The indoor_outdoor and open_space worlds run in bench/bench_explore.py: one run takes several
+# CPU-minutes, too long for the suite.
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="issue 16 open: measured coverage 0.80 on TUNING indoor world 0, exploration "
-                   "stops with 5 frontiers unreachable in C-space (aim 0.95). The indoor_outdoor and open_space "
-                   "worlds run in bench/bench_explore.py: one run takes over 15 min here, too long for the suite")
 @pytest.mark.parametrize("kind", ["indoor"])
 def test_eapd_explores_a_tuning_world_of_each_kind_to_95_percent_and_finishes(tmp_path, kind):
     path = write_world(TUNING_SEEDS[kind][0], tmp_path / f"{kind}.yaml", kind=kind)
@@ -76,10 +76,9 @@ def test_eapd_explores_a_tuning_world_of_each_kind_to_95_percent_and_finishes(tm
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="issue 16 open: the explore_lite-style grid baseline finishes TUNING indoor "
-                   "world 0 at coverage 0.76 (aim 0.9); not yet shown to be a fair baseline")
 def test_grid_baseline_finishes_a_generated_indoor_world(tmp_path):
     path = write_world(TUNING_SEEDS["indoor"][0], tmp_path / "indoor.yaml", kind="indoor")
     res = explore_world(path, ExploreConfig(), baseline=True)
     grid = res.runs[1].result
     assert grid.finished and grid.coverage >= 0.9, (grid.stop_reason, grid.coverage)
+    assert grid.reachable_frontiers_left == [], grid.reachable_frontiers_left

@@ -57,6 +57,29 @@ def test_distance_to_polylines_is_exact_to_the_sampling_step():
     assert np.isinf(d[2])
 
 
+def test_false_free_cells_are_told_apart_by_where_they_lie():
+    from types import SimpleNamespace
+    from eapd.clipper import Region
+    from readers.core.grid import GridGeometry
+    room = np.array([[0.0, 0.0], [2.0, 0.0], [2.0, 2.0], [0.0, 2.0]])
+    spoke = np.array([[2.0, 0.97], [3.0, 0.97], [3.0, 1.03], [2.0, 1.03]])  # 6 cm wide: a beam gap
+    snap = SimpleNamespace(free=Region.from_rings([room]).union(Region.from_rings([spoke])))
+    geo = GridGeometry.covering((-0.5, -0.5), (3.5, 2.5), 0.05)
+    from eapd.grid import rasterize_region
+    poly = rasterize_region(snap.free, geo)
+    spoke_cells = rasterize_region(Region.from_rings([spoke]), geo) & ~rasterize_region(Region.from_rings([room]), geo)
+    occ = np.zeros(geo.shape, dtype=bool)
+    r, c = geo.cell_of(np.array([1.0, 1.0]))
+    occ[r - 2:r + 3, c] = True  # a post in the middle of the room, swallowed
+    free = poly & ~occ & ~spoke_cells  # the reference never saw the spoke free
+    bd = fidelity.false_free_breakdown(snap, occ, free, geo)
+    assert bd["occupied_interior"] == 5
+    assert bd["unseen_thin"] == int(spoke_cells.sum()) > 0
+    assert bd["occupied_boundary"] == bd["unseen_boundary"] == bd["unseen_interior"] == 0
+    parts = sum(v for k, v in bd.items() if k.startswith(("occupied_", "unseen_")))
+    assert parts == bd["false_free_cells"] == int(bd["mask"].sum())
+
+
 def _carmen(shared, name, max_range):
     from readers.carmen import CarmenReader
     topics = ["/carmen/FLASER", "/carmen/FLASER/laser_pose"]

@@ -161,6 +161,17 @@ def test_short_frontiers_are_dropped():
     assert m.snapshot().frontier_lines_m == ()
 
 
+def test_holes_below_the_map_resolution_are_dropped_small_free_pieces_kept():
+    from eapd.polymap import build_snapshot
+    square = lambda x, y, s: np.array([[x, y], [x + s, y], [x + s, y + s], [x, y + s]])  # noqa: E731
+    room, speck = square(0, 0, 4), square(6, 0, 0.04)  # a free piece of 16 cm2 < 25 cm2
+    small_hole, big_hole = square(1, 1, 0.03)[::-1], square(2, 2, 0.3)[::-1]
+    free = Region.from_oriented_rings([room, speck, small_hole, big_hole])
+    snap = build_snapshot(free, Region.empty(), CFG, 1)
+    areas = sorted(round(abs(Region((p,)).area_m2()), 4) for p in snap.free.paths)
+    assert areas == [0.0016, 0.09, 16.0]  # the 3 cm hole goes; the speck's obstacle edges may be walls
+
+
 def test_clean_map_drops_obstacles_inside_space_seen_free():
     box = box_walls(0, 0, 6, 4)
     person = box_walls(2.9, 1.9, 3.1, 2.1)  # seen once, then gone
@@ -200,6 +211,13 @@ _pose = st.tuples(st.floats(0.3, 9.7), st.floats(0.3, 5.7), st.floats(-3.14, 3.1
            (3.7482829977382193, 0.99999, 0.0), (2.7397637949491327, 1.7744051148213658, 0.0),
            (3.7482829977382193, 0.99999, 0.0), (0.4, 1.833098525170867, 0.0)],
     n_beams=181, fov_deg=360, dropout=0.16453762692809146, seed=274)
+@example(  # a case whose missing part is a 0.1 mm x 0.66 m sliver (4e-6 m2) of integer rounding
+    poses=[(4.053191742845934, 4.551757827650468, 0.0), (4.955493185051744, 0.85, 0.0),
+           (0.85, 4.955493185051744, 2.87582645758117), (1.2, 0.9202432376478913, 0.0),
+           (4.053191742845934, 4.551757827650468, 0.0), (4.551757827650468, 4.053191742845934, 0.0),
+           (1.9, 2.6084409248901856, 0.0), (1.5871914910938265, 3.767216607487029, 1.6524872940548492),
+           (1.5, 4.373516150636058, 0.0)],
+    n_beams=181, fov_deg=360, dropout=0.19380176145756747, seed=156)
 def test_property_map_contains_each_scan_and_never_self_intersects(poses, n_beams, fov_deg, dropout, seed):
     rng = np.random.default_rng(seed)
     m = PolygonMap(MapConfig(batch_scans=3))
@@ -220,4 +238,6 @@ def test_property_map_contains_each_scan_and_never_self_intersects(poses, n_beam
     for sp in scans:
         if sp.ring_m.shape[0] >= 3:
             exact = Region.from_rings([sp.ring_m])  # the scan's own free space, unsimplified
-            assert exact.offset(-eps).difference(walls).difference(free).area_m2() < 1e-6
+            missing = exact.offset(-eps).difference(walls).difference(free)
+            # nothing 2 mm wide is missing: slivers along an edge are Clipper's 0.1 mm rounding
+            assert missing.offset(-1e-3, round_joins=False).area_m2() < 1e-9

@@ -52,7 +52,7 @@ def test_each_particle_map_is_the_map_of_its_ancestry():
     assert pm.best_index == 1
     assert got.difference(want).area_m2() < 1e-6 and want.difference(got).area_m2() < 1e-6
     # particle 2: -0.3 all along, and its own map, not the best one
-    p2 = pm.maps[2].snapshot().free
+    p2 = pm.map_of(2).snapshot().free
     want2 = _map_along([-0.3] * 6).snapshot().free
     assert p2.difference(want2).area_m2() < 1e-6 and want2.difference(p2).area_m2() < 1e-6
 
@@ -106,3 +106,59 @@ def test_cli_particles_builds_the_best_particles_map_from_a_logged_particle_topi
     own = rasterize_region(_map_along([0.3] * 6).snapshot().free, geo)  # the best particle's ancestry
     mixed = rasterize_region(_map_along([0.0, 0.0, 0.0, 0.3, 0.3, 0.3]).snapshot().free, geo)
     assert iou(got, own) > 0.99 and iou(got, own) > iou(got, mixed)
+
+
+def _random_history(n_sets=9, n=4, seed=3):
+    """Particles offset in y, resampled at random every other set; the best drawn at random, so
+    it switches between lineages that diverged several sets back."""
+    rng = np.random.default_rng(seed)
+    off = rng.normal(0.0, 0.2, n)
+    sets = []
+    for k in range(n_sets):
+        parents = np.sort(rng.integers(0, n, n)) if k % 2 == 1 else np.arange(n)
+        if k:
+            off = off[parents] + rng.normal(0.0, 0.05, n)
+        pts = [(1.0 + 0.6 * k, 2.0 + o, 0.05 * k) for o in off]
+        scan = cast_scan(WORLD, (1.0 + 0.6 * k, 2.0, 0.05 * k), n_beams=120, stamp_ns=k)
+        sets.append(ParticleSet("/particles", k, k, "map", np.asarray(pts), parents.astype(np.int32),
+                                scan, int(rng.integers(0, n))))
+    return sets
+
+
+def _eager_map(sets, offsets) -> PolygonMap:
+    m = PolygonMap()
+    for k, (s, o) in enumerate(zip(sets, offsets)):
+        m.add_scan(s.scan, np.array([1.0 + 0.6 * k, 2.0 + o, 0.05 * k]))
+    return m
+
+
+def _same(a, b) -> bool:
+    """Equal up to the placement's rounding: the synchroniser places each set's laser-frame
+    polygon at every pose, the eager map polygonises at the pose (0.1 mm Clipper units)."""
+    return a.difference(b).area_m2() < 1e-3 and b.difference(a).area_m2() < 1e-3
+
+
+def test_maps_built_on_demand_are_each_particles_own_map_through_switches_and_pruning():
+    sets = _random_history()
+    pm = ParticleMaps(gmapping_particles=4, checkpoint_every=2)
+    for k, s in enumerate(sets):
+        pm.update(s)
+        want = _eager_map(sets[:k + 1], lineage_at(sets[:k + 1], s.best_index)).snapshot().free
+        got = pm.snapshot().free
+        assert _same(got, want), k
+    for i in range(4):
+        want = _eager_map(sets, lineage_at(sets, i)).snapshot().free
+        got = pm.map_of(i).snapshot().free
+        assert _same(got, want), i
+    st = pm.stats()
+    assert st.n_switches > 0 and st.n_replayed > 0  # the history does exercise rebuilding
+    assert st.n_added < 4 * len(sets)  # and costs less than one map per particle
+
+
+def lineage_at(sets, index):
+    """The y offsets along particle ``index``'s ancestry in ``sets``, from the poses and parents."""
+    out, i = [], index
+    for s in reversed(sets):
+        out.append(float(s.poses[i][1] - 2.0))
+        i = int(s.parent_index[i])
+    return out[::-1]

@@ -12,7 +12,7 @@ from eapd.builder import MapBuilder
 from eapd.config import MapConfig
 from eapd.grid import iou, rasterize_region
 from eapd.polygons import count_self_intersections
-from exporters.geojson import load_geojson, to_binary
+from exporters.geojson import from_geojson, load_geojson, to_binary, to_geojson
 from readers.core.grid import GridGeometry, OccupancyGrid
 
 TOPICS = ["/carmen/FLASER", "/carmen/FLASER/laser_pose"]
@@ -76,3 +76,11 @@ def test_fr079_map_is_valid_and_12x_smaller_than_the_grid(shared_data):
     # the compact binary (GeoJSON is ~1.2x): 14.7x measured. It was 33x while the map lost its
     # interior walls; keeping them (eapd.walls) takes 2.4x the vertices
     assert cells / len(to_binary(snap)) >= 12
+    # the GeoJSON holds each vertex once (the lines are edge labels), on a 1 cm lattice: 2.4x
+    # measured (1.2x while it drew the lines a second time, bench/bench_eapd.py --only maps)
+    doc = to_geojson(snap)
+    assert cells / len(json.dumps(doc, separators=(",", ":"))) >= 2.2
+    written = [np.asarray(r)[:-1] for p in doc["features"][1]["geometry"]["coordinates"] for r in p]
+    assert count_self_intersections(written) == 0
+    back = from_geojson(doc).free
+    assert back.intersection(snap.free).area_m2() / back.union(snap.free).area_m2() >= 0.99

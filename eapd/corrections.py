@@ -1,0 +1,120 @@
+"""Loop-closure corrections for ``mapmgr eapd build --refine CORRECTIONS.yaml``: the file format,
+its validation, and ``OnlineRefiningMap``, which applies each correction as soon as its scan is
+in the map (as the seed's loop node does when the SLAM reports a closure, thesis 4.3).
+
+The file (every way it can be wrong is one ``EapdError`` naming the entry and the field)::
+
+    map_frequency: 50              # optional: scans between checkpoint maps (the seed's 50)
+    corrections:                   # applied in this order; ``current`` strictly increasing
+      - previous: 120              # index of the scan where the loop starts (0: first scan mapped)
+        current: 480               # index of the scan where it closes: the correction's scan
+        correction: [0.12, -0.05, 0.01]   # x m, y m, yaw rad added to the pose at ``current``
+
+The correction is spread from ``previous`` to ``current`` by equations 4.1/4.2
+(``eapd.refine.distribute_correction``); scans after ``current``, already mapped or still to
+come, move by the whole correction, since their poses carry the same drift.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from eapd.config import MapConfig
+from eapd.errors import EapdError
+from eapd.refine import Refinement, RefiningMap
+from eapd.scan_polygon import ScanPolygon
+from readers.core.config import load_yaml
+from readers.records import LaserScan
+
+_KEYS = {"previous", "current", "correction"}
+
+
+@dataclass(frozen=True)
+class Correction:
+    previous: int
+    current: int
+    correction_xyyaw: tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class CorrectionsFile:
+    corrections: tuple[Correction, ...]
+    map_frequency: int = 50
+
+
+def parse_corrections(data: dict, where: str) -> CorrectionsFile:
+    """A parsed YAML mapping -> corrections, checked entry by entry."""
+    unknown = set(data) - {"corrections", "map_frequency"}
+    if unknown:
+        raise EapdError(f"{where}: unknown key(s) {', '.join(sorted(map(str, unknown)))}; expected "
+                        "corrections (a list) and optionally map_frequency")
+    freq = data.get("map_frequency", 50)
+    if not isinstance(freq, int) or isinstance(freq, bool) or freq < 1:
+        raise EapdError(f"{where}: map_frequency must be a whole number >= 1, got {freq!r}")
+    items = data.get("corrections")
+    if not isinstance(items, list) or not items:
+        raise EapdError(f"{where}: 'corrections' must be a non-empty list of "
+                        "{previous: I, current: J, correction: [x, y, yaw]}")
+    out, last = [], -1
+    for k, item in enumerate(items):
+        c = _entry(item, f"{where}: corrections[{k}]")
+        if c.current <= last:
+            raise EapdError(f"{where}: corrections[{k}]: current {c.current} is not after the previous "
+                            f"entry's {last}; list the corrections in the order the loops closed")
+        last = c.current
+        out.append(c)
+    return CorrectionsFile(tuple(out), freq)
+
+
+def _entry(item, where: str) -> Correction:
+    if not isinstance(item, dict) or set(item) != _KEYS:
+        got = sorted(map(str, item)) if isinstance(item, dict) else type(item).__name__
+        raise EapdError(f"{where}: expected the keys previous, current, correction; got {got}")
+    prev, cur = item["previous"], item["current"]
+    for name, v in (("previous", prev), ("current", cur)):
+        if not isinstance(v, int) or isinstance(v, bool) or v < 0:
+            raise EapdError(f"{where}: {name} must be a scan index >= 0, got {v!r}")
+    if prev >= cur:
+        raise EapdError(f"{where}: previous ({prev}) must be before current ({cur})")
+    c = item["correction"]
+    ok = isinstance(c, list) and len(c) == 3 and all(
+        isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in c)
+    if not ok:
+        raise EapdError(f"{where}: correction must be [x_m, y_m, yaw_rad], three finite numbers, got {c!r}")
+    return Correction(prev, cur, (float(c[0]), float(c[1]), float(c[2])))
+
+
+def load_corrections(path: str | Path) -> CorrectionsFile:
+    return parse_corrections(load_yaml(path), str(path))
+
+
+class OnlineRefiningMap:
+    """A ``RefiningMap`` fed scan by scan (``MapBuilder(into=...)``) that applies each correction
+    once its ``current`` scan is in, and moves the scans still to come by the corrections so far."""
+
+    def __init__(self, corrections: CorrectionsFile, config: MapConfig | None = None) -> None:
+        self.refining = RefiningMap(config, corrections.map_frequency)
+        self._todo = list(corrections.corrections)
+        self._offset = np.zeros(3)
+        self.refinements: list[Refinement] = []
+
+    def add_scan(self, scan: LaserScan, T_map_laser: np.ndarray) -> ScanPolygon:
+        sp = self.refining.add_scan(scan, np.asarray(T_map_laser, dtype=float)[:3] + self._offset)
+        while self._todo and self._todo[0].current == len(self.refining.scans) - 1:
+            c = self._todo.pop(0)
+            self.refinements.append(self.refining.correct(c.previous, c.current, c.correction_xyyaw))
+            self._offset += c.correction_xyyaw
+        return sp
+
+    def check_all_applied(self) -> None:
+        """Raise when a correction named a scan the log did not have."""
+        if self._todo:
+            c = self._todo[0]
+            raise EapdError(f"correction at current={c.current} was never applied: only "
+                            f"{len(self.refining.scans)} scans were mapped (indexes 0..{len(self.refining.scans) - 1})")
+
+    def snapshot(self):
+        return self.refining.snapshot()
