@@ -7,6 +7,7 @@ from pathlib import Path
 import click
 
 from cli.params import force_option, refuse_existing
+from cli.workspace import session_rows, session_text
 from mapmgr.graphview import graph_view, optimise_workspace
 from mapmgr.store import Workspace
 
@@ -22,11 +23,13 @@ def _sigma(cov) -> str:
     return f"{float(np.sqrt(max(np.linalg.eigvalsh(np.asarray(cov)[:2, :2]).max(), 0.0))):.3f} m"
 
 
-def render_text(view) -> str:
+def render_text(view, sessions: list[dict]) -> str:
+    made_by = {m: s["session"] for s in sessions for m in s["maps_created"]}
     lines = [f"world frame: origin of map {view.world_map_id}", "maps:"]
     for m in view.maps:
+        via = f"via link points {m['link_path']}" if m["origin"] is not None else "not linked to the world"
         lines.append(f"  map {m['map_id']} {m['profile']:8s} origin {_fmt(m['origin'])} sigma {_sigma(m['cov'])}"
-                     f"{' (optimised)' if m['optimised'] else ''} via link points {m['link_path']}")
+                     f"{' (optimised)' if m['optimised'] else ''} {via} (session {made_by.get(m['map_id'], '-')})")
     lines.append("link points:")
     for r in view.link_points:
         src = f" (was candidate {r['from_candidate']})" if r["from_candidate"] is not None else ""
@@ -41,6 +44,8 @@ def render_text(view) -> str:
         o = view.optimisation
         lines.append(f"last optimisation: error {o.error_before:.4g} -> {o.error_after:.4g}, largest link-point "
                      f"gap {o.discrepancy_before_m:.3f} -> {o.discrepancy_after_m:.3f} m")
+    lines.append("sessions:")
+    lines += [session_text(r) for r in sessions]
     return "\n".join(lines)
 
 
@@ -53,7 +58,8 @@ def render_text(view) -> str:
 @force_option
 def graph(workspace: Path, optimize: bool, plot_path: Path | None, as_json: bool, force: bool) -> None:
     """The topological graph of WORKSPACE: maps and their origins in the world frame, link
-    points and candidates with their global poses and uncertainty, edges between link points.
+    points and candidates with their global poses and uncertainty, edges between link points,
+    and the sessions (recordings) that made them.
 
     \b
     Examples:
@@ -67,6 +73,7 @@ def graph(workspace: Path, optimize: bool, plot_path: Path | None, as_json: bool
             optimise_workspace(ws)
     with Workspace.open(workspace, writable=False) as ws:
         view = graph_view(ws)
+        sessions = session_rows(ws)
         db_paths = {m["map_id"]: ws.slam_db_path(m["map_id"]) for m in view.maps}
     if plot_path is not None:
         from exporters.graph_plot import plot_graph
@@ -78,8 +85,8 @@ def graph(workspace: Path, optimize: bool, plot_path: Path | None, as_json: bool
                 grids[m_id] = (occ, res, origin)
         plot_graph(plot_path, view, grids)
     if as_json:
-        click.echo(json.dumps(view.to_dict(), indent=2))
+        click.echo(json.dumps({**view.to_dict(), "sessions": sessions}, indent=2))
     else:
-        click.echo(render_text(view))
+        click.echo(render_text(view, sessions))
         if plot_path is not None:
             click.echo(f"wrote {plot_path}")

@@ -40,7 +40,7 @@ def localise_cmd(logs, workspace, map_ids, start_s, window_s, max_window_s, min_
       mapmgr localise tuesday.mcap -w ws/building --on-map 2 --start 30 --json
       mapmgr localise second_half.log.gz -w out_slam/map.db
     """
-    from mapmgr.relocalise.localise import RelocaliseConfig
+    from mapmgr.config import RelocaliseConfig
     from mapmgr.relocalise.locate import locate_log
     from mapmgr.slam.config import profile_config
     from readers.open import open_log

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import math
 import shlex
 import sys
 from pathlib import Path
@@ -21,7 +22,10 @@ def render_text(r: ReplayResult) -> str:
     lines = [f"replayed {' '.join(r.logs)} ({r.mode}) into {r.workspace}: {r.log_duration_s:.1f} s of log, "
              f"{r.n_records} records, run {r.run_id}"]
     if r.events_skipped:
-        lines.append(f"resumed: {r.events_skipped} events were already committed, {r.events_written} written now")
+        lines.append(f"resumed: {r.events_skipped} events were already committed, {r.events_written} written now; "
+                     f"the checkpoint resumed from had seen {r.records_skipped} records")
+    if r.relocalisation is not None:
+        lines.append(relocalisation_line(r.relocalisation))
     prof = ", ".join(f"map {m['map_id']} {m['profile']}" for m in r.maps) or "none"
     lines.append(f"maps:            {len(r.maps)} ({prof})")
     lines.append(f"link points:     {r.link_points}")
@@ -41,6 +45,17 @@ def render_text(r: ReplayResult) -> str:
     return "\n".join(lines)
 
 
+def relocalisation_line(d: dict) -> str:
+    """Where the session's log was found in the stored maps, or why it was not."""
+    if d["kind"] == "Relocalised":
+        x, y, yaw = d["pose"]
+        how = (f"score {d['score']:.2f}, runner-up {d['runner_up_score']:.2f}" if d.get("method") == "global_search"
+               else "--initial-pose")
+        return f"relocalised:     map {d['map_id']} at x={x:.3f} m y={y:.3f} m yaw={math.degrees(yaw):.2f} deg ({how})"
+    return (f"not relocalised: {d['reason']}; the log starts a new map with no link to the others "
+            "(pass --on-map N --initial-pose X Y YAW to place it)")
+
+
 def interrupted_message(params: dict) -> str:
     """What Ctrl-C leaves and how to go on: the command line again, with --resume (no --force)."""
     args = ["mapmgr", "replay", *params["logs"], "-w", str(params["workspace"])]
@@ -50,6 +65,8 @@ def interrupted_message(params: dict) -> str:
                       ("rear_camera_topic", "--rear-camera-topic"), ("depth_topic", "--depth-topic")):
         if params.get(key) is not None:
             args += [flag, str(params[key])]
+    if params.get("initial_pose") is not None:
+        args += ["--initial-pose", *(f"{v:g}" for v in params["initial_pose"])]
     return (f"\nmapmgr: interrupted; {params['workspace']} holds every event committed so far. "
             f"Continue with:\n  {shlex.join(args + ['--resume'])}")
 
@@ -79,12 +96,17 @@ def _write_template(logs, cfg, out: Path) -> None:
               help="Workspace folder (mapmanager.db and one map_<id>.db per map).")
 @click.option("--config", "config_path", type=click.Path(exists=True, dir_okay=False, path_type=Path),
               help="YAML with the seed's params.yaml keys and the sections environment_detector, "
-                   "feature_matching, icp, config_choice, replay.")
+                   "feature_matching, icp, config_choice, replay, relocalise.")
 @click.option("--manual", "manual", type=click.Path(exists=True, dir_okay=False, path_type=Path),
               help="Manual mapping: the seed's service calls from a commands file (YAML or CSV of log times).")
 @click.option("--resume", is_flag=True, help="Continue an interrupted replay from its last committed event.")
 @click.option("--force", is_flag=True, help="Replace an existing workspace.")
-@click.option("--on-map", "on_map", type=int, help="Mapping on an old map: continue map ID of the workspace.")
+@click.option("--on-map", "on_map", type=int,
+              help="Mapping on an old map: localise the log in map ID only (without it, a workspace that "
+                   "holds maps is searched whole).")
+@click.option("--initial-pose", "initial_pose", type=float, nargs=3, default=None, metavar="X Y YAW",
+              help="With --on-map: the laser's pose at the log's first scan in that map (m, m, rad; as "
+                   "`mapmgr localise` prints it); the search is skipped.")
 @click.option("--scan-topic", help="LaserScan topic for the SLAM.")
 @click.option("--cloud-topic", help="PointCloud topic for the door detector, candidates and ICP.")
 @click.option("--odom-topic", help="Odometry topic (an Odometry or, with --odom-source pose2d, a Pose2D topic).")
@@ -101,12 +123,19 @@ def _write_template(logs, cfg, out: Path) -> None:
                    "(for editing; see the commands file format above) and stop: nothing is replayed.")
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
 @click.option("--progress/--no-progress", default=None, help="Progress bar on stderr (default: on a terminal).")
-def replay(logs, workspace, config_path, manual, resume, force, on_map, scan_topic, cloud_topic, odom_topic,
+def replay(logs, workspace, config_path, manual, resume, force, on_map, initial_pose, scan_topic, cloud_topic, odom_topic,
            odom_source, front_camera_topic, rear_camera_topic, depth_topic, template_out, as_json, progress) -> None:
     """Replay logs through the Map Manager into a workspace: door passages end maps, the SLAM
     configuration of each new map is chosen, link points and candidates are set, known places
     are recognised (loop closures, then a gtsam optimisation of the topological graph) and the
     global pose is tracked. One transaction per event: a killed replay continues with --resume.
+
+    A workspace that already holds maps gets a new session: the first seconds of the log are
+    localised in the stored maps (section relocalise of --config); found, the session continues
+    that map from the found pose (event Relocalised, with the score and the runner-up's); not
+    found, it records a new map with no link to the others (event NotRelocalised), which joins
+    the graph when a stored door is recognised. --on-map N searches map N only;
+    --on-map N --initial-pose X Y YAW skips the search.
 
     Before any work the sensors are decided from the log and one summary is printed (stderr):
     what is present, what is missing and what replaces it (no camera: places are recognised by
@@ -136,7 +165,8 @@ def replay(logs, workspace, config_path, manual, resume, force, on_map, scan_top
       mapmgr replay sample_logs/campus.mcap -w ws/campus --resume
       mapmgr replay log.mcap -w ws/manual --manual commands.yaml --json
       mapmgr replay log.mcap -w ws/manual --commands-template commands.yaml
-      mapmgr replay second.mcap -w ws/campus --on-map 0
+      mapmgr replay second.mcap -w ws/campus
+      mapmgr replay second.mcap -w ws/campus --on-map 0 --initial-pose 1.5 -2.0 0.3
       mapmgr replay freiburg-079-corrected.log.gz -w ws/fr079 --odom-source pose2d
     """
     cfg = load_config(config_path)
@@ -146,7 +176,8 @@ def replay(logs, workspace, config_path, manual, resume, force, on_map, scan_top
     mode = "manual" if manual else cfg.map_manager.mode  # the config's mode: manual needs --manual FILE
     options = ReplayOptions(mode, manual, on_map, resume, force,
                             TopicChoice(scan_topic, cloud_topic, odom_topic, front_camera_topic,
-                                        rear_camera_topic, depth_topic, odom_source))
+                                        rear_camera_topic, depth_topic, odom_source),
+                            tuple(initial_pose) if initial_pose else None)
     show = sys.stderr.isatty() if progress is None else progress
     total = _total_records(logs, cfg, options) if show else None
     try:

@@ -25,14 +25,50 @@ def _sigma(p) -> float | None:
     return round(float(np.sqrt(max(np.linalg.eigvalsh(p.cov[:2, :2]).max(), 0.0))), 4)
 
 
+def session_rows(ws: Workspace) -> list[dict]:
+    """Every recording replayed into the workspace: its log, span, where it was localised."""
+    out = []
+    for s in ws.sessions():
+        span = None if s.first_log_time_ns is None else [s.first_log_time_ns * 1e-9, s.last_log_time_ns * 1e-9]
+        out.append({"session": s.run_id, "source": s.source, "log_span_s": span, "finished": s.finished,
+                    "start": s.start, "map_id": s.map_id,
+                    "pose": None if s.pose is None else [round(v, 4) for v in s.pose],
+                    "score": None if s.score is None else round(s.score, 4),
+                    "runner_up_score": None if s.runner_up_score is None else round(s.runner_up_score, 4),
+                    "reason": s.reason, "maps_created": list(s.maps_created),
+                    "link_points_created": list(s.link_points_created)})
+    return out
+
+
+def session_text(row: dict) -> str:
+    """One line per session: which log, when, where it started, what it made."""
+    span = "-" if row["log_span_s"] is None else f"{row['log_span_s'][1] - row['log_span_s'][0]:.1f} s"
+    if row["start"] in ("relocalised", "initial_pose"):
+        x, y, yaw = row["pose"]
+        how = f"score {row['score']:.2f}, runner-up {row['runner_up_score']:.2f}" if row["score"] is not None \
+            else "--initial-pose"
+        where = f"relocalised in map {row['map_id']} at ({x:.2f}, {y:.2f}, {yaw:.2f}) ({how})"
+    elif row["start"] == "not_relocalised":
+        where = f"not relocalised ({row['reason']})"
+    elif row["start"] == "on_map":
+        where = f"on map {row['map_id']} (--on-map)"
+    else:
+        where = "new workspace"
+    made = ", ".join(str(m) for m in row["maps_created"]) or "none"
+    lps = ", ".join(f"L{k}" for k in row["link_points_created"]) or "none"
+    return (f"  session {row['session']} {row['source']} ({span}{'' if row['finished'] else ', interrupted'}): "
+            f"{where}; made maps {made}, link points {lps}")
+
+
 def _map_rows(ws: Workspace) -> list[dict]:
     lps = ws.link_points()
     cands = ws.candidates()
+    made_by = {m: s.run_id for s in ws.sessions() for m in s.maps_created}
     out = []
     for m in ws.maps():
         p = ws.slam_db_path(m.map_id)
         out.append({"map_id": m.map_id, "profile": m.profile, "origin": _pose(m.origin),
-                    "origin_optimised": m.origin_optimised,
+                    "origin_optimised": m.origin_optimised, "session": made_by.get(m.map_id),
                     "link_points": [r.lp_id for r in lps if m.map_id in (r.map_a, r.map_b)],
                     "candidates": [c.cand_id for c in cands if c.map_id == m.map_id],
                     "slam_db": str(p) if p.exists() else None,
@@ -85,6 +121,7 @@ def maps() -> None:
     Examples:
       mapmgr maps list ws/campus
       mapmgr maps show ws/campus 1 --json
+      mapmgr maps sessions ws/campus --json
       mapmgr maps delete ws/campus 3 --yes
     """
 
@@ -93,13 +130,34 @@ def maps() -> None:
 @WS
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
 def maps_list(workspace: Path, as_json: bool) -> None:
-    """List the maps with profile, origin in the world and their link points."""
+    """List the maps with profile, origin in the world, their link points and the session
+    (recording) that made each; then the sessions."""
     with Workspace.open(workspace, writable=False) as ws:
         rows = _map_rows(ws)
+        sessions = session_rows(ws)
     if as_json:
         click.echo(json.dumps(rows, indent=2))
     else:
-        click.echo(_table(rows, ["map_id", "profile", "origin", "origin_optimised", "link_points", "candidates"]))
+        click.echo(_table(rows, ["map_id", "profile", "origin", "origin_optimised", "link_points", "candidates",
+                                 "session"]))
+        click.echo("sessions:")
+        for r in sessions:
+            click.echo(session_text(r))
+
+
+@maps.command("sessions")
+@WS
+@click.option("--json", "as_json", is_flag=True, help="Print JSON.")
+def maps_sessions(workspace: Path, as_json: bool) -> None:
+    """The recordings replayed into the workspace: log, time span, where each was localised in
+    the stored maps (and with what score), and the maps and link points each made."""
+    with Workspace.open(workspace, writable=False) as ws:
+        rows = session_rows(ws)
+    if as_json:
+        click.echo(json.dumps(rows, indent=2))
+    else:
+        for r in rows:
+            click.echo(session_text(r).strip())
 
 
 @maps.command("show")

@@ -32,7 +32,8 @@ def test_maps_and_linkpoints_list_and_show(ws):
     assert [(r["map_id"], r["profile"], r["link_points"]) for r in rows] == [(0, "indoor", [0]), (1, "outdoor", [0])]
     assert rows[0]["origin"] == [0.0, 0.0, 0.0] and rows[0]["candidates"] == [0]
     text = run(maps, ["list", ws]).output.splitlines()
-    assert text[0].split()[:2] == ["map_id", "profile"] and len(text) == 3
+    assert text[0].split()[:2] == ["map_id", "profile"] and text[0].split()[-1] == "session" and len(text) == 5
+    assert text[3] == "sessions:" and text[4].startswith("  session 1 ") and "new workspace" in text[4]
     shown = json.loads(run(maps, ["show", ws, 1, "--json"]).output)
     assert shown["config"]["profile"] == "outdoor" and shown["config"]["criterion"] == "range"
     (lp,) = json.loads(run(linkpoints, ["list", ws, "--json"]).output)
@@ -115,5 +116,8 @@ def test_replay_command_prints_the_summary(small_log, tmp_path):
     assert str(tmp_path / "w" / "map_1.db") in text
     js = run(replay_cmd, [small_log, "-w", tmp_path / "w", "--no-progress", "--json", "--force"])
     assert json.loads(js.stdout)["link_points"] == 1  # the sensor summary went to stderr
+    # without --force the same log again is a second session: the rectangular room is refused
+    # (it fits turned round too), never forced onto map 0
     again = run(replay_cmd, [small_log, "-w", tmp_path / "w", "--no-progress"])
-    assert again.exit_code != 0 and "--force" in str(again.exception)
+    assert again.exit_code == 0, again.output
+    assert "not relocalised: " in again.output and "new map with no link" in again.output

@@ -9,7 +9,8 @@ import subprocess
 import numpy as np
 import pytest
 
-from mapmgr.relocalise.localise import RelocaliseConfig, localise
+from mapmgr.config import RelocaliseConfig
+from mapmgr.relocalise.localise import localise
 from mapmgr.relocalise.mapindex import build_index
 from mapmgr.relocalise.query import build_query
 from mapmgr.relocalise.search import Pyramid, global_search

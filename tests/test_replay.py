@@ -12,7 +12,7 @@ import pytest
 from mapmgr import config as mmconfig
 from mapmgr.config import load_config
 from mapmgr.replay import ReplayInputError, ReplayOptions, TopicChoice, replay
-from mapmgr.store import OverwriteError, SchemaError, Workspace, WorkspaceLockedError
+from mapmgr.store import SchemaError, Workspace, WorkspaceLockedError
 
 def filtered_log(src: Path, out: Path, drop: tuple[str, ...]) -> Path:
     from exporters.logwriter import write_log
@@ -99,13 +99,17 @@ def test_explicit_topic_that_is_not_in_the_log_is_named(tmp_path, small_log):
 
 
 def test_existing_workspace_is_not_replaced_without_force(small_log, replayed_small, tmp_path):
+    """Without --force a second log is a new session: the stored maps stay, a run is added."""
     import shutil
     ws = tmp_path / "ws"
     shutil.copytree(replayed_small, ws)
-    before = sha(ws / "mapmanager.db")
-    with pytest.raises(OverwriteError, match="--force"):
-        replay([small_log], ws)
-    assert sha(ws / "mapmanager.db") == before
+    with Workspace.open(ws, writable=False) as w:
+        maps_before = [(m.map_id, m.profile, m.created_log_time_ns) for m in w.maps()]
+    r = replay([small_log], ws)
+    assert r.run_id == 2 and r.relocalisation is not None
+    with Workspace.open(ws, writable=False) as w:
+        assert [(m.map_id, m.profile, m.created_log_time_ns) for m in w.maps()][:len(maps_before)] == maps_before
+        assert [x.run_id for x in w.runs()] == [1, 2]
 
 
 def test_newer_schema_is_refused_and_nothing_changes(small_log, replayed_small, tmp_path):

@@ -34,13 +34,15 @@ def test_a_command_outside_mapping_names_its_line(small_log, tmp_path):
 
 
 def test_mapping_on_an_old_map_continues_it(small_log, replayed_small, tmp_path):
-    """--on-map: a second log continues map 0 (its SLAM database grows; no map is started for it)."""
+    """--on-map with --initial-pose: a second log continues map 0 (its SLAM database grows; no map
+    is started for it). The pose is where the log's first scan truly lies in map 0 (which begins
+    3.1 s into the log); without it the rectangular room is refused (tests/test_sessions.py)."""
     import shutil
     import sqlite3
     ws = tmp_path / "ws"
     shutil.copytree(replayed_small, ws)
     nodes_before = sqlite3.connect(ws / "map_0.db").execute("SELECT COUNT(*) FROM nodes").fetchone()[0]
-    r = replay([small_log], ws, options=ReplayOptions(on_map=0))
+    r = replay([small_log], ws, options=ReplayOptions(on_map=0, initial_pose=(-2.33, 0.10, 0.727)))
     assert r.run_id == 2 and all(c["map_id"] >= 2 for c in r.configurations)  # map 0 is not started anew
     with Workspace.open(ws, writable=False) as w:
         run2 = w.runs()[1]

@@ -4,8 +4,6 @@ after every kill, and end with the same workspace as an uninterrupted run. The f
 kills 3 times on the small log; the slow one 50 times on the campus sample log."""
 from __future__ import annotations
 
-import json
-import math
 import os
 import signal
 import sqlite3
@@ -17,23 +15,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tests.support.workspaces import n_events, workspace_dump
+from tests.support.workspaces import integrity, n_events, same, workspace_dump
 
 REPO = Path(__file__).resolve().parents[1]
-
-
-def integrity(ws: Path) -> dict[str, str]:
-    """``PRAGMA integrity_check`` of every database of the workspace (read-only)."""
-    out = {}
-    for db in sorted(ws.glob("*.db")):
-        con = sqlite3.connect(f"file:{db}?mode=ro", uri=True)
-        try:
-            out[db.name] = "; ".join(r[0] for r in con.execute("PRAGMA integrity_check"))
-        except sqlite3.DatabaseError as e:  # too damaged for the check itself
-            out[db.name] = str(e)
-        finally:
-            con.close()
-    return out
 
 
 def _cli(log: Path, ws: Path, *extra: str) -> subprocess.Popen:
@@ -90,27 +74,6 @@ def _run_soak(log, reference, tmp_path, n_kills, seed):
     assert all(v == "ok" for r in reports for v in r.values()), reports
     got, want = workspace_dump(ws), workspace_dump(reference)
     assert same(got, want), differences(got, want)
-
-
-def same(a, b, rel: float = 1e-9) -> bool:
-    """Equal, floats to ``rel`` (and float64 blobs, JSON text): two uninterrupted replays of the
-    campus log already differ in the 16th digit (measured: a node's x 1.629239241792828 vs
-    1.6292392417928285), so the last bits say nothing about the resume."""
-    if isinstance(a, float) and isinstance(b, float):
-        return math.isclose(a, b, rel_tol=rel, abs_tol=1e-12)
-    if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
-        return len(a) == len(b) and all(same(x, y, rel) for x, y in zip(a, b))
-    if isinstance(a, dict) and isinstance(b, dict):
-        return a.keys() == b.keys() and all(same(a[k], b[k], rel) for k in a)
-    if isinstance(a, bytes) and isinstance(b, bytes) and a != b:
-        return len(a) == len(b) and len(a) % 8 == 0 and bool(np.allclose(
-            np.frombuffer(a, np.float64), np.frombuffer(b, np.float64), rtol=rel, atol=1e-12, equal_nan=True))
-    if isinstance(a, str) and isinstance(b, str) and a != b:
-        try:
-            return same(json.loads(a), json.loads(b), rel)
-        except ValueError:
-            return False
-    return a == b
 
 
 def differences(got: dict, want: dict) -> str:

@@ -159,7 +159,7 @@ def test_every_action_of_the_state_machine_has_a_handler(tmp_path):
         journal = Journal(ws, Run("log", "automated", "", None), [], None, times)
         topics = select_topics(log_of(("/scan", "LaserScan"), ("/pts", "PointCloud"), ("/odom", "Odometry"),
                                       ("/front", "Image")), cfg, "automated")
-        _, actions = build(ws, cfg, topics, ReplayOptions(), journal, times)
+        actions = build(ws, cfg, topics, ReplayOptions(), journal, times).machine.actions
         assert set(actions._handlers) == set(Action)
 
 
@@ -292,7 +292,7 @@ def _laser_odometry_actions(ws, cfg):
     times = StageTimes()
     journal = Journal(ws, Run("log", "automated", "", None), [], None, times)
     topics = select_topics(log_of(("/scan", "LaserScan"), ("/odom", "Odometry")), cfg, "automated")
-    return build(ws, cfg, topics, ReplayOptions(), journal, times)[1]
+    return build(ws, cfg, topics, ReplayOptions(), journal, times).machine.actions
 
 def test_a_candidate_at_an_open_candidates_door_is_the_same_door_and_is_not_stored_again(tmp_path):
     from mapmgr.events import CandidateTriggered

@@ -22,24 +22,11 @@ from typing import Callable
 
 import numpy as np
 
+from mapmgr.config import RelocaliseConfig
 from mapmgr.relocalise.mapindex import MapIndex
 from mapmgr.relocalise.query import Query
 from mapmgr.relocalise.search import Hit, global_search, runner_up, yaw_step_for
 from mapmgr.slam.scan_matcher import refine
-
-
-@dataclass(frozen=True)
-class RelocaliseConfig:
-    window_s: float = 6.0  # seconds of the new log stitched into the query
-    max_window_s: float = 24.0  # an ambiguous or weak answer retries with twice the window, up to this
-    min_score: float = 0.45  # winner's mean likelihood (coarse field) to be accepted
-    max_ambiguity: float = 0.85  # runner-up / winner above this: ambiguous, refused
-    exclusion_m: float = 1.5  # the runner-up is at least this far from the winner ...
-    exclusion_yaw_deg: float = 30.0  # ... or turned by at least this much
-    runner_up_floor: float = 0.7  # the runner-up is searched down to this share of the winner
-    refine_iterations: int = 30
-    max_points: int = 600  # query points for the refinement
-    search_points: int = 250  # of which the global search uses this many
 
 
 @dataclass(frozen=True)
@@ -133,12 +120,37 @@ def localise_growing(query_of: Callable[[float], Query | None], indexes: list[Ma
     building: a corridor's doors look alike from one place, not along 20 m of it). Stops early
     when the log ends before the window does. ``query_of(window_s)`` builds a query."""
     window = cfg.window_s
+    shorter: list[Localisation] = []  # the answers of the shorter windows
     while True:
         query = query_of(window)
         if query is None or len(query.pts_xy) < 20:
-            return None, query, window
+            return (shorter[-1], query, window / 2) if shorter else (None, query, window)
         loc = localise(query, indexes, dataclasses.replace(cfg, window_s=window))
+        for earlier in shorter:
+            if loc.localised:
+                loc = confirmed_by_shorter(loc, earlier, window, cfg)
         span_s = (query.last_ns - query.first_ns) * 1e-9
         if loc.localised or window * 2 > cfg.max_window_s or span_s < 0.9 * window:
             return loc, query, window
+        shorter.append(loc)
         window *= 2
+
+
+def confirmed_by_shorter(loc: Localisation, shorter: Localisation, window_s: float,
+                         cfg: RelocaliseConfig) -> Localisation:
+    """A longer window's answer stands only where each shorter window's best fit was too (the
+    query frame is the same first scan): a place that only fits once the query reaches far
+    past the stored map is a coincidence of the parts the map never saw (measured: the campus
+    log cut in a room the first log only glimpsed, placed 0.9 m off and turned round at
+    12 s after a weak 6 s answer elsewhere). No shorter best at all: nothing contradicts it."""
+    if shorter.pose is None:
+        return loc
+    d_m = float(np.hypot(loc.pose[0] - shorter.pose[0], loc.pose[1] - shorter.pose[1]))
+    d_yaw = abs(float(np.angle(np.exp(1j * (loc.pose[2] - shorter.pose[2])))))
+    if shorter.map_id == loc.map_id and d_m <= cfg.exclusion_m and d_yaw <= np.deg2rad(cfg.exclusion_yaw_deg):
+        return loc
+    x, y, _ = shorter.pose
+    return dataclasses.replace(loc, localised=False, reason=(
+        f"inconsistent: the {window_s:g} s query fits map {loc.map_id} ({loc.reason}) but the "
+        f"shorter query's best fit was map {shorter.map_id} at ({x:.2f}, {y:.2f}), "
+        f"{d_m:.2f} m / {np.degrees(d_yaw):.0f} deg away"))

@@ -8,7 +8,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from mapmgr.relocalise.localise import Localisation, RelocaliseConfig, localise_growing
+from mapmgr.config import RelocaliseConfig
+from mapmgr.relocalise.localise import Localisation, localise_growing
 from mapmgr.relocalise.mapindex import IndexSettings, load_indexes
 from mapmgr.relocalise.query import Query, build_query
 from mapmgr.slam.config import SlamConfig

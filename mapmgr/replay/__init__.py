@@ -20,6 +20,8 @@ local submap against the ones stored with the place). ``topics.py`` decides the 
 any work (the one summary; what replaces a missing one), ``odometry.py`` turns Pose2D or /tf
 into Odometry; ``decisions.py`` lists a workspace's decisions (``mapmgr events``) and
 ``template.py`` writes a manual commands file from detected doors.
+``checkpoint.py`` stores the loop's state between records (every ``replay.checkpoint_every_s``
+of log time) for ``--resume``, which loads the newest and replays only the rest of the log.
 ``options.py``, ``errors.py``, ``result.py``: what the caller asks, how it is refused, what it
 gets back; ``sensors.py`` and ``timing.py``: the recent images kept, the time per stage.
 """

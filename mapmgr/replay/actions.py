@@ -26,7 +26,7 @@ from mapmgr.config import EffectiveConfig
 from mapmgr.events import DoorPassed, Event, MenuChoice, PlaceNotRecognised, PlaceRecognised
 from mapmgr.replay.choice import ConfigChoice
 from mapmgr.replay.journal import Journal, SkippedTx
-from mapmgr.replay.mapping import Mapping, PoseAt
+from mapmgr.replay.mapping import LaserAt, Mapping, PoseAt
 from mapmgr.replay.places import PlaceMemory, parse_place_key, place_key
 from mapmgr.replay.recognition import PlaceRecognition
 from mapmgr.replay.sensors import Recent
@@ -85,16 +85,18 @@ class _LinkBegun:
 class Actions:
     def __init__(self, cfg: EffectiveConfig, ws: Workspace, journal: Journal, topo: Topology, ids: Ids,
                  mapping: Mapping, choice: ConfigChoice, tracking: Tracking, recognition: PlaceRecognition,
-                 memory: PlaceMemory, recent: Recent, times: StageTimes) -> None:
+                 memory: PlaceMemory, recent: Recent, times: StageTimes, *, start_at: LaserAt | None = None) -> None:
         self.mm, self.rc = cfg.map_manager, cfg.sections["replay"]
         self.ws, self.journal, self.topo, self.ids = ws, journal, topo, ids
         self.mapping, self.choice, self.tracking = mapping, choice, tracking
         self.recognition, self.memory, self.recent, self.times = recognition, memory, recent, times
         self.tally = Tally()
+        self._start_at = start_at  # where the log was localised (the first RESUME_MAP's pose)
         self._link_begun: _LinkBegun | None = None
         self._saved_rear: Image | None = None  # SAVE_REAR_IMAGE, for the next link point
         self._crossing_ns: int | None = None  # the last door crossing (CHECK_PLACE)
         self._promoted_now = False  # PROMOTE_CANDIDATE closed a loop: OPTIMIZE_GRAPH runs
+        self.workspace_reads = 0  # maps of earlier runs loaded (a checkpoint follows: ``checkpoint``)
         A = Action
         self._handlers = {
             A.OPEN_WORKSPACE: self._open_workspace, A.CHOOSE_CONFIG: self._choose_config,
@@ -141,8 +143,13 @@ class Actions:
         r = self.recognition.take()
         if isinstance(step.trigger, MenuChoice):  # --on-map or the manual menu
             m = int(step.trigger.map_id)
-            # the recognised place's map: the robot is there; --on-map: the log starts at the origin
-            at = r.robot_in_resumed_map(self.topo) if r is not None and r.resume_map(self.topo) == m else None
+            # the recognised place's map: the robot is there; the session's first choice: where
+            # the log was localised (the map's origin when no pose was found or given)
+            if r is not None and r.resume_map(self.topo) == m:
+                at = r.robot_in_resumed_map(self.topo)
+            else:
+                at = self._start_at if self._start_at is not None and self._start_at.map_id == m else None
+            self._start_at = None
         else:
             m = r.resume_map(self.topo)
             at = r.robot_in_resumed_map(self.topo)
@@ -282,6 +289,7 @@ class Actions:
         kind, ident = parse_place_key(step.trigger.stored_id)
         if kind != "candidate":
             self._promoted_now = False
+            self._join_unconnected(tx, ident, step.log_time_ns)
             return
         r = self.recognition.recognised
         cand = self.topo.candidates[ident]
@@ -303,6 +311,30 @@ class Actions:
         self._promoted_now = True
         if closes_loop:
             self.tally.loop_closures += 1
+
+    def _join_unconnected(self, tx, lp_id: int, t_ns: int) -> None:
+        """A stored link point recognised from a map with no chain to the world (a session whose
+        log was not relocalised): a new link point at the same door joins that map to the map
+        behind the door. The robot is at the door crossing; its pose there in the stored map is
+        the link point's, turned round when the rear image matched (it crosses the other way),
+        or as the laser check measured it."""
+        r = self.recognition.recognised
+        here_map = r.seen_from.map_id
+        old = self.topo.link_points[lp_id]
+        if here_map in (old.map_a, old.map_b) or here_map in self.topo.reachable_maps():
+            return
+        m = r.resume_map(self.topo)
+        rel = r.rel_base if r.rel_base is not None else np.array([0.0, 0.0, np.pi if r.side == "rear" else 0.0])
+        t_at = self._crossing_stamp(None, r.seen_from.stamp_ns)
+        pose_here = self.mapping.dead_reckon(r.seen_from, t_at)
+        new_id = self.ids.new_link_point()
+        lp = LinkPoint(new_id, here_map, pc.PoseCov(pose_here, self.mapping.initial_cov), m,
+                       pc.PoseCov(se2_compose(old.pose_in(m).mean, rel), self.mapping.initial_cov), t_ns)
+        self.topo.add_link_point(lp)
+        tx.add_link_point(lp, self._global_or_none(lambda: self.topo.link_point_global(new_id)))
+        origin = self._global_or_none(lambda: self.topo.T_world_map(here_map))
+        if origin is not None:
+            tx.set_map_origin(here_map, origin)
 
     def _connected(self, map_x: int, map_y: int, at_x: np.ndarray) -> bool:
         """The two maps are joined already through other doors: the new link at ``at_x`` (in
@@ -354,6 +386,7 @@ class Actions:
 
     def _load_record(self, m: int) -> MapRecord:
         """A map of an earlier run: its SLAM database, or (none written yet) its configuration."""
+        self.workspace_reads += 1
         p = self.ws.slam_db_path(m)
         if p.exists():
             return MapRecord.load(m, p)

@@ -18,7 +18,7 @@
 - ``Command`` (manual mapping): straight to the state machine.
 
 The first record starts the machine (Started, then the first main-menu choice: record a new
-map, or ``--on-map``'s old map); ``finish()`` ends it with EndOfLog. Time is log time only.
+map, or the old map the log was localised in: ``start``); ``finish()`` ends it with EndOfLog. Time is log time only.
 """
 from __future__ import annotations
 
@@ -33,10 +33,11 @@ from mapmgr.replay.mapping import Mapping
 from mapmgr.replay.odometry import OdometryAdapter
 from mapmgr.replay.recognition import PlaceRecognition
 from mapmgr.replay.sensors import Recent
+from mapmgr.replay.start import Start
 from mapmgr.replay.timing import StageTimes
 from mapmgr.replay.topics import Topics
 from mapmgr.replay.tracking import Tracking
-from mapmgr.events import EndOfLog, MenuChoice, Started
+from mapmgr.events import EndOfLog, Started
 from readers.records import Command, DepthImage, Image, LaserScan, Odometry, PointCloud, Record, Transform
 
 
@@ -44,12 +45,12 @@ class RecordLoop:
     def __init__(self, topics: Topics, machine: Machine, detector: EnvironmentDetector,
                  projection: LaserProjConfig, choice: ConfigChoice, mapping: Mapping,
                  recognition: PlaceRecognition, tracking: Tracking, recent: Recent, journal: Journal,
-                 times: StageTimes, *, on_map: int | None, cnn_choice: bool) -> None:
+                 times: StageTimes, *, start: Start, cnn_choice: bool) -> None:
         self.adapter = OdometryAdapter(topics.odometry)
         self.topics, self.machine, self.detector, self.projection = topics, machine, detector, projection
         self.choice, self.mapping, self.recognition, self.tracking = choice, mapping, recognition, tracking
         self.recent, self.journal, self.times = recent, journal, times
-        self.on_map, self.cnn_choice = on_map, cnn_choice
+        self.start, self.cnn_choice = start, cnn_choice
         self.n_records = 0
         self.first_time_ns: int | None = None
         self.last_time_ns = 0
@@ -60,7 +61,8 @@ class RecordLoop:
         if self.first_time_ns is None:
             self.first_time_ns = t
             self.machine.trigger(Started(t))
-            self.machine.trigger(self._first_menu_choice(t))
+            self._record_start(t)
+            self.machine.trigger(self.start.menu_choice(t))
         self.last_time_ns = max(self.last_time_ns, t)
         if self.machine.finished:  # aborted from the menu: the rest of the log is not mapped
             return
@@ -86,10 +88,12 @@ class RecordLoop:
         if not self.machine.finished:
             self.machine.trigger(EndOfLog(self.last_time_ns))
 
-    def _first_menu_choice(self, t_ns: int) -> MenuChoice:
-        if self.on_map is not None:
-            return MenuChoice(t_ns, "mapping_on_old_map", int(self.on_map))
-        return MenuChoice(t_ns, "record_new_map")
+    def _record_start(self, t_ns: int) -> None:
+        """A session into stored maps: the localisation's decision (Relocalised or
+        NotRelocalised, with its scores) is the run's event after Started."""
+        if self.start.event_kind is not None:
+            with self.journal.tx(self.start.event_kind, t_ns, self.start.event_payload or {}):
+                pass
 
     # --- by record type ------------------------------------------------------------------------
     def _odometry(self, odo: Odometry) -> None:

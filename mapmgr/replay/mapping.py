@@ -36,6 +36,26 @@ class PoseAt:
     stamp_ns: int
 
 
+@dataclass(frozen=True)
+class LaserAt:
+    """Where the laser is in one map along the first scans of a log (a global localisation's
+    answer, or ``--initial-pose``). ``stamps_ns``/``T_map_laser``: the query's posed scans (None:
+    the one pose is the laser's at the first scan mapped). The base pose follows at the session's
+    start, when the laser's mount is known."""
+
+    map_id: int
+    T_map_laser: np.ndarray  # float64[K,3] (or [1,3] without stamps)
+    stamps_ns: np.ndarray | None = None  # int64[K]
+
+    def laser_before(self, stamp_ns: int) -> tuple[np.ndarray, int | None]:
+        """The laser pose of the last posed scan at or before ``stamp_ns`` (the first when none
+        is), with its stamp (None: no stamps, the pose is the first scan's)."""
+        if self.stamps_ns is None:
+            return np.asarray(self.T_map_laser[0], dtype=np.float64), None
+        i = max(0, int(np.searchsorted(self.stamps_ns, int(stamp_ns), side="right")) - 1)
+        return np.asarray(self.T_map_laser[i], dtype=np.float64), int(self.stamps_ns[i])
+
+
 class Mapping:
     def __init__(self, initial_cov: np.ndarray, local_covariance: str, scan_period_s: float,
                  times: StageTimes, *, scan_only: bool = False) -> None:
@@ -56,10 +76,11 @@ class Mapping:
         self.left_cov: np.ndarray | None = None  # the local covariance then
         self.laser_frame: str | None = None  # the SLAM's scans' frame (the first scan's)
         self.stamp_offset_ns = 0  # the last scan's header stamp minus its log time
-        self._opened_at: PoseAt | None = None  # the robot's pose in the map opened (None: its origin)
+        self._opened_at: PoseAt | LaserAt | None = None  # the robot in the map opened (None: at its origin)
         self._starting = False  # START_SLAM: the session begins at the next scan
         self._slam_odom = np.zeros(3)  # scan-only: the SLAM's scan-to-scan motion chained (base)
-        self._prev_laser: tuple[int, np.ndarray] | None = None  # (session id, last laser pose)
+        self._prev_laser: tuple[int, np.ndarray] | None = None  # (session number, last laser pose)
+        self._n_sessions = 0  # sessions started: a session's number (not id(), which a checkpoint changes)
 
     # --- records in ------------------------------------------------------------------------
     def add_odometry(self, odo: Odometry) -> None:
@@ -98,7 +119,7 @@ class Mapping:
         s = self.session
         if not self.scan_only or s is None or s.last_T_map_laser is None:
             return None
-        cur = (id(s), np.asarray(s.last_T_map_laser, dtype=np.float64))
+        cur = (self._n_sessions, np.asarray(s.last_T_map_laser, dtype=np.float64))
         prev, self._prev_laser = self._prev_laser, cur
         if prev is not None and prev[0] == cur[0]:
             T_bl = self.T_base_laser()
@@ -109,7 +130,7 @@ class Mapping:
         return odo
 
     # --- sessions ----------------------------------------------------------------------------
-    def open_map(self, record: MapRecord, at: PoseAt | None) -> None:
+    def open_map(self, record: MapRecord, at: PoseAt | LaserAt | None) -> None:
         """Map ``record``'s map next, the robot at ``at`` in it (None: at the map's origin)."""
         self.records[record.map_id] = record
         self.current_map = record.map_id
@@ -121,8 +142,13 @@ class Mapping:
     def _start_session(self, scan: LaserScan) -> None:
         self._starting = False
         at = self._opened_at
+        if isinstance(at, LaserAt):  # the laser's pose at a posed scan of the query: to the base
+            T_map_laser, stamp = at.laser_before(scan.stamp_ns)
+            at = PoseAt(at.map_id, T_base_from_laser(T_map_laser, self.T_base_laser()),
+                        int(scan.stamp_ns) if stamp is None else stamp)
         T0 = np.zeros(3) if at is None else se2_compose(self.dead_reckon(at, scan.stamp_ns), self.T_base_laser())
         self.session = MapSession(self.records[self.current_map], T0, scan_only=self.scan_only)
+        self._n_sessions += 1
         for odo in self.recent_odometry:
             self.session.add_odometry(odo, self.T_base_laser())
 

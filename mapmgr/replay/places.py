@@ -141,6 +141,7 @@ class PlaceMemory:
         self._images: dict[str, dict[str, np.ndarray]] = {}
         self._clouds: dict[str, np.ndarray | None] = {}
         self._laser: dict[str, np.ndarray] = {}
+        self.workspace_reads = 0  # places of earlier runs loaded (a checkpoint follows: ``checkpoint``)
 
     def keep_image(self, key: str, side: str, pixels: np.ndarray) -> None:
         self._images.setdefault(key, {})[side] = pixels
@@ -152,6 +153,7 @@ class PlaceMemory:
         """The place's first image of each side (front, rear)."""
         if key not in self._images:  # a place of an earlier run: from the workspace
             kind, ident = parse_place_key(key)
+            self.workspace_reads += 1
             self._images[key] = {r.side: decode_image(r.data) for r in self.ws.images(kind, ident)
                                  if r.idx == 0}
         return self._images[key]
@@ -159,6 +161,7 @@ class PlaceMemory:
     def cloud(self, key: str) -> np.ndarray | None:
         """The place's stored point cloud (None: it has none)."""
         if key not in self._clouds:
+            self.workspace_reads += 1
             self._clouds[key] = self.ws.point_cloud(*parse_place_key(key))
         return self._clouds[key]
 

@@ -28,6 +28,8 @@ class ReplayResult:
     outputs: dict[str, str] = field(default_factory=dict)
     ignored_triggers: dict[str, int] = field(default_factory=dict)
     sensors: dict = field(default_factory=dict)  # the sensor plan: present, missing, replaced
+    records_skipped: int = 0  # a resume: the records its checkpoint had seen (not replayed)
+    relocalisation: dict | None = None  # a session into stored maps: the Relocalised/NotRelocalised decision
 
     def to_dict(self) -> dict:
         d = dataclasses.asdict(self)

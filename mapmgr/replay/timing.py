@@ -12,7 +12,7 @@ from typing import Iterator
 
 from readers.records import Record
 
-STAGES = ("read", "detector", "config", "slam", "matcher", "icp", "tracker", "optimise", "store")
+STAGES = ("read", "relocalise", "detector", "config", "slam", "matcher", "icp", "tracker", "optimise", "store")
 
 
 class StageTimes:

@@ -4,7 +4,8 @@ INIT_TRACKER restarts it on the current map (Dijkstra from the world map; a map 
 of link points to the world has no global pose). While the state machine is Mapping, one
 sample per ``global_pose_period_s`` of log time composes the robot's pose in the current map
 (with its local covariance) onto the map's global pose; the record loop stores each sample as
-a ``GlobalPoseUpdated`` event. CHECK_PLACE asks it for the places inside its search radius.
+a ``GlobalPoseUpdated`` event. CHECK_PLACE asks it for the places inside its search radius (every place, in a map with no
+chain to the world).
 The search-radius floor can be widened by ``link_point_margin_m`` (default 0: link points lie at
 the door crossing, so the floor is the tracker's own ``search_radius_min_m``, 2 m).
 """
@@ -56,6 +57,12 @@ class Tracking:
         if self.tracker.map_id == here.map_id or not self.enabled:
             with self.times.timed("tracker"):
                 hits = self.tracker.places_to_compare(topo, here.T_map_base)
+        elif here.map_id not in topo.reachable_maps():  # a map with no chain to the world (a log
+            # not relocalised): no global pose to search around, so every stored place of another map
+            nan = float("nan")
+            hits = [SearchHit("link_point", k, lp.map_a, nan) for k, lp in sorted(topo.link_points.items())
+                    if here.map_id not in (lp.map_a, lp.map_b)]
+            hits += [SearchHit("candidate", k, c.map_id, nan) for k, c in sorted(topo.candidates.items())]
         return [h for h in hits if not (h.kind == "candidate" and h.map_id == here.map_id)]
 
     def sample(self, t_ns: int, mapping_now: bool) -> GlobalSample | None:

@@ -1,0 +1,211 @@
+"""Several recordings, one workspace (issue 17): the campus tour cut into pieces, replayed one
+after the other into one workspace, against one replay of the whole tour.
+
+For every cut (or set of cuts), each later piece is a new session: its first seconds are
+localised in the maps the earlier pieces made (``mapmgr replay`` into a workspace that holds
+maps). Per session: the decision (Relocalised / NotRelocalised, score, runner-up), the error of
+the found pose against the simulator's truth (relative to the stored keyframes within 2 m that
+the earlier pieces made: a start farther than 2 m from any of them has no truth nearby, "-"),
+and whether the start truly lies in a mapped area. Per workspace: maps and link points, and
+each link point of the whole tour's replay matched to the nearest one of the pieces (global
+position; the world is the first map's origin in both). A relocalised start is also compared in
+the world frame (the found map's stored origin composed with the pose, against the truth
+relative to the first map's origin): that includes the link-point chain's drift, but shows a
+gross error where the found map has no keyframe near the truth.
+
+Wrong place: the corridor log replayed into the workspace of the campus's first 60 s must be
+refused (NotRelocalised).
+
+Run: .venv/bin/python bench/bench_sessions.py [--cuts 20,30,...] [--multi 30:60,40:90] [--no-foreign]
+Prints CPU time and the load average (other processes share the machine).
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+from mapmgr.replay import replay  # noqa: E402
+from mapmgr.slam.database import SlamDatabase  # noqa: E402
+from mapmgr.store import Workspace  # noqa: E402
+from readers.core.geometry import se2_between, se2_compose  # noqa: E402
+from readers.open import open_log  # noqa: E402
+from tests.support.split_mcap import split_mcap  # noqa: E402
+
+CAMPUS = REPO / "sample_logs" / "campus.mcap"
+CORRIDOR = REPO / "sample_logs" / "corridor.mcap"
+MOUNT = np.array([0.15, 0.0, 0.0])  # campus.yaml's laser mount
+
+
+class Truth:
+    def __init__(self, log: Path) -> None:
+        with open_log(log) as src:
+            gt = [(r.stamp_ns, r.pose2d()) for r in src.iter_records(["/ground_truth/odom"])]
+        self.t = np.array([g[0] for g in gt], dtype=np.float64)
+        self.p = np.array([g[1] for g in gt])
+        self.yaw = np.unwrap(self.p[:, 2])
+
+    def laser(self, ns) -> np.ndarray:
+        base = np.array([np.interp(ns, self.t, self.p[:, 0]), np.interp(ns, self.t, self.p[:, 1]),
+                         np.interp(ns, self.t, self.yaw)])
+        return se2_compose(base, MOUNT)
+
+    def in_map(self, db: Path, stamp_ns: int, before_ns: int):
+        """(the true laser pose in the map's frame or None, distance to the nearest stored keyframe)."""
+        with SlamDatabase.open(db) as d:
+            m = d.load()
+        keep = m.stamps_ns < before_ns
+        if not keep.any():
+            return None, float("inf")
+        tq = self.laser(stamp_ns)
+        tk = np.array([self.laser(s) for s in m.stamps_ns[keep]])
+        dist = np.hypot(*(tk[:, :2] - tq[:2]).T)
+        near = np.flatnonzero(dist < 2.0)
+        if not len(near):
+            return None, float(dist.min())
+        c = np.array([se2_compose(m.poses[keep][j], se2_between(tk[j], tq)) for j in near])
+        return np.array([c[:, 0].mean(), c[:, 1].mean(),
+                         np.arctan2(np.sin(c[:, 2]).mean(), np.cos(c[:, 2]).mean())]), float(dist.min())
+
+
+def nearest_keyframe_any_map(ws: Path, truth: Truth, stamp_ns: int, before_ns: int) -> float:
+    """How far the start truly is from the trajectory the earlier pieces mapped (any map)."""
+    best = float("inf")
+    for db in sorted(ws.glob("map_*.db")):
+        with SlamDatabase.open(db) as d:
+            m = d.load()
+        st = m.stamps_ns[m.stamps_ns < before_ns]
+        if len(st):
+            tq = truth.laser(stamp_ns)
+            tk = np.array([truth.laser(s) for s in st])
+            best = min(best, float(np.hypot(*(tk[:, :2] - tq[:2]).T).min()))
+    return best
+
+
+def world_error(ws: Path, truth: Truth, map_id: int, pose, stamp_ns: int):
+    """The found pose in the world frame (the map's stored origin, from the link-point chain)
+    against the truth in the world frame (the first map's origin is the laser at its first
+    keyframe): catches a gross error where no keyframe of the found map is near."""
+    with Workspace.open(ws, writable=False) as w:
+        origin = {m.map_id: m.origin for m in w.maps()}.get(map_id)
+        world = min(m.map_id for m in w.maps())
+    if origin is None:
+        return None
+    with SlamDatabase.open(ws / f"map_{world}.db") as d:
+        t_first = int(d.load().stamps_ns[0])
+    tw = se2_between(truth.laser(t_first), truth.laser(stamp_ns))
+    e = se2_compose(origin.mean, np.asarray(pose)) - tw
+    return float(np.hypot(e[0], e[1])), abs(float(np.degrees(np.angle(np.exp(1j * e[2])))))
+
+
+def link_points(ws: Path):
+    with Workspace.open(ws, writable=False) as w:
+        return [(lp.lp_id, lp.map_a, lp.map_b, None if lp.global_pose is None else lp.global_pose.mean[:2])
+                for lp in w.link_points()], [m.profile for m in w.maps()]
+
+
+def compare(whole, pieces) -> str:
+    (wl, wp), (pl, pp) = whole, pieces
+    gaps = []
+    for _, _, _, g in wl:
+        ds = [float(np.hypot(*(g - q))) for _, _, _, q in pl if q is not None]
+        gaps.append(min(ds) if ds else float("inf"))
+    unlinked = sum(1 for *_, q in pl if q is None)
+    return (f"maps {len(pp)} ({' '.join(p[0] for p in pp)}) vs whole {len(wp)} ({' '.join(p[0] for p in wp)}); "
+            f"link points {len(pl)} vs {len(wl)} ({unlinked} without a global pose); whole-tour link points "
+            f"matched within 0.3 m: {sum(g < 0.3 for g in gaps)} of {len(gaps)} (gaps "
+            f"{', '.join(f'{g:.2f}' for g in gaps)} m)")
+
+
+def run_pieces(cuts: list[float], truth: Truth, whole, tmp: Path) -> list[dict]:
+    parts = split_mcap(CAMPUS, cuts, tmp / "parts")
+    ws = tmp / "ws"
+    rows = []
+    t0_log = int(truth.t[0])
+    for k, p in enumerate(parts):
+        c0 = time.process_time()
+        r = replay([p], ws)
+        cpu = time.process_time() - c0
+        d = r.relocalisation
+        row = {"piece": k, "cpu_s": cpu, "decision": "first" if d is None else d["kind"]}
+        if d is not None:
+            start_ns = d["query"]["first_stamp_ns"] if "query" in d else None
+            row.update(score=d.get("score"), ru=d.get("runner_up_score"), map=d.get("map_id"),
+                       reason=d.get("reason"), window=d.get("query", {}).get("window_s"))
+            before = t0_log + int(sorted(cuts)[k - 1] * 1e9)
+            if start_ns is not None:
+                row["mapped_dist_m"] = nearest_keyframe_any_map(ws, truth, start_ns, before)
+            if d["kind"] == "Relocalised" and start_ns is not None:
+                row["world_err"] = world_error(ws, truth, d["map_id"], d["pose"], start_ns)
+                tr, dmin = truth.in_map(ws / f"map_{d['map_id']}.db", start_ns, before)
+                row["kf_dist_m"] = dmin
+                if tr is not None:
+                    e = np.asarray(d["pose"]) - tr
+                    row["err_m"] = float(np.hypot(e[0], e[1]))
+                    row["err_deg"] = abs(float(np.degrees(np.angle(np.exp(1j * e[2])))))
+        rows.append(row)
+    print(f"\ncuts at {', '.join(f'{c:g}' for c in cuts)} s: " + compare(whole, link_points(ws)))
+    for r in rows:
+        if r["decision"] == "first":
+            print(f"  piece {r['piece']}: first session, cpu {r['cpu_s']:.1f} s")
+            continue
+        err = (f"err {r['err_m']:.3f} m / {r['err_deg']:.2f} deg" if "err_m" in r else
+               "err - (no stored keyframe of the found map within 2 m of the truth)" if r["decision"] == "Relocalised"
+               else "")
+        if r.get("world_err") is not None:
+            err += f"; in the world frame {r['world_err'][0]:.2f} m / {r['world_err'][1]:.1f} deg"
+        print(f"  piece {r['piece']}: {r['decision']} map {r.get('map')} score {r.get('score') or 0:.2f} runner-up "
+              f"{r.get('ru') or 0:.2f} window {r.get('window')} s; truth {r.get('mapped_dist_m', float('nan')):.2f} m "
+              f"from the mapped trajectory; {err}; cpu {r['cpu_s']:.1f} s")
+        if r["decision"] != "Relocalised":
+            print(f"    reason: {r.get('reason')}")
+    return rows
+
+
+def foreign(tmp: Path) -> None:
+    parts = split_mcap(CAMPUS, [60.0], tmp / "fparts")
+    ws = tmp / "fws"
+    replay([parts[0]], ws)
+    c0 = time.process_time()
+    r = replay([CORRIDOR], ws)
+    d = r.relocalisation
+    print(f"\nforeign: corridor log into the campus's first 60 s: {d['kind']} (score {d.get('score') or 0:.2f}, "
+          f"runner-up {d.get('runner_up_score') or 0:.2f}): {d.get('reason')}; cpu {time.process_time() - c0:.1f} s")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--cuts", default="20,30,40,50,60,70,80,90,95,100")
+    ap.add_argument("--multi", default="30:60,40:90")
+    ap.add_argument("--no-foreign", action="store_true")
+    a = ap.parse_args()
+    truth = Truth(CAMPUS)
+    print(f"load average at start: {os.getloadavg()}")
+    with tempfile.TemporaryDirectory() as tmp_s:
+        tmp = Path(tmp_s)
+        c0 = time.process_time()
+        replay([CAMPUS], tmp / "whole")
+        print(f"whole tour: one replay, cpu {time.process_time() - c0:.1f} s")
+        whole = link_points(tmp / "whole")
+        sets = [[float(c)] for c in a.cuts.split(",") if c] + \
+               [[float(c) for c in m.split(":")] for m in a.multi.split(",") if m]
+        for cuts in sets:
+            sub = tmp / ("cut_" + "_".join(f"{c:g}" for c in cuts))
+            run_pieces(cuts, truth, whole, sub)
+            shutil.rmtree(sub, ignore_errors=True)
+        if not a.no_foreign:
+            foreign(tmp)
+    print(f"\nload average at end: {os.getloadavg()}")
+
+
+if __name__ == "__main__":
+    main()

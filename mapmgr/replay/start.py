@@ -1,0 +1,89 @@
+"""How a replay begins: on a new map, or on a stored map at a pose found by global localisation.
+
+The seed's main menu offers "record a new map" and "mapping on an old map". A first replay into
+an empty workspace records a new map. A replay into a workspace that already holds maps is a
+new session of the same building (Monday's log mapped the ground floor, Tuesday's starts
+somewhere in it): its first seconds are localised in the stored maps (``mapmgr.relocalise``:
+a whole-map branch and bound, refined, accepted only when unique). Then
+
+- localised: the session continues that map, the SLAM starting at the found pose (a
+  ``LaserAt`` for RESUME_MAP), and a ``Relocalised`` event records map, pose, score and the
+  runner-up's score;
+- not localised: a ``NotRelocalised`` event records the scores and the reason, and the session
+  records a new map with no chain to the world (it joins the graph when a stored place is
+  recognised at a door). Nothing is ever forced onto a map.
+
+``--on-map N`` narrows the search to map N; ``--on-map N --initial-pose X Y YAW`` skips it
+(the laser's pose at the log's first scan, as ``mapmgr localise`` prints it).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from mapmgr.config import EffectiveConfig
+from mapmgr.events import MenuChoice
+from mapmgr.relocalise.locate import LocaliseError, locate_log
+from mapmgr.replay.mapping import LaserAt
+from mapmgr.replay.options import ReplayOptions
+from mapmgr.replay.topics import Topics
+from mapmgr.slam.config import profile_config
+from mapmgr.store import Workspace
+from readers.core.geometry import se2_compose
+
+RELOCALISED = "Relocalised"
+NOT_RELOCALISED = "NotRelocalised"
+
+
+@dataclass(frozen=True)
+class Start:
+    """The run's first main-menu choice, the robot's pose for it, and the event that says why."""
+
+    map_id: int | None  # the stored map continued (None: record a new map)
+    at: LaserAt | None = None  # where the laser is in that map (None: at the map's origin)
+    event_kind: str | None = None  # Relocalised / NotRelocalised (None: a first run, or a resume)
+    event_payload: dict | None = None
+
+    def menu_choice(self, t_ns: int) -> MenuChoice:
+        if self.map_id is not None:
+            return MenuChoice(t_ns, "mapping_on_old_map", int(self.map_id))
+        return MenuChoice(t_ns, "record_new_map")
+
+    def summary(self) -> dict | None:
+        """The decision for the replay's result (None when nothing was localised)."""
+        if self.event_kind is None:
+            return None
+        return {"kind": self.event_kind, **(self.event_payload or {})}
+
+
+def decide_start(ws: Workspace, log, cfg: EffectiveConfig, topics: Topics, options: ReplayOptions) -> Start:
+    """The start of a replay into ``ws`` (opened already); see the module docstring."""
+    if options.resume or not ws.maps():
+        return Start(options.on_map)  # a first run (resumed or not): nothing stored to localise in
+    if options.initial_pose is not None:
+        pose = np.asarray(options.initial_pose, dtype=np.float64).reshape(1, 3)
+        payload = {"method": "initial_pose", "map_id": int(options.on_map), "pose": [float(v) for v in pose[0]],
+                   "localised": True, "reason": "--initial-pose given: the search is skipped"}
+        return Start(int(options.on_map), LaserAt(int(options.on_map), pose), RELOCALISED, payload)
+    if topics.scan is None:
+        return _not_relocalised({"reason": "the log has no 2D laser scan to localise with; pass --on-map N "
+                                           "--initial-pose X Y YAW"})
+    rc = cfg.sections["relocalise"]
+    map_ids = None if options.on_map is None else [int(options.on_map)]
+    try:
+        found = locate_log(log, ws.folder, profile_config(rc.query_profile), rc, scan_topic=topics.scan,
+                           map_ids=map_ids)
+    except LocaliseError as e:  # maps without a SLAM database yet, or no usable scan
+        return _not_relocalised({"reason": str(e)})
+    loc = found.localisation
+    payload = {"method": "global_search", **found.to_dict()}
+    if not loc.localised:
+        return _not_relocalised(payload)
+    q = found.query
+    T_map_laser = np.array([se2_compose(loc.pose, p) for p in q.poses])  # every posed scan of the query
+    return Start(int(loc.map_id), LaserAt(int(loc.map_id), T_map_laser, q.stamps_ns.copy()), RELOCALISED, payload)
+
+
+def _not_relocalised(payload: dict) -> Start:
+    return Start(None, None, NOT_RELOCALISED, {"localised": False, **payload})

@@ -1,0 +1,229 @@
+"""Several recordings, one workspace: a replay into a workspace that holds maps localises the new
+log in them (Relocalised: it continues that map from the found pose) or refuses (NotRelocalised:
+a new map with no link to the others); every session is recorded and shown by ``maps``/``graph``.
+
+Fast tests use the small world (one room, one door); the campus tour cut in two and a foreign
+world are slow."""
+from __future__ import annotations
+
+import json
+import shutil
+import sqlite3
+import subprocess
+
+import numpy as np
+import pytest
+
+from mapmgr.config import load_config
+from mapmgr.replay import ReplayError, ReplayOptions, replay
+from mapmgr.replay.mapping import LaserAt
+from mapmgr.store import Workspace
+from readers.core.errors import ConfigError
+from tests.support.paths import REPO
+from tests.support.split_mcap import split_mcap
+
+MAPMGR = str(REPO / ".venv/bin/mapmgr")
+
+
+def _copy(src, tmp_path):
+    ws = tmp_path / "ws"
+    shutil.copytree(src, ws)
+    return ws
+
+
+def _run_events(ws, run_index: int):
+    with Workspace.open(ws, writable=False) as w:
+        run = w.runs()[run_index]
+        return [e for e in w.events(after_seq=run.started_seq - 1) if e.run_id == run.run_id]
+
+
+# --- the start pose: the query's scans, moved to the base at the session's first scan ----------
+
+def test_laser_at_answers_the_last_posed_scan_before_a_stamp():
+    at = LaserAt(3, np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.1], [2.0, 0.5, 0.2]]), np.array([10, 20, 30]))
+    assert at.laser_before(25)[1] == 20 and np.allclose(at.laser_before(25)[0], [1.0, 0.0, 0.1])
+    assert at.laser_before(5)[1] == 10  # before the query: its first scan
+    assert at.laser_before(99)[1] == 30
+    one = LaserAt(3, np.array([[1.0, 2.0, 0.5]]))
+    pose, stamp = one.laser_before(123)
+    assert stamp is None and np.allclose(pose, [1.0, 2.0, 0.5])
+
+
+def test_relocalise_section_is_configurable_and_ranged():
+    assert load_config(values={"relocalise": {"min_score": 0.6}}).sections["relocalise"].min_score == 0.6
+    with pytest.raises(ConfigError, match="relocalise.max_ambiguity"):
+        load_config(values={"relocalise": {"max_ambiguity": 1.5}})
+
+
+# --- the small world: the same log again is refused (the room is a rectangle), or placed ------
+
+def test_a_second_log_that_does_not_localise_starts_an_unlinked_map(small_log, replayed_small, tmp_path):
+    """The small room is a rectangle: its first seconds fit turned round as well as they fit
+    right, so the log is refused (never forced onto map 0), a NotRelocalised event keeps the
+    scores, and the new maps have no origin in the world."""
+    ws = _copy(replayed_small, tmp_path)
+    with Workspace.open(ws, writable=False) as w:
+        n_maps = len(w.maps())
+    r = replay([small_log], ws)
+    assert r.relocalisation["kind"] == "NotRelocalised" and not r.relocalisation["localised"]
+    kinds = [e.kind for e in _run_events(ws, 1)]
+    assert kinds[:3] == ["Started", "NotRelocalised", "MenuChoice"]
+    ev = _run_events(ws, 1)[1]
+    assert ev.payload["score"] > 0 and "runner_up_score" in ev.payload and ev.payload["reason"]
+    with Workspace.open(ws, writable=False) as w:
+        new = [m for m in w.maps()][n_maps:]
+        assert new and all(m.origin is None for m in new)  # not linked to the world
+        s = w.sessions()
+    assert [x.start for x in s] == ["new_workspace", "not_relocalised"]
+    assert s[1].maps_created == tuple(m.map_id for m in new) and s[1].map_id is None
+    assert s[1].first_log_time_ns is not None and s[1].last_log_time_ns > s[1].first_log_time_ns
+
+
+def test_initial_pose_skips_the_search_and_continues_the_map(small_log, replayed_small, tmp_path):
+    ws = _copy(replayed_small, tmp_path)
+    nodes_before = sqlite3.connect(ws / "map_0.db").execute("SELECT COUNT(*) FROM nodes").fetchone()[0]
+    r = replay([small_log], ws, options=ReplayOptions(on_map=0, initial_pose=(-2.33, 0.10, 0.727)))
+    assert r.relocalisation["kind"] == "Relocalised" and r.relocalisation["method"] == "initial_pose"
+    assert r.stage_s["relocalise"] < 0.5  # no search ran
+    events = _run_events(ws, 1)
+    assert [e.kind for e in events[:3]] == ["Started", "Relocalised", "MenuChoice"]
+    assert events[2].payload["choice"] == "mapping_on_old_map" and events[2].payload["map_id"] == 0
+    nodes = sqlite3.connect(ws / "map_0.db").execute("SELECT x, y FROM nodes ORDER BY rowid").fetchall()
+    assert len(nodes) > nodes_before
+    # the continued session's first node sits where the pose put the laser, not at the origin
+    first_new = np.array(nodes[nodes_before])
+    assert np.hypot(*(first_new - [-2.33, 0.10])) < 0.5
+    with Workspace.open(ws, writable=False) as w:
+        s = w.sessions()[1]
+    assert s.start == "initial_pose" and s.map_id == 0 and np.allclose(s.pose, (-2.33, 0.10, 0.727))
+
+
+def test_initial_pose_needs_on_map(small_log, tmp_path):
+    with pytest.raises(ReplayError, match="--on-map"):
+        replay([small_log], tmp_path / "ws", options=ReplayOptions(initial_pose=(0.0, 0.0, 0.0)))
+
+
+def test_a_new_session_after_an_interrupted_first_run_is_refused(small_log, replayed_small, tmp_path):
+    ws = _copy(replayed_small, tmp_path)
+    con = sqlite3.connect(ws / "mapmanager.db")
+    con.execute("DELETE FROM events WHERE kind='EndOfLog'")
+    con.commit()
+    con.close()
+    with pytest.raises(ReplayError, match="--resume"):
+        replay([small_log], ws)
+
+
+def test_maps_and_graph_show_the_sessions(small_log, replayed_small, tmp_path):
+    ws = _copy(replayed_small, tmp_path)
+    replay([small_log], ws, options=ReplayOptions(on_map=0, initial_pose=(-2.33, 0.10, 0.727)))
+    out = subprocess.run([MAPMGR, "maps", "sessions", str(ws), "--json"], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    rows = json.loads(out.stdout)
+    assert [r["start"] for r in rows] == ["new_workspace", "initial_pose"]
+    assert rows[1]["map_id"] == 0 and rows[1]["pose"] == [-2.33, 0.1, 0.727]
+    listed = subprocess.run([MAPMGR, "maps", "list", str(ws), "--json"], capture_output=True, text=True, timeout=120)
+    assert {m["map_id"]: m["session"] for m in json.loads(listed.stdout)}[0] == 1
+    g = subprocess.run([MAPMGR, "graph", str(ws), "--json"], capture_output=True, text=True, timeout=120)
+    assert [s["session"] for s in json.loads(g.stdout)["sessions"]] == [1, 2]
+    text = subprocess.run([MAPMGR, "graph", str(ws)], capture_output=True, text=True, timeout=120).stdout
+    assert "session 2" in text and "relocalised in map 0 at (-2.33, 0.10, 0.73) (--initial-pose)" in text
+
+
+# --- the campus tour in two recordings, against one replay of the whole tour (slow) -----------
+
+def _truth_laser(sample_logs):
+    from readers.core.geometry import se2_compose
+    from readers.open import open_log
+    with open_log(sample_logs / "campus.mcap") as src:
+        gt = [(r.stamp_ns, r.pose2d()) for r in src.iter_records(["/ground_truth/odom"])]
+    ts = np.array([g[0] for g in gt], dtype=np.float64)
+    ps = np.array([g[1] for g in gt])
+    yaw = np.unwrap(ps[:, 2])
+    mount = np.array([0.15, 0.0, 0.0])  # campus.yaml's laser mount
+
+    def laser(ns):
+        return se2_compose(np.array([np.interp(ns, ts, ps[:, 0]), np.interp(ns, ts, ps[:, 1]),
+                                     np.interp(ns, ts, yaw)]), mount)
+    return laser
+
+
+def _truth_in_map(laser, db, stamp_ns, before_ns):
+    """The true laser pose at ``stamp_ns`` in the map's frame, relative to the map's keyframes
+    within 2 m that the first recording made (before ``before_ns``)."""
+    from mapmgr.slam.database import SlamDatabase
+    from readers.core.geometry import se2_between, se2_compose
+    with SlamDatabase.open(db) as d:
+        m = d.load()
+    keep = m.stamps_ns < before_ns
+    tq = laser(stamp_ns)
+    tk = np.array([laser(s) for s in m.stamps_ns[keep]])
+    near = np.flatnonzero(np.hypot(*(tk[:, :2] - tq[:2]).T) < 2.0)
+    assert len(near), "the second log starts outside the part the first mapped"
+    c = np.array([se2_compose(m.poses[keep][j], se2_between(tk[j], tq)) for j in near])
+    return np.array([c[:, 0].mean(), c[:, 1].mean(), np.arctan2(np.sin(c[:, 2]).mean(), np.cos(c[:, 2]).mean())])
+
+
+@pytest.fixture(scope="module")
+def whole_tour(sample_logs, tmp_path_factory):
+    ws = tmp_path_factory.mktemp("whole") / "ws"
+    replay([sample_logs / "campus.mcap"], ws)
+    with Workspace.open(ws, writable=False) as w:
+        return [(lp.map_a, lp.map_b, lp.global_pose.mean) for lp in w.link_points()], \
+            [m.profile for m in w.maps()]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("cut_s", [30.0, 40.0])
+def test_campus_in_two_recordings_matches_one_replay(sample_logs, whole_tour, tmp_path, cut_s):
+    parts = split_mcap(sample_logs / "campus.mcap", [cut_s], tmp_path / "parts")
+    ws = tmp_path / "ws"
+    replay([parts[0]], ws)
+    r2 = replay([parts[1]], ws)
+    d = r2.relocalisation
+    assert d["kind"] == "Relocalised", d
+    err = np.asarray(d["pose"]) - _truth_in_map(_truth_laser(sample_logs), ws / f"map_{d['map_id']}.db",
+                                                d["query"]["first_stamp_ns"], d["query"]["first_stamp_ns"])
+    assert np.hypot(err[0], err[1]) < 0.1 and abs(np.degrees(np.angle(np.exp(1j * err[2])))) < 2.0, err
+    whole_lps, whole_profiles = whole_tour
+    with Workspace.open(ws, writable=False) as w:
+        lps = [(lp.map_a, lp.map_b, None if lp.global_pose is None else lp.global_pose.mean) for lp in w.link_points()]
+        profiles = [m.profile for m in w.maps()]
+        sessions = w.sessions()
+    # the whole tour's maps come out the same, and each of its link points has one of the two
+    # sessions within 0.3 m. Not the same: the second session adds a map at the last door
+    # (hall -> south yard, 98.8 s), which the whole tour recognises and the second session
+    # does not (measured with bench/bench_sessions.py at every cut tried; issue 17 stays open)
+    assert profiles[:len(whole_profiles)] == whole_profiles and len(profiles) == len(whole_profiles) + 1
+    for wa, wb, wg in whole_lps:
+        gaps = [np.hypot(*(g[:2] - wg[:2])) for _, _, g in lps if g is not None]
+        assert min(gaps) < 0.3, (wa, wb, wg, gaps)
+    assert all(g is not None for _, _, g in lps)  # every map is linked to the world
+    assert [s.start for s in sessions] == ["new_workspace", "relocalised"]
+
+
+@pytest.mark.slow
+def test_a_corridor_log_is_not_relocalised_in_the_campus(sample_logs, whole_tour, tmp_path):
+    ws = tmp_path / "ws"
+    parts = split_mcap(sample_logs / "campus.mcap", [60.0], tmp_path / "parts")
+    replay([parts[0]], ws)
+    r = replay([sample_logs / "corridor.mcap"], ws)
+    assert r.relocalisation["kind"] == "NotRelocalised", r.relocalisation
+    with Workspace.open(ws, writable=False) as w:
+        s = w.sessions()[1]
+        assert s.start == "not_relocalised" and s.maps_created
+        origins = {m.map_id: m.origin for m in w.maps()}
+    assert origins[s.maps_created[0]] is None
+
+
+@pytest.mark.slow
+def test_campus_cut_in_the_north_yard_is_not_placed_in_the_south_yard(sample_logs, tmp_path):
+    """The 80 s cut starts in the north yard, which the first 80 s never mapped. It was placed in
+    the south yard's map (map 1), 11.9 m / 180 deg off, on the sessions branch alone; on the
+    merged main (whose SLAM, which stitches the query, gained the degeneracy check) it is refused
+    as ambiguous (0.53 against 0.45, ratio 0.85 at the 0.85 limit: a thin margin;
+    bench/bench_sessions.py --cuts 80)."""
+    parts = split_mcap(sample_logs / "campus.mcap", [80.0], tmp_path / "parts")
+    ws = tmp_path / "ws"
+    replay([parts[0]], ws)
+    r = replay([parts[1]], ws)
+    assert r.relocalisation["kind"] == "NotRelocalised" or r.relocalisation["map_id"] != 1
