@@ -144,12 +144,33 @@ class ReplayConfig:
     # is the same door seen again (at full sensor rates the detector fires at every approach): not stored
     place_check: Literal["auto", "laser"] = "auto"  # auto: images when there is a front camera, else
     # the laser; laser: the laser even with cameras
+    checkpoint_every_s: float = ranged(20.0, gt=0.0)  # log time between two stored replay states
+    # (what --resume starts from; a shorter period costs more writes, a longer one more replay)
+
+
+@dataclass(frozen=True)
+class RelocaliseConfig:
+    """Global localisation of a new log in a workspace's stored maps (YAML section
+    ``relocalise``): ``mapmgr localise``, and ``mapmgr replay`` into a workspace that holds maps."""
+
+    window_s: float = ranged(6.0, gt=0.0)  # seconds of the new log stitched into the query
+    max_window_s: float = ranged(24.0, gt=0.0)  # an ambiguous or weak answer retries with twice the window, up to this
+    min_score: float = ranged(0.45, gt=0.0, le=1.0)  # winner's mean likelihood (coarse field) to be accepted
+    max_ambiguity: float = ranged(0.85, gt=0.0, le=1.0)  # runner-up / winner above this: ambiguous, refused
+    exclusion_m: float = ranged(1.5, ge=0.0)  # the runner-up is at least this far from the winner ...
+    exclusion_yaw_deg: float = ranged(30.0, ge=0.0, le=180.0)  # ... or turned by at least this much
+    runner_up_floor: float = ranged(0.7, gt=0.0, le=1.0)  # the runner-up is searched down to this share of the winner
+    refine_iterations: int = ranged(30, ge=0)
+    max_points: int = ranged(600, ge=20)  # query points for the refinement
+    search_points: int = ranged(250, ge=20)  # of which the global search uses this many
+    query_profile: Literal["indoor", "outdoor"] = "indoor"  # the SLAM profile that stitches the query
 
 
 def sections() -> dict[str, Any]:
     """The composed sections by YAML key, each at its package's defaults."""
     return {"environment_detector": DetectorConfig(), "feature_matching": FeatureMatchingConfig(),
-            "icp": IcpConfig(), "config_choice": ConfigChoiceConfig(), "replay": ReplayConfig()}
+            "icp": IcpConfig(), "config_choice": ConfigChoiceConfig(), "replay": ReplayConfig(),
+            "relocalise": RelocaliseConfig()}
 
 
 def load_config(path: str | Path | None = None, values: Mapping[str, Any] | None = None) -> EffectiveConfig:

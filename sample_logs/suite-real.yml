@@ -27,15 +27,16 @@ cases:
         offset_s: 70.18
         max: {cartographer.trans_mean_m: 0.1}
   # FR079: door passages against the hand-labelled crossings (26 clear, 11 ambiguous = don't care).
-  # The bounds are a regression floor, not the aim: the detector of main at a1306b7 finds 2 of the
-  # 26 crossings with 13 false passages (recall 0.077, precision 0.133, median time error 0.73 s).
-  # Raise them as the detector improves (issue 12's aim: precision and recall 0.9).
+  # The bounds are a regression floor, not the aim (issue 11's aim: precision and recall 0.9,
+  # median time error 0.5 s). The detector of main at 7625cbf finds 23 of the 26 crossings with
+  # 13 false passages (recall 0.885, precision 0.639, median time error 0.094 s); the floor sits
+  # just under that. Raise it as the detector improves.
   - name: fr079-doors
     log: ../../shared/data/carmen/freiburg-079-corrected.log.gz
     pipeline: detect
     truth: {doors: ../../shared/data/carmen/freiburg-079.doors.yaml}
     metrics:
-      doors: {min: {recall: 0.07, precision: 0.13, n_clear: 26}, max: {median_time_error_s: 2.0}}
+      doors: {min: {recall: 0.85, precision: 0.6, n_clear: 26}, max: {median_time_error_s: 0.5}}
   # EAPD polygon maps from the corrected poses: the compact binary at least 20x smaller than an
   # 8-bit grid of the same extent, and its free space agreeing with the grid of the same scans
   - name: aces-polygon-map

@@ -9,9 +9,9 @@ cases:
     pipeline: slam
     truth: {topic: /ground_truth/odom}
     metrics:
-      # 0.61 m measured since SLAM predicts with /odom alone; 0.4 held only while it also read
-      # /ground_truth/odom. Worse than the odometry's own 0.25 m: SLAM drifts in this corridor (open)
-      ape: {alignment: se2, max: {translation_m.rmse: 0.7}}
+      # 0.15 m measured (the odometry alone: 0.25 m). It was 0.61 m while the scan matcher followed
+      # walker_1 along the corridor's axis; a degenerate match now keeps the odometry along it
+      ape: {alignment: se2, max: {translation_m.rmse: 0.2}}
       rpe: {delta: 1, delta_unit: m, max: {translation_m.rmse: 0.25, rotation_rad.rmse: 0.1}}
       slam: {min: {posed: 500}}
   - name: campus-slam

@@ -190,7 +190,7 @@ def test_sample_suite_passes_through_the_command(tmp_path):
     assert all(c["status"] == "passed" for c in d["cases"]), d["cases"]
     for c in d["cases"][:2]:
         assert c["figures"]["slam"]["loop_closures"] >= 1
-        assert 0 < c["figures"]["ape"]["translation_m.rmse"] < (0.7 if c["name"] == "corridor-slam" else 0.4)
+        assert 0 < c["figures"]["ape"]["translation_m.rmse"] < (0.2 if c["name"] == "corridor-slam" else 0.4)
     # the corridor's truth: one map per area driven through, a link point per door crossed
     rt = d["cases"][2]["figures"]["replay_truth"]
     assert rt["maps"] >= 2 and rt["link_points"] >= 1 and rt["maps_ok"] == rt["link_points_ok"] == 1
