@@ -68,8 +68,10 @@ case "$MODE" in
     echo "bootstrap: the report is $WS/report.html (open it in a browser)" >&2
     ;;
   test)
+    # One pytest process per logical CPU, a whole test module on one process (module fixtures are
+    # built once); MAPMGR_TEST_WORKERS=0 runs everything in this process.
     set +e
-    python -m pytest "$@"
+    python -m pytest -n "${MAPMGR_TEST_WORKERS:-logical}" --dist loadfile "$@"
     rc=$?
     set -e
     exit $rc
