@@ -2,23 +2,28 @@
 
 1. The seed's experiment: 200 scans along a 14 m corridor (360 beams, 270 deg), positions drifting
    2 cm per scan in x over the last 100, the accumulated error sent as the correction (previous 99,
-   current 199); the map is rebuilt from the checkpoint before the loop (scan 50, map_frequency 50).
+   current 199); the fast way rebuilds from the last checkpoint holding no moved pose (scan 100,
+   map_frequency 50: 100 scans), the first way from the checkpoint before the loop (50: 150 scans).
    The seed refined 100 positions in about 1 s; the aim (issue 13) is 50 ms.
 2. The whole log on MIT CSAIL (../shared/data/carmen/mit-csail.clf, its laser poses): one
    correction from the first scan to the last, so every scan is rebuilt.
 CPU time (process_time), with the load average (other processes share the cores).
 
-Measured (2 shared cores, load 25-29): the seed's experiment 498 ms CPU (min of 3; 498, 771,
-623 ms) for 150 scans rebuilt, about 3.3 ms a scan: half the seed's 1 s, ten times the 50 ms aim.
-CSAIL: 1988 scans, build 15.3 s CPU, one correction over all of them 14.2 s CPU (a rebuild
-costs what the build cost). Where the time goes (cProfile of add_scan): the scan polygon about
-half (its simplification most of it), the wall evidence's rasterisation a third, the unions the rest.
+Measured (2 shared cores, load 14, this run: python bench/bench_refine.py --csail-replay):
+the seed's experiment 49 ms CPU the fast way (stored laser-frame polygons placed at the corrected
+poses) against 139 ms the first way (every scan processed again; 2.8x), snapshot after 8 ms.
+Before the fast way and the one-image wall rasterisation the same correct() took 498 ms (load
+25-29, the first way with per-edge wall lines). CSAIL: 1988 scans, build 7.1 s CPU, one
+correction over all of them 3.9 s CPU fast, 6.9 s the first way, snapshot 2.4 s. Where the fast
+way's time goes (150 scans): the wall evidence about 60% (its accumulation into the tiles a third
+of that), the unions of the merge trees 15%, placing the polygons 15%, the obstacle bands 7%.
 
-Run: .venv/bin/python bench/bench_refine.py [--no-csail]
+Run: .venv/bin/python bench/bench_refine.py [--no-csail] [--csail-replay]
 """
 from __future__ import annotations
 
 import argparse
+import copy
 import os
 import sys
 import time
@@ -40,24 +45,33 @@ WORLD = np.concatenate([box_walls(0, 0, 14, 3), box_walls(4, 0.0, 4.3, 1.0), box
                         box_walls(11, 1.0, 11.3, 1.4)])
 
 
-def seed_experiment(repeats: int = 3) -> list[float]:
+def seed_experiment(repeats: int = 3) -> dict[str, list[float]]:
+    """CPU of correct() the fast way (stored laser-frame polygons placed at the corrected poses)
+    and the first way (every stored scan processed again, ``reference=True``), alternated in
+    the same run, and of the snapshot after a fast correct()."""
     n, shift_from = 200, 100
     true = np.column_stack([np.linspace(1.0, 13.0, n), np.full(n, 1.5), np.zeros(n)])
     drifted = true.copy()
     drifted[shift_from:, 0] += 0.02 * np.arange(1, n - shift_from + 1)
     scans = [cast_scan(WORLD, p, n_beams=360, fov_rad=np.deg2rad(270)) for p in true]
-    out = []
+    out: dict[str, list[float]] = {"fast": [], "replay": [], "snapshot": []}
     for _ in range(repeats):
-        rm = RefiningMap(map_frequency=50)
-        for s, d in zip(scans, drifted):
-            rm.add_scan(s, d)
-        ref = rm.correct(shift_from - 1, n - 1, true[-1] - drifted[-1])
-        out.append(ref.cpu_s)
+        for way in ("fast", "replay"):
+            rm = RefiningMap(map_frequency=50)
+            for s, d in zip(scans, drifted):
+                rm.add_scan(s, d)
+            ref = rm.correct(shift_from - 1, n - 1, true[-1] - drifted[-1], reference=way == "replay")
+            out[way].append(ref.cpu_s)
+            if way == "fast":
+                c0 = time.process_time()
+                rm.snapshot()
+                out["snapshot"].append(time.process_time() - c0)
     return out
 
 
-def csail_whole_log() -> tuple[int, float, float]:
-    """(scans, CPU of the build, CPU of one correction over the whole log)."""
+def csail_whole_log(replay_too: bool) -> dict[str, float]:
+    """One correction from the first scan to the last on CSAIL, so every scan is rebuilt: CPU of
+    the build and of the correction (fast way; and the first way on a copy of the same state)."""
     rm = RefiningMap(map_frequency=50)
     scans: dict[int, LaserScan] = {}
     c0 = time.process_time()
@@ -67,23 +81,41 @@ def csail_whole_log() -> tuple[int, float, float]:
                 scans[rec.stamp_ns] = rec
             elif isinstance(rec, Pose2D) and rec.stamp_ns in scans:
                 rm.add_scan(scans.pop(rec.stamp_ns), rec.as_array())
-    build = time.process_time() - c0
-    ref = rm.correct(0, len(rm.scans) - 1, (0.1, -0.1, 0.01))
-    return len(rm.scans), build, ref.cpu_s
+    out = {"scans": len(rm.scans), "build": time.process_time() - c0}
+    twin = copy.copy(rm)  # the same stored scans and checkpoints; correct() replaces what it changes
+    twin._poses, twin._checkpoints = list(rm._poses), dict(rm._checkpoints)
+    out["fast"] = rm.correct(0, len(rm.scans) - 1, (0.1, -0.1, 0.01)).cpu_s
+    if replay_too:
+        out["replay"] = twin.correct(0, len(twin.scans) - 1, (0.1, -0.1, 0.01), reference=True).cpu_s
+    c0 = time.process_time()
+    rm.snapshot()
+    out["snapshot"] = time.process_time() - c0
+    return out
+
+
+def _ms(v: list[float]) -> str:
+    return f"{1e3 * min(v):.0f} ms (min of {len(v)}; all {', '.join(f'{1e3 * x:.0f}' for x in v)})"
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--no-csail", action="store_true")
+    ap.add_argument("--no-csail", action="store_true", help="skip the whole-log CSAIL measurement")
+    ap.add_argument("--csail-replay", action="store_true",
+                    help="on CSAIL also time the first way (every scan processed again: ~15 s more)")
     args = ap.parse_args()
     t = seed_experiment()
-    print(f"seed experiment (100 drifted positions, 150 scans rebuilt from checkpoint 50): correct() "
-          f"{1e3 * min(t):.0f} ms CPU (min of {len(t)}; all {', '.join(f'{1e3 * v:.0f}' for v in t)} ms); "
-          f"os.getloadavg {os.getloadavg()[0]:.1f}")
+    print("seed experiment (100 drifted positions; fast: 100 scans rebuilt from checkpoint 100, first way: 150 from 50):")
+    print(f"  correct() fast (laser-frame polygons placed): {_ms(t['fast'])} CPU")
+    print(f"  correct() first way (scans processed again):  {_ms(t['replay'])} CPU")
+    print(f"  ratio first way / fast: {min(t['replay']) / min(t['fast']):.1f}x; "
+          f"snapshot() after: {_ms(t['snapshot'])} CPU; os.getloadavg {os.getloadavg()[0]:.1f}")
     if not args.no_csail and LOG.is_file():
-        n, build, ref = csail_whole_log()
-        print(f"CSAIL whole log: {n} scans, build {build:.1f} s CPU, one correction over all of them "
-              f"{ref:.1f} s CPU; os.getloadavg {os.getloadavg()[0]:.1f}")
+        r = csail_whole_log(args.csail_replay)
+        line = (f"CSAIL whole log: {r['scans']} scans, build {r['build']:.1f} s CPU, one correction over "
+                f"all of them: fast {r['fast']:.2f} s CPU")
+        if "replay" in r:
+            line += f", first way {r['replay']:.2f} s CPU ({r['replay'] / r['fast']:.1f}x)"
+        print(line + f", snapshot after {r['snapshot']:.2f} s CPU; os.getloadavg {os.getloadavg()[0]:.1f}")
 
 
 if __name__ == "__main__":

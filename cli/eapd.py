@@ -121,7 +121,9 @@ def build(log, poses, scan_topic, output, config_path, laser_offset, particles, 
     map every map_frequency scans. Once the scan `current` is mapped, its correction is spread
     over the poses from `previous` to `current`, each coordinate in proportion to that step's
     share of the movement (thesis eqs. 4.1/4.2); later scans move by the whole correction; the
-    map is rebuilt from the last checkpoint before `previous`. Indexes count the scans mapped,
+    map is rebuilt from the last checkpoint holding no moved pose (at or before `previous` + 1:
+    the loop's start keeps its place), each stored scan's laser-frame polygon placed at its
+    corrected pose (bench/bench_refine.py). Indexes count the scans mapped,
     from 0. Not with --particles. The file:
 
     \b

@@ -17,25 +17,24 @@ when the best particle's parent was the best before, that is one scan added to t
 as in single-map mode; after a switch to another lineage, the map is rebuilt from the nearest
 checkpoint on the new lineage (a copy every ``checkpoint_every`` scans, sharing regions and
 wall tiles with the live map until either writes: ``PolygonMap.copy``). Scans are added in the
-same order from the same state, so the result is the map the eager scheme builds (up to 0.1 mm:
-each set's scan polygon is made once in the laser frame and placed at each pose). Nothing
+same order from the same state, so the result is the map the eager scheme builds (within
+``poly_epsilon / 2``: each set's scan polygon is made once in the laser frame and placed at each
+pose, ``scan_polygon.LocalPolygon``). Nothing
 above the most recent common ancestor of all living particles can be needed again, so the tree
 is cut at the checkpoint nearest above it and the older nodes (their scans, their checkpoints)
 are freed: the memory is one map, the checkpoints of the lineages still alive, and their scans.
 """
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
 
-from eapd.clipper import Region
 from eapd.config import MapConfig
 from eapd.errors import EapdError
 from eapd.polymap import MapSnapshot, PolygonMap
-from eapd.scan_polygon import ScanPolygon, scan_to_polygon
-from readers.core.geometry import se2_compose, se2_transform_points
+from eapd.scan_polygon import LocalPolygon, ScanPolygon
+from readers.core.geometry import se2_compose
 from readers.records import LaserScan, ParticleSet
 
 CHECKPOINT_EVERY = 5  # scans between checkpoints on a lineage (fewer replayed scans, more memory: bench_particle_maps)
@@ -43,21 +42,14 @@ CHECKPOINT_EVERY = 5  # scans between checkpoints on a lineage (fewer replayed s
 
 class _Shot:
     """One set's scan and its free polygon in the laser frame, made once for all the particles
-    of the set (classifying, stepping and simplifying the ring do not depend on the pose:
-    ``ScanPolygon`` placed at a pose is a rigid transform of it)."""
+    of the set (``LocalPolygon``: placed at a pose it is a rigid transform of it)."""
 
     def __init__(self, scan: LaserScan, config: MapConfig) -> None:
         self.scan = scan
-        self.local = scan_to_polygon(scan, np.zeros(3), config)
+        self._local = LocalPolygon(scan, config)
 
     def at(self, T_map_laser: np.ndarray) -> ScanPolygon:
-        sp = self.local
-        if sp.is_empty:
-            return sp
-        place = lambda pts: se2_transform_points(T_map_laser, pts)  # noqa: E731
-        return dataclasses.replace(sp, free=Region.from_rings([place(r) for r in sp.free.rings_m()]),
-                                   ring_m=place(sp.ring_m),
-                                   obstacle_polylines_m=tuple(place(p) for p in sp.obstacle_polylines_m))
+        return self._local.at(T_map_laser)
 
 
 @dataclass(eq=False)

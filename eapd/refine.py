@@ -25,7 +25,7 @@ import numpy as np
 from eapd.config import MapConfig
 from eapd.errors import EapdError
 from eapd.polymap import MapSnapshot, PolygonMap
-from eapd.scan_polygon import ScanPolygon
+from eapd.scan_polygon import LocalPolygon, ScanPolygon
 from readers.records import LaserScan
 
 
@@ -53,6 +53,16 @@ def distribute_correction(poses: np.ndarray, correction_xyyaw) -> np.ndarray:
 
 
 class RefiningMap:
+    """The polygon map with what a refinement needs: every scan, its pose, its polygon in the
+    laser frame (``LocalPolygon``, made once when the scan comes in) and checkpoint maps.
+
+    ``correct`` rebuilds by placing each stored laser-frame polygon at its corrected pose, so a
+    rebuilt scan costs a rigid transform, its wall evidence and its unions, not its processing
+    again. ``correct(..., reference=True)`` is the first way (each stored scan processed again
+    from its ranges by ``PolygonMap.add_scan``), kept as the reference the fast way is checked
+    against: the same wall evidence to the count, free space within ``poly_epsilon``
+    (``LocalPolygon`` simplifies in the laser frame). ``bench/bench_refine.py`` times both."""
+
     def __init__(self, config: MapConfig | None = None, map_frequency: int = 50) -> None:
         if map_frequency < 1:
             raise EapdError(f"map_frequency must be at least 1, got {map_frequency}")
@@ -60,16 +70,28 @@ class RefiningMap:
         self.map_frequency = map_frequency
         self.map = PolygonMap(self.config)
         self.scans: list[LaserScan] = []
-        self.poses = np.zeros((0, 3))
+        self._local: list[LocalPolygon] = []
+        self._poses: list[np.ndarray] = []  # rows; ``poses`` stacks them when asked
         self._checkpoints: dict[int, PolygonMap] = {0: self.map.copy()}  # index: maps of scans [0, index)
+
+    @property
+    def poses(self) -> np.ndarray:
+        """The laser poses (x, y, yaw) of the stored scans, as corrected so far (a copy)."""
+        return np.array(self._poses).reshape(-1, 3)
 
     def add_scan(self, scan: LaserScan, T_map_laser) -> ScanPolygon:
         self.scans.append(scan)
-        self.poses = np.vstack([self.poses, np.asarray(T_map_laser, dtype=float)[None, :3]])
+        self._local.append(LocalPolygon(scan, self.config))
+        self._poses.append(np.array(T_map_laser, dtype=float).reshape(-1)[:3])
         return self._integrate(len(self.scans) - 1)
 
-    def _integrate(self, i: int) -> ScanPolygon:
-        sp = self.map.add_scan(self.scans[i], self.poses[i])
+    def _integrate(self, i: int, replay_scan: bool = False) -> ScanPolygon:
+        pose = self._poses[i]
+        if replay_scan:
+            sp = self.map.add_scan(self.scans[i], pose)
+        else:
+            sp = self._local[i].at(pose)
+            self.map.add_polygon(sp, pose[:2])
         if (i + 1) % self.map_frequency == 0:
             self._checkpoints[i + 1] = self.map.copy()
         return sp
@@ -77,20 +99,29 @@ class RefiningMap:
     def snapshot(self) -> MapSnapshot:
         return self.map.snapshot()
 
-    def correct(self, previous: int, current: int, correction_xyyaw) -> Refinement:
-        """Apply a loop-closure correction between scan indexes ``previous`` and ``current``."""
+    def correct(self, previous: int, current: int, correction_xyyaw, *,
+                reference: bool = False) -> Refinement:
+        """Apply a loop-closure correction between scan indexes ``previous`` and ``current``.
+
+        The rebuild starts at the last checkpoint holding no pose the correction moves: the
+        loop's start keeps its place (the sums of equation 4.2 begin after it), so that is the
+        last checkpoint at or before ``previous + 1``. ``reference=True`` is the first way, kept
+        to check this one against: the last checkpoint at or before ``previous`` (the seed's
+        words), every stored scan processed again from its ranges."""
         n = len(self.scans)
         if not 0 <= previous < current < n:
             raise EapdError(f"a correction needs 0 <= previous < current < {n} (scans so far), "
                             f"got previous={previous}, current={current}")
         c0 = time.process_time()
         c = np.asarray(correction_xyyaw, dtype=float)
-        self.poses[previous:current + 1] = distribute_correction(self.poses[previous:current + 1], c)
-        self.poses[current + 1:] += c
-        start = max(k for k in self._checkpoints if k <= previous)
+        moved = distribute_correction(np.array(self._poses[previous:current + 1]), c)
+        self._poses[previous:current + 1] = list(moved)
+        for i in range(current + 1, n):
+            self._poses[i] = self._poses[i] + c
+        start = max(k for k in self._checkpoints if k <= previous + (0 if reference else 1))
         for k in [k for k in self._checkpoints if k > start]:
             del self._checkpoints[k]
         self.map = self._checkpoints[start].copy()
         for i in range(start, n):
-            self._integrate(i)
+            self._integrate(i, reference)
         return Refinement(previous, current, start, n - start, time.process_time() - c0)

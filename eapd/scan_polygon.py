@@ -12,6 +12,7 @@ sector included, is a frontier.
 """
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -37,6 +38,36 @@ class ScanPolygon:
     @property
     def is_empty(self) -> bool:
         return self.free.is_empty()
+
+
+class LocalPolygon:
+    """One scan's polygon made once in the laser frame, placed at any pose by ``at``: classifying,
+    stepping and simplifying the ring do not depend on the pose, so a scan placed again (another
+    particle's pose, a refined pose) costs a rigid transform and a repair of the rounded rings,
+    not the scan's processing. The raw ring (what the wall evidence reads) is ``scan_to_polygon``'s
+    at that pose to the bit; the free polygon is simplified in the laser frame, so where a
+    Douglas-Peucker decision is a near tie it may keep another vertex than the world-frame one
+    would: the two differ within ``poly_epsilon / 2`` of the raw ring, the tolerance both keep."""
+
+    __slots__ = ("local", "_points", "_cuts")
+
+    def __init__(self, scan: LaserScan, cfg: MapConfig) -> None:
+        self.local = sp = scan_to_polygon(scan, np.zeros(3), cfg)
+        parts = [sp.ring_m, *sp.free.rings_m(), *sp.obstacle_polylines_m]
+        self._points = np.concatenate(parts) if not sp.is_empty else np.zeros((0, 2))
+        ends = np.cumsum([len(p) for p in parts]).tolist()
+        self._cuts = (list(zip([0] + ends[:-1], ends)), len(sp.free.paths))
+
+    def at(self, T_map_laser: np.ndarray) -> ScanPolygon:
+        sp = self.local
+        if sp.is_empty:
+            return sp
+        # one transform of every point (the same arithmetic, element by element, as scan_to_polygon)
+        cuts, n_free = self._cuts
+        pts = se2_transform_points(T_map_laser, self._points)
+        placed = [pts[a:b] for a, b in cuts]
+        return dataclasses.replace(sp, free=Region.from_rings(placed[1:1 + n_free]), ring_m=placed[0],
+                                   obstacle_polylines_m=tuple(placed[1 + n_free:]))
 
 
 def _is_full_circle(scan: LaserScan) -> bool:

@@ -54,27 +54,42 @@ class WallEvidence:
         hi = cells.max(axis=0) + 2
         local = (cells - lo).astype(np.int32)
         w, h = (hi - lo)
-        delta = np.zeros((h, w), dtype=np.int16)
-        free = np.zeros((h, w), dtype=np.uint8)
-        cv2.fillPoly(free, [local], 1)
-        cv2.polylines(free, [local], True, 0)  # where the beams stop is not crossed
-        delta[free.view(bool)] = -self.pass_
-        hits = np.zeros((h, w), dtype=np.uint8)
-        nxt = np.roll(local, -1, axis=0)
+        # one image of the counts' changes, drawn in the order the rule reads: -pass inside the
+        # free polygon, 0 on its boundary (where the beams stop is not crossed), +hit on the
+        # returns and on the short obstacle edges joining them; each C call draws every piece of
+        # its kind at once (runs of consecutive edges as one polyline: the same pixels)
+        direct = 0 <= self.pass_ <= 128 and 0 <= self.hit <= 127  # int8 values drawn as uint8
+        c_free, c_hit = ((-self.pass_) % 256, self.hit) if direct else (1, 2)
+        img = np.zeros((h, w), dtype=np.uint8)
+        cv2.fillPoly(img, [local], c_free)
+        cv2.polylines(img, [local], True, 0)
         obst = np.flatnonzero(is_obstacle_edge)
-        ends = np.vstack([local[obst], nxt[obst]])
-        hits[ends[:, 1], ends[:, 0]] = 1  # the returns themselves
-        # an edge joins its two returns when it is short: a long "obstacle" edge (the edge rule
-        # accepts up to metres between sparse beams) is a guess across space others may see
-        short = np.abs(local[obst] - nxt[obst]).max(axis=1) <= _MAX_JOIN_CELLS
-        for k in obst[short]:
-            cv2.line(hits, tuple(local[k]), tuple(nxt[k]), 1)
-        delta[hits.view(bool)] = self.hit
+        if len(obst):
+            n = len(local)
+            a, b = local[obst], local[(obst + 1) % n]
+            img[a[:, 1], a[:, 0]] = c_hit  # the returns themselves
+            img[b[:, 1], b[:, 0]] = c_hit
+            # an edge joins its two returns when it is short: a long "obstacle" edge (the edge
+            # rule accepts up to metres between sparse beams) is a guess across space others may see
+            k = obst[np.abs(a - b).max(axis=1) <= _MAX_JOIN_CELLS]
+            if len(k):
+                ends = np.flatnonzero(k[1:] - k[:-1] != 1).tolist()
+                first = [int(k[0])] + (k[np.asarray(ends, dtype=np.int64) + 1]).tolist()
+                last = (k[ends]).tolist() + [int(k[-1])]
+                runs = [local[s:e + 2] if e + 2 <= n else local[np.arange(s, e + 2) % n]
+                        for s, e in zip(first, last)]  # edges s..e: points s..e+1
+                cv2.polylines(img, runs, False, c_hit)
+        if direct:
+            delta = img.view(np.int8)
+        else:
+            delta = np.array([0, -self.pass_, self.hit], dtype=np.int16).take(img)
         self._accumulate(lo, delta)
 
     def _accumulate(self, lo: np.ndarray, delta: np.ndarray) -> None:
         h, w = delta.shape
         T = TILE_CELLS
+        m = min(self.max_count, 32000)  # the tiles are int16
+        lo_c, hi_c = np.int16(-m), np.int16(m)  # typed bounds: no per-call scalar checks
         for ty in range(lo[1] // T, (lo[1] + h - 1) // T + 1):
             for tx in range(lo[0] // T, (lo[0] + w - 1) // T + 1):
                 x0, y0 = max(lo[0], tx * T), max(lo[1], ty * T)
@@ -90,7 +105,7 @@ class WallEvidence:
                     tile = self._tiles[(tx, ty)] = tile.copy()
                     self._owned.add((tx, ty))
                 view = tile[y0 - ty * T:y1 - ty * T, x0 - tx * T:x1 - tx * T]
-                np.clip(view + part, -self.max_count, self.max_count, out=view)
+                np.clip(view + part, lo_c, hi_c, out=view)
                 self._dirty.add((tx, ty))
 
     def wall_region(self) -> Region:

@@ -62,7 +62,8 @@ def test_the_seeds_experiment_refined_map_matches_the_true_pose_map():
     refined_iou = iou(rasterize_region(rm.snapshot().free, geo), truth)
     assert np.allclose(rm.poses, true, atol=1e-9)  # uniform drift on uniform motion: undone exactly
     assert refined_iou >= 0.95 and drifted_iou < 0.9, (drifted_iou, refined_iou)
-    assert ref.checkpoint == 50 and ref.n_rebuilt == N - 50  # from the checkpoint before the loop
+    # from the last checkpoint holding no moved pose: the loop's start (99) keeps its place
+    assert ref.checkpoint == 100 and ref.n_rebuilt == N - 100
 
 
 def test_a_correction_outside_the_stored_path_is_refused():
@@ -83,3 +84,35 @@ def test_checkpoints_are_independent_of_the_live_map():
     area_5 = rm._checkpoints[5].snapshot().free.area_m2()
     assert area_5 < rm.snapshot().free.area_m2()  # the live map went on growing, the copy did not
     assert _map_of(poses[:5]).snapshot().free.area_m2() == pytest.approx(area_5, rel=1e-9)
+
+
+def test_placing_the_stored_laser_frame_polygons_gives_the_map_replaying_the_scans_gives():
+    """The fast rebuild (each scan's laser-frame polygon placed at its corrected pose) against the
+    first way (each stored scan processed again from its ranges), on a path that turns: the same
+    wall evidence to the count, and free space that differs only within the map's tolerance
+    (``poly_epsilon``: the Douglas-Peucker decisions are taken in the laser frame, not the world
+    frame, so a vertex kept by one may be dropped by the other, never more than that far off)."""
+    n = 60
+    t = np.linspace(0.0, 1.0, n)
+    true = np.column_stack([1.0 + 12.0 * t, 1.5 + 0.6 * np.sin(6 * t), 0.8 * np.sin(9 * t)])
+    drift = np.column_stack([0.01 * np.arange(n), -0.004 * np.arange(n), 0.002 * np.arange(n)])
+    fast, slow = RefiningMap(map_frequency=10), RefiningMap(map_frequency=10)
+    for p, d in zip(true, true + drift):
+        s = cast_scan(WORLD, p, n_beams=240, fov_rad=np.deg2rad(270))
+        fast.add_scan(s, d)
+        slow.add_scan(s, d)
+    c = -drift[-1]
+    a = fast.correct(29, n - 1, c)
+    b = slow.correct(29, n - 1, c, reference=True)  # the loop starts at 29: checkpoint 30 holds no moved pose
+    assert (a.checkpoint, a.n_rebuilt, b.checkpoint, b.n_rebuilt) == (30, n - 30, 20, n - 20)
+    assert np.array_equal(fast.poses, slow.poses)
+    wf, ws = fast.map._walls, slow.map._walls
+    assert wf._tiles.keys() == ws._tiles.keys()
+    assert all(np.array_equal(wf._tiles[k], ws._tiles[k]) for k in ws._tiles)
+    eps = fast.config.poly_epsilon
+    for A, B in ((fast.map.free_with_walls(), slow.map.free_with_walls()), (fast.snapshot().free, slow.snapshot().free)):
+        xor = A.difference(B).union(B.difference(A))
+        assert xor.area_m2() < 1e-3 * B.area_m2(), (xor.area_m2(), B.area_m2())
+        assert xor.offset(-0.5 * eps, round_joins=False).is_empty()  # nowhere wider than poly_epsilon
+    geo = GridGeometry.covering((-1, -1), (15, 4), 0.05)
+    assert iou(rasterize_region(fast.snapshot().free, geo), rasterize_region(slow.snapshot().free, geo)) > 0.995

@@ -67,7 +67,7 @@ def test_refine_from_a_file_undoes_the_seeds_drift_end_to_end(tmp_path):
     got = {k: iou(rasterize_region(free, geo), truth) for k, (_, free) in runs.items()}
     assert got["refined"] >= 0.95 and got["drifted"] < 0.9, got
     summary = runs["refined"][0]
-    assert summary["refinements"] == 1 and summary["scans_rebuilt"] == N - 50  # from checkpoint 50
+    assert summary["refinements"] == 1 and summary["scans_rebuilt"] == N - 100  # from checkpoint 100: scan 99 keeps its pose
     assert "refinements" not in runs["drifted"][0]
 
 

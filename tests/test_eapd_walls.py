@@ -116,3 +116,45 @@ def test_scans_reaching_far_beyond_map_laser_range_get_a_warning():
     assert near.warning() is None
     w = far.warning()
     assert w is not None and "100 % of the returns" in w and "map_laser_range = 5 m" in w
+
+
+def _reference_add_scan(ev: WallEvidence, ring_m, is_obstacle_edge) -> None:
+    """The rasterisation as first written (one cv2.line per short obstacle edge, two masks):
+    the one-image version in ``WallEvidence.add_scan`` must count exactly the same."""
+    import cv2
+    cells = np.floor(ring_m / ev.cell_m).astype(np.int64)
+    lo = cells.min(axis=0) - 1
+    local = (cells - lo).astype(np.int32)
+    w, h = cells.max(axis=0) + 2 - lo
+    delta = np.zeros((h, w), dtype=np.int16)
+    free = np.zeros((h, w), dtype=np.uint8)
+    cv2.fillPoly(free, [local], 1)
+    cv2.polylines(free, [local], True, 0)
+    delta[free.view(bool)] = -ev.pass_
+    hits = np.zeros((h, w), dtype=np.uint8)
+    nxt = np.roll(local, -1, axis=0)
+    obst = np.flatnonzero(is_obstacle_edge)
+    ends = np.vstack([local[obst], nxt[obst]])
+    hits[ends[:, 1], ends[:, 0]] = 1
+    short = np.abs(local[obst] - nxt[obst]).max(axis=1) <= 16
+    for k in obst[short]:
+        cv2.line(hits, tuple(int(v) for v in local[k]), tuple(int(v) for v in nxt[k]), 1)
+    delta[hits.view(bool)] = ev.hit
+    ev._accumulate(lo, delta)
+
+
+def test_the_one_image_rasterisation_counts_what_the_per_edge_one_did():
+    from eapd.scan_polygon import scan_to_polygon
+    rng = np.random.default_rng(3)
+    world = np.concatenate([ROOMS, WALL, box_walls(2.8, 1.8, 3.2, 2.2)])
+    fast, ref = WallEvidence(0.025), WallEvidence(0.025)
+    for k in range(40):
+        pose = np.array([rng.uniform(0.5, 7.5), rng.uniform(0.5, 3.5), rng.uniform(-np.pi, np.pi)])
+        sp = scan_to_polygon(cast_scan(world, pose, n_beams=int(rng.integers(90, 720)),
+                                       fov_rad=np.deg2rad(rng.choice([180, 270, 360]))), pose, MapConfig())
+        edges = sp.is_obstacle_edge if k % 3 else rng.random(len(sp.ring_m)) < 0.7  # long edges too
+        fast.add_scan(sp.ring_m, edges)
+        _reference_add_scan(ref, sp.ring_m, edges)
+    assert fast._tiles.keys() == ref._tiles.keys()
+    assert all(np.array_equal(fast._tiles[k], ref._tiles[k]) for k in ref._tiles)
+    assert any((t > 0).any() for t in ref._tiles.values()) and any((t < 0).any() for t in ref._tiles.values())
