@@ -12,9 +12,9 @@ from cli.params import field_type, force_option, refuse_existing
 from cli.progress import progress
 import numpy as np
 
-from eapd.buildlog import PoseChoice, build_log_map
+from eapd.buildlog import AUTO, PoseChoice, SlamPlacement, build_log_map
 from eapd.config import ExploreConfig, MapConfig
-from eapd.corrections import load_corrections
+from eapd.corrections import from_loop_closures, load_corrections
 from eapd.errors import EapdError
 from eapd.explore_world import explore_world, run_names
 from eapd.particle_build import build_particle_map
@@ -47,9 +47,11 @@ def _parse_offset(text: str) -> np.ndarray:
     return v
 
 
-def _slam_places_scans(tick):
+def _slam_places_scans(tick, online: bool = False, map_frequency: int = 50):
     """--poses slam: mapmgr's 2D SLAM places the scans (eapd does not import mapmgr, so the CLI
-    composes the two). Imported here: gtsam takes seconds to load and only this option needs it."""
+    composes the two). Imported here: gtsam takes seconds to load and only this option needs it.
+    ``online`` (--refine auto): each scan at the pose the SLAM had when it came in, with the
+    corrections of the SLAM's loop closures (a ``SlamPlacement``); else the final poses."""
     from mapmgr.slam.config import SlamConfig
     from mapmgr.slam.pipeline import run_slam
 
@@ -58,6 +60,9 @@ def _slam_places_scans(tick):
             if isinstance(rec, LaserScan) and rec.topic == scan_topic:
                 tick()
         res = run_slam(records, SlamConfig(), pose_source="slam", scan_topic=scan_topic, progress=seen)
+        if online:
+            return SlamPlacement([(res.scans[int(i)], p) for i, p in zip(res.scan_index, res.online_poses)],
+                                 from_loop_closures(res.loop_corrections_at_scans(), map_frequency))
         return ((res.scans[int(i)], p) for i, p in zip(res.scan_index, res.poses))
     return place
 
@@ -105,8 +110,9 @@ def eapd():
                    "best particle's map is written. 0: use --poses.")
 @click.option("--best-pose-only", is_flag=True,
               help="With --particles: one map along the best pose (gmapping_particles 0), not one per particle.")
-@click.option("--refine", "refine_path", type=click.Path(exists=True, dir_okay=False), default=None,
-              help="Refine the map after the loop closures listed in this YAML file (format below).")
+@click.option("--refine", "refine_path", default=None, metavar="CORRECTIONS.yaml|auto",
+              help="Refine the map after each loop closure: those listed in this YAML file (format "
+                   "below), or with 'auto' (needs --poses slam) those the SLAM itself closes.")
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
 @force_option
 def build(log, poses, scan_topic, output, config_path, laser_offset, particles, best_pose_only, refine_path,
@@ -124,7 +130,14 @@ def build(log, poses, scan_topic, output, config_path, laser_offset, particles, 
     map is rebuilt from the last checkpoint holding no moved pose (at or before `previous` + 1:
     the loop's start keeps its place), each stored scan's laser-frame polygon placed at its
     corrected pose (bench/bench_refine.py). Indexes count the scans mapped,
-    from 0. Not with --particles. The file:
+    from 0. Not with --particles.
+
+    --refine auto (with --poses slam): the map is built as it would be live, each scan at the
+    pose the SLAM had when the scan came in (before later loop closures moved it), and every loop
+    closure the SLAM accepts is sent as a correction: previous = the scan of the keyframe the
+    loop returned to, current = the closing keyframe's scan, correction = what the closure's
+    optimisation added to the closing pose. Scans after a closure already carry it. Without
+    --refine, --poses slam maps the SLAM's final poses (after all its optimisations). The file:
 
     \b
       map_frequency: 50            # optional, scans between checkpoints
@@ -138,6 +151,7 @@ def build(log, poses, scan_topic, output, config_path, laser_offset, particles, 
       mapmgr eapd build ../shared/data/carmen/freiburg-079-corrected.log.gz -o fr079.geojson
       mapmgr eapd build run.mcap --poses tf:map --laser-offset 0.1,0,0 -o map.geojson --json
       mapmgr eapd build ../shared/data/carmen/mit-csail.clf --particles 30 -o csail.geojson
+      mapmgr eapd build ../shared/data/carmen/mit-csail.clf --poses slam --refine auto -o csail.geojson
     """
     cfg = _map_config(config_path)
     out = Path(output)  # write_map_files writes the GeoJSON and three files beside it
@@ -147,7 +161,18 @@ def build(log, poses, scan_topic, output, config_path, laser_offset, particles, 
     except EapdError as e:
         raise click.BadParameter(str(e), param_hint="--poses") from None
     offset = _parse_offset(laser_offset)
-    corrections = load_corrections(refine_path) if refine_path else None  # a bad file fails before the log is read
+    if refine_path == AUTO:
+        if choice.kind != "slam":
+            raise click.BadParameter("--refine auto takes its corrections from the SLAM's loop closures; "
+                                     "add --poses slam (or give a corrections file)", param_hint="--refine")
+        corrections = AUTO
+    elif refine_path:
+        if not Path(refine_path).is_file():
+            raise click.BadParameter(f"{refine_path}: no such file; give a corrections YAML file or 'auto'",
+                                     param_hint="--refine")
+        corrections = load_corrections(refine_path)  # a bad file fails before the log is read
+    else:
+        corrections = None
     if corrections is not None and particles:
         raise click.BadParameter("--refine applies to --poses maps; it cannot be combined with --particles",
                                  param_hint="--refine")
@@ -162,7 +187,8 @@ def build(log, poses, scan_topic, output, config_path, laser_offset, particles, 
                                             T_base_laser=offset, progress=tick)
             else:
                 result = build_log_map(source, cfg, poses=choice, scan_topic=scan_topic, T_base_laser=offset,
-                                       place_scans=_slam_places_scans(tick) if choice.kind == "slam" else None,
+                                       place_scans=(_slam_places_scans(tick, online=corrections == AUTO)
+                                                    if choice.kind == "slam" else None),
                                        progress=tick, corrections=corrections)
     for w in result.warnings:
         click.echo(f"warning: {w}", err=True)

@@ -23,7 +23,20 @@ from readers.open import choose_topic, topics_of
 from readers.records import LaserScan, Odometry, Pose2D, Record, Transform
 
 POSE_KINDS = ("log", "odom", "tf", "slam")
-PlaceScans = Callable[[Iterator[Record], str], Iterable[tuple[LaserScan, np.ndarray]]]
+
+
+@dataclass(frozen=True)
+class SlamPlacement:
+    """What a SLAM run gives ``--refine auto``: each scan with the pose the SLAM had when the scan
+    came in (before later loop closures moved it), and the corrections of its loop closures
+    (``eapd.corrections.from_loop_closures``), so the map is built and refined as it would be live."""
+
+    pairs: list  # (LaserScan, laser pose x, y, yaw), in the order they were posed
+    corrections: CorrectionsFile
+
+
+PlaceScans = Callable[[Iterator[Record], str], "Iterable[tuple[LaserScan, np.ndarray]] | SlamPlacement"]
+AUTO = "auto"  # corrections=AUTO: from the SLAM's loop closures (``place_scans`` returns a SlamPlacement)
 
 
 @dataclass(frozen=True)
@@ -49,6 +62,7 @@ class LogMapResult:
     build: BuildResult
     warnings: tuple = ()
     refinements: tuple = ()  # eapd.refine.Refinement, one per correction applied
+    refine: str | None = None  # None, "file" or "auto"
 
     def to_dict(self) -> dict:
         b, snap = self.build, self.build.snapshot
@@ -57,29 +71,41 @@ class LogMapResult:
                 "invalid_beams": b.n_invalid_beams, "skip_reasons": list(b.first_skip_reasons),
                 "free_area_m2": round(snap.free.area_m2(), 3), "free_vertices": snap.free.n_vertices(),
                 "frontiers": len(snap.frontier_lines_m), "warnings": list(self.warnings),
-                **({"refinements": len(self.refinements),
+                **({"refine": self.refine, "refinements": len(self.refinements),
                     "refine_cpu_s": round(sum(r.cpu_s for r in self.refinements), 4),
-                    "scans_rebuilt": sum(r.n_rebuilt for r in self.refinements)} if self.refinements else {})}
+                    "scans_rebuilt": sum(r.n_rebuilt for r in self.refinements)} if self.refine else {})}
 
 
 def build_log_map(source, cfg: MapConfig | None = None, *, poses: PoseChoice = PoseChoice("log"),
                   scan_topic: str | None = None, T_base_laser: np.ndarray | None = None,
                   place_scans: PlaceScans | None = None,
                   progress: Callable[[], None] | None = None,
-                  corrections: CorrectionsFile | None = None) -> LogMapResult:
+                  corrections: CorrectionsFile | str | None = None) -> LogMapResult:
     """The map of ``source`` (an open ``readers.open`` LogSet) from the scans of ``scan_topic``
     (None: the log's one LaserScan topic). ``T_base_laser`` places the laser on the base for
     ``odom`` and ``tf``; ``progress()`` is called once per scan placed or skipped. Raises
     ``EapdError`` when no scan could be placed (the reasons of the first skips). With
-    ``corrections`` the map is refined after each loop closure they name (``eapd.corrections``)."""
+    ``corrections`` the map is refined after each loop closure they name (``eapd.corrections``);
+    ``corrections=AUTO`` takes them from the SLAM's own loop closures (pose source ``slam``, whose
+    ``place_scans`` then returns a ``SlamPlacement``)."""
     cfg = cfg or MapConfig()
-    into = OnlineRefiningMap(corrections, cfg) if corrections is not None else None
+    auto = isinstance(corrections, str)
+    if auto and (corrections != AUTO or poses.kind != "slam"):
+        raise EapdError(f"corrections {corrections!r}: 'auto' (with the pose source slam: the corrections come "
+                        "from its loop closures) or a corrections file")
+    into = OnlineRefiningMap(corrections, cfg) if corrections is not None and not auto else None
     scan_topic = choose_topic(source, LaserScan, scan_topic)
     reach = RangeReach(cfg.map_laser_range, scan_topic)
     if poses.kind == "slam":
         if place_scans is None:
             raise EapdError("pose source 'slam' needs place_scans (a SLAM that places the scans)")
-        build = build_from_posed_scans(place_scans(reach.watch(source.iter_records()), scan_topic), cfg, into)
+        placed = place_scans(reach.watch(source.iter_records()), scan_topic)
+        if auto:
+            if not isinstance(placed, SlamPlacement):
+                raise EapdError("--refine auto needs the SLAM's online poses and loop closures (a SlamPlacement)")
+            into = OnlineRefiningMap(placed.corrections, cfg)
+            placed = placed.pairs
+        build = build_from_posed_scans(placed, cfg, into)
     else:
         def tick(event) -> None:
             if progress is not None and isinstance(event, (ScanIntegrated, ScanSkipped)):
@@ -94,7 +120,8 @@ def build_log_map(source, cfg: MapConfig | None = None, *, poses: PoseChoice = P
     if into is not None:
         into.check_all_applied()
     return LogMapResult(scan_topic, str(poses), build, tuple(w for w in [reach.warning()] if w),
-                        tuple(into.refinements) if into is not None else ())
+                        tuple(into.refinements) if into is not None else (),
+                        None if corrections is None else "auto" if auto else "file")
 
 
 class RangeReach:

@@ -1,6 +1,7 @@
 """Loop-closure corrections for ``mapmgr eapd build --refine CORRECTIONS.yaml``: the file format,
 its validation, and ``OnlineRefiningMap``, which applies each correction as soon as its scan is
-in the map (as the seed's loop node does when the SLAM reports a closure, thesis 4.3).
+in the map (as the seed's loop node does when the SLAM reports a closure, thesis 4.3), and
+``from_loop_closures``, the corrections of ``--refine auto`` (a SLAM's own loop closures).
 
 The file (every way it can be wrong is one ``EapdError`` naming the entry and the field)::
 
@@ -43,6 +44,27 @@ class Correction:
 class CorrectionsFile:
     corrections: tuple[Correction, ...]
     map_frequency: int = 50
+    # the scans after a correction's ``current`` carry the same drift and are moved by it (a
+    # file's corrections of logged poses); False when their poses already include it (the
+    # SLAM's own loop closures: ``from_loop_closures``)
+    shift_later: bool = True
+
+
+def from_loop_closures(closures, map_frequency: int = 50) -> CorrectionsFile:
+    """``--refine auto``: corrections from a SLAM's accepted loop closures, each (previous,
+    current, correction) with scan indexes into the scans mapped (``mapmgr.slam.pipeline.
+    SlamResult.loop_corrections_at_scans``: the scan of the keyframe the loop returned to, the
+    closing keyframe's scan, and what the closure's optimisation added to the closing pose).
+    The scans are mapped at the poses the SLAM had when each came in, so the scans after a
+    closure already carry its correction. Closures not after the previous one are left out
+    (one refinement per closing scan)."""
+    out, last = [], -1
+    for prev, cur, c in closures:
+        prev, cur = int(prev), int(cur)
+        if 0 <= prev < cur and cur > last:
+            out.append(Correction(prev, cur, tuple(float(v) for v in np.asarray(c, dtype=float)[:3])))
+            last = cur
+    return CorrectionsFile(tuple(out), map_frequency, shift_later=False)
 
 
 def parse_corrections(data: dict, where: str) -> CorrectionsFile:
@@ -99,6 +121,7 @@ class OnlineRefiningMap:
         self.refining = RefiningMap(config, corrections.map_frequency)
         self._todo = list(corrections.corrections)
         self._offset = np.zeros(3)
+        self._shift_later = corrections.shift_later
         self.refinements: list[Refinement] = []
 
     def add_scan(self, scan: LaserScan, T_map_laser: np.ndarray) -> ScanPolygon:
@@ -106,7 +129,8 @@ class OnlineRefiningMap:
         while self._todo and self._todo[0].current == len(self.refining.scans) - 1:
             c = self._todo.pop(0)
             self.refinements.append(self.refining.correct(c.previous, c.current, c.correction_xyyaw))
-            self._offset += c.correction_xyyaw
+            if self._shift_later:
+                self._offset += c.correction_xyyaw
         return sp
 
     def check_all_applied(self) -> None:

@@ -77,6 +77,10 @@ class Slam2D:
         self._posed: list[ScanPosed] = []  # every posed scan, for the final smoothing
         self._tail: tuple[int, LaserScan] | None = None  # the last scan the motion filter left out
         self.n_degenerate = 0  # matches whose position along a direction came from the odometry
+        # scan index -> its global pose as the SLAM had it when the scan was posed (a keyframe's
+        # before its own loop closures): what a map built live places it at (eapd --refine auto)
+        self.online_poses: dict[int, np.ndarray] = {}
+        self._kf_pose_before_closure: np.ndarray | None = None
 
     # -- stream -------------------------------------------------------------------------
     def update(self, record) -> list:
@@ -208,11 +212,14 @@ class Slam2D:
         self.chain.add(scan.stamp_ns, hits, pts, step)
         self._last_local, self._last_scan_ns = local, scan.stamp_ns
         self.odom.series.drop_before(scan.stamp_ns)
+        self._kf_pose_before_closure = None
         if not final and self._is_keyframe(scan, local):
             events += self._add_keyframe(idx, scan, local, pts, hits)
         kf = self.keyframes[-1]
         posed = ScanPosed(scan.log_time_ns, idx, scan.stamp_ns, kf.node_id, se2_between(kf.local_pose, local),
                           score)
+        base = self._kf_pose_before_closure
+        self.online_poses[idx] = se2_compose(self.graph.pose(kf.node_id) if base is None else base, posed.rel)
         self._posed.append(posed)
         events.append(posed)
         return events
@@ -233,6 +240,7 @@ class Slam2D:
         kf = self.keyframes[-1]
         posed = ScanPosed(scan.log_time_ns, idx, scan.stamp_ns, kf.node_id, se2_between(kf.local_pose, guess),
                           float("nan"), matched=False)
+        self.online_poses[idx] = se2_compose(self.graph.pose(kf.node_id), posed.rel)
         self._posed.append(posed)
         return events + [posed]
 
@@ -360,6 +368,7 @@ class Slam2D:
         near = hits[np.hypot(hits[:, 0], hits[:, 1]) <= sc.insert_max_range_m]
         dense = densify_polyline(near, sc.densify_step_m, sc.densify_max_gap_m)
         self.submaps.insert(node, local, se2_transform_points(local, dense))
+        self._kf_pose_before_closure = self.graph.pose(node)
         events += self.loops.maybe_close(kf, scan.log_time_ns)
         return events
 

@@ -4,6 +4,8 @@ sigma grows per metre travelled), then keep the closure only if the optimised gr
 (robust kernel + a chi-square check on the closure's residual after optimisation)."""
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from mapmgr.slam.config import SlamConfig
@@ -14,6 +16,27 @@ from mapmgr.slam.submaps import Submap, SubmapSet
 from readers.core.geometry import se2_between, se2_compose
 
 
+@dataclass(frozen=True)
+class LoopCorrection:
+    """What the optimisation of one accepted loop closure did to the pose that closed the loop
+    (the EAPD seed's /map_correction message, thesis 4.3): the closing keyframe ``node_id``
+    (the current position), the keyframe the loop returned to (``anchor_node``, the previous
+    position), and the closing pose before and after the closure's optimisation."""
+
+    log_time_ns: int
+    node_id: int
+    anchor_node: int
+    pose_before: np.ndarray  # x, y, yaw of node_id before the closure was added
+    pose_after: np.ndarray  # ... once the graph with it is optimised
+
+    @property
+    def correction(self) -> np.ndarray:
+        """(x m, y m, yaw rad) added to the closing pose, the yaw wrapped to (-pi, pi]."""
+        d = np.asarray(self.pose_after, dtype=float) - np.asarray(self.pose_before, dtype=float)
+        d[2] = float(np.angle(np.exp(1j * d[2])))
+        return d
+
+
 class LoopCloser:
     def __init__(self, cfg: SlamConfig, graph: PoseGraph, submaps: SubmapSet):
         self.cfg = cfg
@@ -22,6 +45,7 @@ class LoopCloser:
         self._since_closure_m = 0.0
         self._last_local = None
         self._count = 0
+        self.corrections: list[LoopCorrection] = []  # one per accepted closure, in order
 
     def window(self) -> tuple[float, float]:
         lc = self.cfg.loop_closure
@@ -85,6 +109,7 @@ class LoopCloser:
         """Add a closure (anchor -> node); returns LoopClosed, or LoopRejected after the check."""
         lc = self.cfg.loop_closure
         cov = np.diag([lc.sigma_xy_m ** 2, lc.sigma_xy_m ** 2, np.deg2rad(lc.sigma_yaw_deg) ** 2])
+        before = self.graph.pose(node_id)
         cidx = self.graph.add_constraint(Constraint(anchor_node, node_id, "loop", np.asarray(rel, float),
                                                     cov, True, score))
         self.graph.update(extra_iterations=4)
@@ -96,4 +121,5 @@ class LoopCloser:
             self.graph.reject(cidx)
             return LoopRejected(log_time_ns, node_id, anchor_node, chi2)
         self._since_closure_m = 0.0
+        self.corrections.append(LoopCorrection(log_time_ns, node_id, anchor_node, before, self.graph.pose(node_id)))
         return LoopClosed(log_time_ns, node_id, anchor_node, submap_id, score, window_m)

@@ -16,6 +16,7 @@ from mapmgr.slam.engine import Slam2D
 from mapmgr.slam.errors import SlamError
 from mapmgr.slam.events import InputWarning, LoopClosed, LoopRejected, ScanPosed, ScanRefined
 from mapmgr.slam.graph import Constraint
+from mapmgr.slam.loop_closure import LoopCorrection
 from mapmgr.slam.odometry import odometry_policy
 from readers.core.geometry import se2_compose
 from readers.core.poses import PoseSeries
@@ -42,6 +43,25 @@ class SlamResult:
     n_loops: int = 0
     n_loops_rejected: int = 0
     matched: np.ndarray | None = None  # bool[N]: matched by the front end (None: every pose given)
+    # float64[N,3]: each scan's pose as the SLAM had it when the scan was posed, before later loop
+    # closures moved it (``Slam2D.online_poses``); None when the poses were given
+    online_poses: np.ndarray | None = None
+    loop_corrections: list[LoopCorrection] = field(default_factory=list)  # one per accepted closure
+
+    def loop_corrections_at_scans(self) -> list[tuple[int, int, np.ndarray]]:
+        """Each accepted loop closure as (previous, current, correction): the positions in
+        ``poses`` of the scan of the keyframe the loop returned to and of the closing keyframe's
+        scan, and what the closure's optimisation added to the closing pose (x, y, yaw). This is
+        what a map built live along ``online_poses`` is refined with (the EAPD seed's
+        /map_correction). Closures whose keyframes have no posed scan here are left out."""
+        pos = {int(i): k for k, i in enumerate(self.scan_index)}
+        out = []
+        for c in self.loop_corrections:
+            prev = pos.get(self.keyframe_scan.get(c.anchor_node, -1))
+            cur = pos.get(self.keyframe_scan.get(c.node_id, -1))
+            if prev is not None and cur is not None and prev < cur:
+                out.append((prev, cur, c.correction))
+        return out
 
     def grid_scans(self) -> tuple[list[LaserScan], np.ndarray]:
         """The scans and poses a map is rendered from: the matched ones (a 35 Hz laser's
@@ -154,12 +174,15 @@ def _run_engine(records, cfg, odometry_type, scan_topic, progress, base_map, sta
         stamps = np.concatenate((base_map.stamps_ns, stamps))
         scans = list(base_map.scans) + scans
     poses = se2_compose(np.array([kf_poses[k] for k in kf_of]), rel)
+    online = np.array([slam.online_poses[p.scan_index] for p in posed]).reshape(-1, 3)
+    if base_map is not None:
+        online = np.concatenate((poses[:n_old], online))  # the old map's scans were placed before
     return SlamResult(
         "slam", cfg, scans, stamps, poses, scan_index, kf_of, rel, kf_poses, kf_scan,
         {k: slam.graph.marginal_cov(k) for k in kf_scan},
         list(slam.graph.constraints), [e for e in result_events if isinstance(e, InputWarning)],
         sum(isinstance(e, LoopClosed) for e in result_events),
-        sum(isinstance(e, LoopRejected) for e in result_events), matched)
+        sum(isinstance(e, LoopRejected) for e in result_events), matched, online, list(slam.loops.corrections))
 
 
 def _run_given(records, cfg, pose_source, scan_topic, gate: OneTopic, tf_buffer, progress) -> SlamResult:
