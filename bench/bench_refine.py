@@ -93,6 +93,34 @@ def csail_whole_log(replay_too: bool) -> dict[str, float]:
     return out
 
 
+def csail_auto() -> dict:
+    """``--refine auto`` on CSAIL: the SLAM (odometry from the log's laser poses, as ``mapmgr slam``
+    picks it) run once, then the polygon map built along the poses the SLAM had as each scan came in
+    and refined at each of its accepted loop closures. CPU of the SLAM, of the map building without
+    the refinements, and of the refinements."""
+    from eapd.corrections import OnlineRefiningMap, from_loop_closures
+    from mapmgr.slam.config import SlamConfig
+    from mapmgr.slam.pipeline import run_slam
+
+    c0 = time.process_time()
+    with open_log([LOG], topics=["/carmen/FLASER", "/carmen/FLASER/laser_pose"]) as recs:
+        slam = run_slam(recs, SlamConfig(), pose_source="slam", odometry_type=Pose2D, scan_topic="/carmen/FLASER",
+                        odometry_topic="/carmen/FLASER/laser_pose")
+    t_slam = time.process_time() - c0
+    closures = slam.loop_corrections_at_scans()
+    om = OnlineRefiningMap(from_loop_closures(closures))
+    c0 = time.process_time()
+    for i, p in zip(slam.scan_index, slam.online_poses):
+        om.add_scan(slam.scans[int(i)], p)
+    total = time.process_time() - c0
+    refine = [r.cpu_s for r in om.refinements]
+    c0 = time.process_time()
+    om.snapshot()
+    return {"scans": len(slam.scan_index), "closures": len(closures), "slam": t_slam, "total": total,
+            "refine": refine, "rebuilt": [r.n_rebuilt for r in om.refinements],
+            "loop_len": [c - p for p, c, _ in closures], "snapshot": time.process_time() - c0}
+
+
 def _ms(v: list[float]) -> str:
     return f"{1e3 * min(v):.0f} ms (min of {len(v)}; all {', '.join(f'{1e3 * x:.0f}' for x in v)})"
 
@@ -102,7 +130,20 @@ def main() -> None:
     ap.add_argument("--no-csail", action="store_true", help="skip the whole-log CSAIL measurement")
     ap.add_argument("--csail-replay", action="store_true",
                     help="on CSAIL also time the first way (every scan processed again: ~15 s more)")
+    ap.add_argument("--csail-auto", action="store_true",
+                    help="time --refine auto on the whole CSAIL log (SLAM + map + every loop closure's "
+                         "refinement; minutes) and skip the rest")
     args = ap.parse_args()
+    if args.csail_auto:
+        r = csail_auto()
+        ref, reb = np.array(r["refine"]), np.array(r["rebuilt"])
+        print(f"CSAIL --refine auto: {r['scans']} scans, SLAM {r['slam']:.1f} s CPU, {r['closures']} loop closures "
+              f"(scans from the loop's start to its end: median {np.median(r['loop_len']):.0f}, max "
+              f"{max(r['loop_len'], default=0)}); map built along the online poses {r['total'] - ref.sum():.1f} s "
+              f"CPU + {len(ref)} refinements {ref.sum():.1f} s CPU (median {1e3 * np.median(ref):.0f} ms, max "
+              f"{ref.max():.2f} s; {reb.sum()} scans rebuilt, {1e3 * ref.sum() / max(reb.sum(), 1):.2f} ms a scan); "
+              f"snapshot {r['snapshot']:.2f} s; os.getloadavg {os.getloadavg()[0]:.1f}")
+        return
     t = seed_experiment()
     print("seed experiment (100 drifted positions; fast: 100 scans rebuilt from checkpoint 100, first way: 150 from 50):")
     print(f"  correct() fast (laser-frame polygons placed): {_ms(t['fast'])} CPU")
