@@ -93,7 +93,7 @@ def csail_whole_log(replay_too: bool) -> dict[str, float]:
     return out
 
 
-def csail_auto() -> dict:
+def csail_auto(defer: bool) -> dict:
     """``--refine auto`` on CSAIL: the SLAM (odometry from the log's laser poses, as ``mapmgr slam``
     picks it) run once, then the polygon map built along the poses the SLAM had as each scan came in
     and refined at each of its accepted loop closures. CPU of the SLAM, of the map building without
@@ -108,16 +108,18 @@ def csail_auto() -> dict:
                         odometry_topic="/carmen/FLASER/laser_pose")
     t_slam = time.process_time() - c0
     closures = slam.loop_corrections_at_scans()
-    om = OnlineRefiningMap(from_loop_closures(closures))
+    om = OnlineRefiningMap(from_loop_closures(closures), defer=defer)
     c0 = time.process_time()
     for i, p in zip(slam.scan_index, slam.online_poses):
         om.add_scan(slam.scans[int(i)], p)
     total = time.process_time() - c0
-    refine = [r.cpu_s for r in om.refinements]
+    settle = om.refining.settle()  # the deferred rebuild (None when every closure was rebuilt at once)
+    refine = [r.cpu_s for r in om.refinements] + ([settle.cpu_s] if settle else [])
+    rebuilt = [r.n_rebuilt for r in om.refinements] + ([settle.n_rebuilt] if settle else [])
     c0 = time.process_time()
     om.snapshot()
     return {"scans": len(slam.scan_index), "closures": len(closures), "slam": t_slam, "total": total,
-            "refine": refine, "rebuilt": [r.n_rebuilt for r in om.refinements],
+            "refine": refine, "rebuilt": rebuilt, "applied": len(om.refinements), "skipped": om.n_skipped,
             "loop_len": [c - p for p, c, _ in closures], "snapshot": time.process_time() - c0}
 
 
@@ -130,19 +132,22 @@ def main() -> None:
     ap.add_argument("--no-csail", action="store_true", help="skip the whole-log CSAIL measurement")
     ap.add_argument("--csail-replay", action="store_true",
                     help="on CSAIL also time the first way (every scan processed again: ~15 s more)")
-    ap.add_argument("--csail-auto", action="store_true",
-                    help="time --refine auto on the whole CSAIL log (SLAM + map + every loop closure's "
-                         "refinement; minutes) and skip the rest")
+    ap.add_argument("--csail-auto", choices=["deferred", "each"], default=None,
+                    help="time --refine auto on the whole CSAIL log (SLAM, map, refinements) and skip the rest: "
+                         "deferred = one rebuild at the end (what eapd build does), each = a rebuild at every "
+                         "loop closure, as the seed's live node (minutes)")
     args = ap.parse_args()
     if args.csail_auto:
-        r = csail_auto()
+        r = csail_auto(args.csail_auto == "deferred")
         ref, reb = np.array(r["refine"]), np.array(r["rebuilt"])
-        print(f"CSAIL --refine auto: {r['scans']} scans, SLAM {r['slam']:.1f} s CPU, {r['closures']} loop closures "
-              f"(scans from the loop's start to its end: median {np.median(r['loop_len']):.0f}, max "
-              f"{max(r['loop_len'], default=0)}); map built along the online poses {r['total'] - ref.sum():.1f} s "
-              f"CPU + {len(ref)} refinements {ref.sum():.1f} s CPU (median {1e3 * np.median(ref):.0f} ms, max "
-              f"{ref.max():.2f} s; {reb.sum()} scans rebuilt, {1e3 * ref.sum() / max(reb.sum(), 1):.2f} ms a scan); "
-              f"snapshot {r['snapshot']:.2f} s; os.getloadavg {os.getloadavg()[0]:.1f}")
+        print(f"CSAIL --refine auto ({args.csail_auto}): {r['scans']} scans, SLAM {r['slam']:.1f} s CPU, "
+              f"{r['closures']} loop closures (scans from the loop's start to its end: median "
+              f"{np.median(r['loop_len']):.0f}, max {max(r['loop_len'], default=0)}), {r['applied']} applied, "
+              f"{r['skipped']} within tolerance; map built along the online poses "
+              f"{r['total'] - sum(r['refine'][:r['applied']]):.1f} s CPU + refinement {ref.sum():.1f} s CPU "
+              f"(median {1e3 * np.median(ref):.0f} ms, max {ref.max():.2f} s; {reb.sum()} scans rebuilt, "
+              f"{1e3 * ref.sum() / max(reb.sum(), 1):.2f} ms a scan); snapshot {r['snapshot']:.2f} s; "
+              f"os.getloadavg {os.getloadavg()[0]:.1f}")
         return
     t = seed_experiment()
     print("seed experiment (100 drifted positions; fast: 100 scans rebuilt from checkpoint 100, first way: 150 from 50):")

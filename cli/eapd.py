@@ -141,6 +141,8 @@ def build(log, poses, scan_topic, output, config_path, laser_offset, particles, 
 
     \b
       map_frequency: 50            # optional, scans between checkpoints
+      tolerance_m: 0.025           # optional: no rebuild while the corrections not rebuilt for
+                                   # move no scan point more than this (default poly_epsilon/2)
       corrections:                 # in the order the loops closed
         - previous: 120            # scan where the loop starts
           current: 480             # scan where it closes

@@ -63,6 +63,9 @@ class LogMapResult:
     warnings: tuple = ()
     refinements: tuple = ()  # eapd.refine.Refinement, one per correction applied
     refine: str | None = None  # None, "file" or "auto"
+    n_corrections_skipped: int = 0  # corrections too small to rebuild for (OnlineRefiningMap.tolerance_m)
+    refine_cpu_s: float = 0.0  # the corrections and the rebuild(s)
+    scans_rebuilt: int = 0
 
     def to_dict(self) -> dict:
         b, snap = self.build, self.build.snapshot
@@ -72,8 +75,8 @@ class LogMapResult:
                 "free_area_m2": round(snap.free.area_m2(), 3), "free_vertices": snap.free.n_vertices(),
                 "frontiers": len(snap.frontier_lines_m), "warnings": list(self.warnings),
                 **({"refine": self.refine, "refinements": len(self.refinements),
-                    "refine_cpu_s": round(sum(r.cpu_s for r in self.refinements), 4),
-                    "scans_rebuilt": sum(r.n_rebuilt for r in self.refinements)} if self.refine else {})}
+                    "refine_cpu_s": round(self.refine_cpu_s, 4), "scans_rebuilt": self.scans_rebuilt,
+                    "corrections_within_tolerance": self.n_corrections_skipped} if self.refine else {})}
 
 
 def build_log_map(source, cfg: MapConfig | None = None, *, poses: PoseChoice = PoseChoice("log"),
@@ -87,13 +90,15 @@ def build_log_map(source, cfg: MapConfig | None = None, *, poses: PoseChoice = P
     ``EapdError`` when no scan could be placed (the reasons of the first skips). With
     ``corrections`` the map is refined after each loop closure they name (``eapd.corrections``);
     ``corrections=AUTO`` takes them from the SLAM's own loop closures (pose source ``slam``, whose
-    ``place_scans`` then returns a ``SlamPlacement``)."""
+    ``place_scans`` then returns a ``SlamPlacement``). Only the final map is returned, so the
+    rebuilds are deferred to the end and run once (``RefiningMap.correct(defer=True)``: the same
+    map as one rebuild per correction)."""
     cfg = cfg or MapConfig()
     auto = isinstance(corrections, str)
     if auto and (corrections != AUTO or poses.kind != "slam"):
         raise EapdError(f"corrections {corrections!r}: 'auto' (with the pose source slam: the corrections come "
                         "from its loop closures) or a corrections file")
-    into = OnlineRefiningMap(corrections, cfg) if corrections is not None and not auto else None
+    into = OnlineRefiningMap(corrections, cfg, defer=True) if corrections is not None and not auto else None
     scan_topic = choose_topic(source, LaserScan, scan_topic)
     reach = RangeReach(cfg.map_laser_range, scan_topic)
     if poses.kind == "slam":
@@ -103,7 +108,7 @@ def build_log_map(source, cfg: MapConfig | None = None, *, poses: PoseChoice = P
         if auto:
             if not isinstance(placed, SlamPlacement):
                 raise EapdError("--refine auto needs the SLAM's online poses and loop closures (a SlamPlacement)")
-            into = OnlineRefiningMap(placed.corrections, cfg)
+            into = OnlineRefiningMap(placed.corrections, cfg, defer=True)
             placed = placed.pairs
         build = build_from_posed_scans(placed, cfg, into)
     else:
@@ -121,7 +126,9 @@ def build_log_map(source, cfg: MapConfig | None = None, *, poses: PoseChoice = P
         into.check_all_applied()
     return LogMapResult(scan_topic, str(poses), build, tuple(w for w in [reach.warning()] if w),
                         tuple(into.refinements) if into is not None else (),
-                        None if corrections is None else "auto" if auto else "file")
+                        None if corrections is None else "auto" if auto else "file",
+                        into.n_skipped if into is not None else 0,
+                        into.cpu_s if into is not None else 0.0, into.n_rebuilt if into is not None else 0)
 
 
 class RangeReach:

@@ -6,6 +6,8 @@ in the map (as the seed's loop node does when the SLAM reports a closure, thesis
 The file (every way it can be wrong is one ``EapdError`` naming the entry and the field)::
 
     map_frequency: 50              # optional: scans between checkpoint maps (the seed's 50)
+    tolerance_m: 0.025             # optional: skip rebuilds while the skipped corrections move
+                                   # no scan point more than this (default poly_epsilon / 2; 0: never)
     corrections:                   # applied in this order; ``current`` strictly increasing
       - previous: 120              # index of the scan where the loop starts (0: first scan mapped)
         current: 480               # index of the scan where it closes: the correction's scan
@@ -48,6 +50,9 @@ class CorrectionsFile:
     # file's corrections of logged poses); False when their poses already include it (the
     # SLAM's own loop closures: ``from_loop_closures``)
     shift_later: bool = True
+    # corrections that together move no scan point by more than this are not rebuilt (None: half
+    # of poly_epsilon, the map's own tolerance; 0: rebuild for every correction)
+    tolerance_m: float | None = None
 
 
 def from_loop_closures(closures, map_frequency: int = 50) -> CorrectionsFile:
@@ -69,10 +74,15 @@ def from_loop_closures(closures, map_frequency: int = 50) -> CorrectionsFile:
 
 def parse_corrections(data: dict, where: str) -> CorrectionsFile:
     """A parsed YAML mapping -> corrections, checked entry by entry."""
-    unknown = set(data) - {"corrections", "map_frequency"}
+    unknown = set(data) - {"corrections", "map_frequency", "tolerance_m"}
     if unknown:
         raise EapdError(f"{where}: unknown key(s) {', '.join(sorted(map(str, unknown)))}; expected "
-                        "corrections (a list) and optionally map_frequency")
+                        "corrections (a list) and optionally map_frequency, tolerance_m")
+    tol = data.get("tolerance_m")
+    if tol is not None and (not isinstance(tol, (int, float)) or isinstance(tol, bool) or not math.isfinite(tol)
+                            or tol < 0):
+        raise EapdError(f"{where}: tolerance_m must be a number of metres >= 0 (0: rebuild for every "
+                        f"correction), got {tol!r}")
     freq = data.get("map_frequency", 50)
     if not isinstance(freq, int) or isinstance(freq, bool) or freq < 1:
         raise EapdError(f"{where}: map_frequency must be a whole number >= 1, got {freq!r}")
@@ -88,7 +98,7 @@ def parse_corrections(data: dict, where: str) -> CorrectionsFile:
                             f"entry's {last}; list the corrections in the order the loops closed")
         last = c.current
         out.append(c)
-    return CorrectionsFile(tuple(out), freq)
+    return CorrectionsFile(tuple(out), freq, tolerance_m=None if tol is None else float(tol))
 
 
 def _entry(item, where: str) -> Correction:
@@ -115,10 +125,27 @@ def load_corrections(path: str | Path) -> CorrectionsFile:
 
 class OnlineRefiningMap:
     """A ``RefiningMap`` fed scan by scan (``MapBuilder(into=...)``) that applies each correction
-    once its ``current`` scan is in, and moves the scans still to come by the corrections so far."""
+    once its ``current`` scan is in, and moves the scans still to come by the corrections so far.
 
-    def __init__(self, corrections: CorrectionsFile, config: MapConfig | None = None) -> None:
+    A correction (x, y, yaw) moves no point of any scan by more than |(x, y)| + |yaw| *
+    ``map_laser_range`` (each pose takes a share of it, at most the whole). While the corrections
+    not rebuilt add up to no more than ``tolerance_m`` (default ``poly_epsilon / 2``, the
+    tolerance the map keeps anyway), their rebuild is skipped (``n_skipped``): the map stays
+    within that of the fully refined one. A SLAM closing a loop at keyframe after keyframe sends
+    many corrections of a centimetre or two (``bench/bench_refine.py --csail-auto``)."""
+
+    def __init__(self, corrections: CorrectionsFile, config: MapConfig | None = None, *,
+                 defer: bool = False) -> None:
+        # defer: rebuild once when the map is read (RefiningMap.correct(defer=True)): the same
+        # map when only the final one is wanted (eapd build), not one rebuild per correction
         self.refining = RefiningMap(config, corrections.map_frequency)
+        self.defer = defer
+        self.settled: Refinement | None = None  # the deferred rebuild, once snapshot() ran it
+        cfg = self.refining.config
+        self.tolerance_m = 0.5 * cfg.poly_epsilon if corrections.tolerance_m is None else corrections.tolerance_m
+        self._reach_m = cfg.map_laser_range
+        self._skipped_m = 0.0  # the bound of the corrections skipped since the last rebuild
+        self.n_skipped = 0
         self._todo = list(corrections.corrections)
         self._offset = np.zeros(3)
         self._shift_later = corrections.shift_later
@@ -128,7 +155,15 @@ class OnlineRefiningMap:
         sp = self.refining.add_scan(scan, np.asarray(T_map_laser, dtype=float)[:3] + self._offset)
         while self._todo and self._todo[0].current == len(self.refining.scans) - 1:
             c = self._todo.pop(0)
-            self.refinements.append(self.refining.correct(c.previous, c.current, c.correction_xyyaw))
+            x, y, yaw = c.correction_xyyaw
+            bound = math.hypot(x, y) + abs(yaw) * self._reach_m
+            if self._skipped_m + bound <= self.tolerance_m:
+                self._skipped_m += bound
+                self.n_skipped += 1
+            else:
+                self.refinements.append(self.refining.correct(c.previous, c.current, c.correction_xyyaw,
+                                                              defer=self.defer))
+                self._skipped_m = 0.0
             if self._shift_later:
                 self._offset += c.correction_xyyaw
         return sp
@@ -141,4 +176,16 @@ class OnlineRefiningMap:
                             f"{len(self.refining.scans)} scans were mapped (indexes 0..{len(self.refining.scans) - 1})")
 
     def snapshot(self):
+        r = self.refining.settle()
+        if r is not None:
+            self.settled = r
         return self.refining.snapshot()
+
+    @property
+    def cpu_s(self) -> float:
+        """CPU of the corrections and rebuilds so far (a deferred rebuild once it ran)."""
+        return sum(r.cpu_s for r in self.refinements) + (self.settled.cpu_s if self.settled else 0.0)
+
+    @property
+    def n_rebuilt(self) -> int:
+        return sum(r.n_rebuilt for r in self.refinements) + (self.settled.n_rebuilt if self.settled else 0)

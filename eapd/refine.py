@@ -73,6 +73,7 @@ class RefiningMap:
         self._local: list[LocalPolygon] = []
         self._poses: list[np.ndarray] = []  # rows; ``poses`` stacks them when asked
         self._checkpoints: dict[int, PolygonMap] = {0: self.map.copy()}  # index: maps of scans [0, index)
+        self._stale_from: int | None = None  # a deferred rebuild starts at this checkpoint
 
     @property
     def poses(self) -> np.ndarray:
@@ -83,7 +84,14 @@ class RefiningMap:
         self.scans.append(scan)
         self._local.append(LocalPolygon(scan, self.config))
         self._poses.append(np.array(T_map_laser, dtype=float).reshape(-1)[:3])
+        if self._stale_from is not None:  # the deferred rebuild will integrate it
+            return self._local[-1].at(self._poses[-1])
         return self._integrate(len(self.scans) - 1)
+
+    @property
+    def is_stale(self) -> bool:
+        """A deferred correction waits for its rebuild (``settle``; ``snapshot`` settles)."""
+        return self._stale_from is not None
 
     def _integrate(self, i: int, replay_scan: bool = False) -> ScanPolygon:
         pose = self._poses[i]
@@ -97,17 +105,40 @@ class RefiningMap:
         return sp
 
     def snapshot(self) -> MapSnapshot:
+        self.settle()
         return self.map.snapshot()
 
+    def settle(self) -> Refinement | None:
+        """Run the rebuild deferred corrections left (None when there is none)."""
+        if self._stale_from is None:
+            return None
+        c0 = time.process_time()
+        start = self._stale_from
+        self._rebuild(start, False)
+        n = len(self.scans)
+        return Refinement(-1, -1, start, n - start, time.process_time() - c0)
+
+    def _rebuild(self, start: int, reference: bool) -> None:
+        self._stale_from = None
+        self.map = self._checkpoints[start].copy()
+        for i in range(start, len(self.scans)):
+            self._integrate(i, reference)
+
     def correct(self, previous: int, current: int, correction_xyyaw, *,
-                reference: bool = False) -> Refinement:
+                reference: bool = False, defer: bool = False) -> Refinement:
         """Apply a loop-closure correction between scan indexes ``previous`` and ``current``.
 
         The rebuild starts at the last checkpoint holding no pose the correction moves: the
         loop's start keeps its place (the sums of equation 4.2 begin after it), so that is the
         last checkpoint at or before ``previous + 1``. ``reference=True`` is the first way, kept
         to check this one against: the last checkpoint at or before ``previous`` (the seed's
-        words), every stored scan processed again from its ranges."""
+        words), every stored scan processed again from its ranges.
+
+        ``defer=True`` corrects the poses now and leaves the rebuild to ``settle`` (or the next
+        ``snapshot``), which rebuilds once from the earliest checkpoint any deferred correction
+        touched: the map is the one rebuilding at every correction gives (the same scans at the
+        same final poses in the same order from the same checkpoint), at the cost of one
+        rebuild; until then scans added are stored, not integrated (``n_rebuilt`` is 0)."""
         n = len(self.scans)
         if not 0 <= previous < current < n:
             raise EapdError(f"a correction needs 0 <= previous < current < {n} (scans so far), "
@@ -119,9 +150,12 @@ class RefiningMap:
         for i in range(current + 1, n):
             self._poses[i] = self._poses[i] + c
         start = max(k for k in self._checkpoints if k <= previous + (0 if reference else 1))
+        if self._stale_from is not None:
+            start = min(start, self._stale_from)
         for k in [k for k in self._checkpoints if k > start]:
             del self._checkpoints[k]
-        self.map = self._checkpoints[start].copy()
-        for i in range(start, n):
-            self._integrate(i, reference)
+        if defer:
+            self._stale_from = start
+            return Refinement(previous, current, start, 0, time.process_time() - c0)
+        self._rebuild(start, reference)
         return Refinement(previous, current, start, n - start, time.process_time() - c0)

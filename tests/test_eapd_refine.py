@@ -116,3 +116,47 @@ def test_placing_the_stored_laser_frame_polygons_gives_the_map_replaying_the_sca
         assert xor.offset(-0.5 * eps, round_joins=False).is_empty()  # nowhere wider than poly_epsilon
     geo = GridGeometry.covering((-1, -1), (15, 4), 0.05)
     assert iou(rasterize_region(fast.snapshot().free, geo), rasterize_region(slow.snapshot().free, geo)) > 0.995
+
+
+def test_corrections_within_the_maps_tolerance_are_not_rebuilt_until_they_add_up():
+    from eapd.corrections import Correction, CorrectionsFile, OnlineRefiningMap
+    # bounds |(x, y)| + |yaw| * 5 m: 0.01, 0.01 (0.02 in all: skipped), 0.01 (0.03 > 0.025: rebuilt), 0.2
+    cs = (Correction(0, 3, (0.01, 0.0, 0.0)), Correction(1, 4, (0.0, 0.0, 0.002)),
+          Correction(2, 5, (0.0, -0.01, 0.0)), Correction(3, 7, (0.2, 0.0, 0.0)))
+    poses = _true_poses()[:10]
+    runs = {}
+    for tol in (None, 0.0):
+        om = OnlineRefiningMap(CorrectionsFile(cs, map_frequency=2, shift_later=False, tolerance_m=tol))
+        for p in poses:
+            om.add_scan(cast_scan(WORLD, p, n_beams=90), p)
+        runs[tol] = om
+    assert runs[None].n_skipped == 2 and [r.current for r in runs[None].refinements] == [5, 7]
+    assert runs[0.0].n_skipped == 0 and len(runs[0.0].refinements) == 4
+    # the skipped ones moved no pose by more than the tolerance
+    d = runs[None].refining.poses - runs[0.0].refining.poses
+    assert (np.hypot(d[:, 0], d[:, 1]) + 5.0 * np.abs(d[:, 2])).max() <= 0.025 + 1e-12
+
+
+def test_a_deferred_rebuild_gives_the_map_of_one_rebuild_per_correction():
+    """Three corrections, rebuilt at each (the seed's live node) or once at the end."""
+    n = 40
+    true = np.column_stack([np.linspace(1.0, 13.0, n), np.full(n, 1.5), np.zeros(n)])
+    drift = np.column_stack([0.02 * np.arange(n), np.zeros(n), 0.001 * np.arange(n)])
+    maps = {}
+    for defer in (False, True):
+        rm = RefiningMap(map_frequency=5)
+        for k, (t, d) in enumerate(zip(true, true + drift)):
+            rm.add_scan(cast_scan(WORLD, t, n_beams=180, fov_rad=np.deg2rad(270)), d)
+            if k in (15, 25, 39):  # each closes a loop started at 8, 12 and 3 with a part of the error
+                rm.correct({15: 8, 25: 12, 39: 3}[k], k, -0.5 * (drift[k] - drift[{15: 8, 25: 12, 39: 3}[k]]),
+                           defer=defer)
+        assert rm.is_stale == defer
+        maps[defer] = rm
+    lazy, eager = maps[True], maps[False]
+    r = lazy.settle()
+    assert not lazy.is_stale and r.checkpoint == 0 and r.n_rebuilt == n  # the earliest touched: 3 + 1 -> 0
+    assert np.array_equal(lazy.poses, eager.poses)
+    wl, we = lazy.map._walls, eager.map._walls
+    assert wl._tiles.keys() == we._tiles.keys() and all(np.array_equal(wl._tiles[k], we._tiles[k]) for k in we._tiles)
+    a, b = lazy.snapshot().free, eager.snapshot().free
+    assert a.difference(b).union(b.difference(a)).area_m2() < 1e-6 * b.area_m2()  # unions grouped otherwise

@@ -94,7 +94,8 @@ def test_auto_refined_map_is_closer_to_the_corrected_map_than_the_unrefined_one(
     assert res.exit_code == 0, res.output
     summary = json.loads(res.output[res.output.index("{"):])
     closures = slam.loop_corrections_at_scans()
-    assert summary["refine"] == "auto" and summary["refinements"] == len(closures) >= 1
+    assert summary["refine"] == "auto" and summary["refinements"] >= 1
+    assert summary["refinements"] + summary["corrections_within_tolerance"] == len(closures)
     assert max(np.hypot(*c[:2]) for _, _, c in closures) > 0.1  # the loop did close with a real correction
     auto = load_geojson(out).free
     # against the map of the SLAM's final poses (after all its optimisations) and the unrefined

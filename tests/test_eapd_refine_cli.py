@@ -78,6 +78,7 @@ def test_refine_from_a_file_undoes_the_seeds_drift_end_to_end(tmp_path):
     ("corrections:\n  - {previous: 1, current: 2, correction: [0, .nan, 0]}\n", "three finite numbers"),
     ("corrections:\n  - {previous: -1, current: 2, correction: [0, 0, 0]}\n", "scan index >= 0"),
     ("corrections:\n  - {previous: 1, current: 2}\n", "expected the keys"),
+    ("tolerance_m: -1\ncorrections:\n  - {previous: 1, current: 2, correction: [0, 0, 0]}\n", "tolerance_m"),
     ("corrections:\n  - {previous: 1, current: 5, correction: [0, 0, 0]}\n"
      "  - {previous: 2, current: 4, correction: [0, 0, 0]}\n", "not after the previous entry"),
     ("corections: []\n", "unknown key"),
