@@ -129,8 +129,11 @@ def build(log, poses, scan_topic, output, config_path, laser_offset, particles, 
     share of the movement (thesis eqs. 4.1/4.2); later scans move by the whole correction; the
     map is rebuilt from the last checkpoint holding no moved pose (at or before `previous` + 1:
     the loop's start keeps its place), each stored scan's laser-frame polygon placed at its
-    corrected pose (bench/bench_refine.py). Indexes count the scans mapped,
-    from 0. Not with --particles.
+    corrected pose (bench/bench_refine.py). Since only the final map is written,
+    the rebuilds wait for the end and run once, from the earliest checkpoint any
+    correction touched (the same map as a rebuild at every correction);
+    corrections that together move no scan point more than tolerance_m are not
+    rebuilt for. Indexes count the scans mapped, from 0. Not with --particles.
 
     --refine auto (with --poses slam): the map is built as it would be live, each scan at the
     pose the SLAM had when the scan came in (before later loop closures moved it), and every loop
