@@ -9,16 +9,24 @@
    correction from the first scan to the last, so every scan is rebuilt.
 CPU time (process_time), with the load average (other processes share the cores).
 
-Measured (2 shared cores, load 14, this run: python bench/bench_refine.py --csail-replay):
-the seed's experiment 49 ms CPU the fast way (stored laser-frame polygons placed at the corrected
-poses) against 139 ms the first way (every scan processed again; 2.8x), snapshot after 8 ms.
-Before the fast way and the one-image wall rasterisation the same correct() took 498 ms (load
-25-29, the first way with per-edge wall lines). CSAIL: 1988 scans, build 7.1 s CPU, one
-correction over all of them 3.9 s CPU fast, 6.9 s the first way, snapshot 2.4 s. Where the fast
-way's time goes (150 scans): the wall evidence about 60% (its accumulation into the tiles a third
-of that), the unions of the merge trees 15%, placing the polygons 15%, the obstacle bands 7%.
+Measured (2 shared cores, load 30, python bench/bench_refine.py --csail-replay): the seed's
+experiment 37 ms CPU the fast way (stored laser-frame polygons placed at the corrected poses,
+from checkpoint 100: 100 scans) against 168 ms the first way (every scan processed again, from
+checkpoint 50; 4.5x in the same run), snapshot after 8 ms. The code before this (main, same
+session, load 14) took 250 ms; the figure first written here was 498 ms (load 25-29). CSAIL, one
+correction over the whole log (1988 scans, every one rebuilt): fast 4.6 s CPU, first way 8.4 s
+(1.8x), the build 8.4 s, snapshot 2.7 s. Where the fast way's time goes on the corridor: the wall
+evidence about 60% (its accumulation into the tiles a third of that), the merge trees' unions
+15%, placing the polygons 15%, the obstacle bands 7%; on CSAIL (bigger scans, a bigger map) the
+unions are half of it.
+3. ``--csail-auto deferred|each``: ``--refine auto`` on CSAIL (SLAM with the log's laser poses as
+   odometry, 121 accepted loop closures, 36 within tolerance_m): deferred, as ``eapd build`` does
+   (poses corrected at each closure, one rebuild at the end): 4.2 s CPU of refinement on top of a
+   4.0 s map (load 31); each (a rebuild at every closure, the seed's live node): 85 rebuilds,
+   137.8 s CPU (median 0.81 s, max 4.4 s; 59,596 scans rebuilt, 2.3 ms a scan; load 27), and
+   185.7 s for all 121 before the tolerance rule (81,247 scans). SLAM 23 s CPU in both.
 
-Run: .venv/bin/python bench/bench_refine.py [--no-csail] [--csail-replay]
+Run: .venv/bin/python bench/bench_refine.py [--no-csail] [--csail-replay] [--csail-auto deferred|each]
 """
 from __future__ import annotations
 
