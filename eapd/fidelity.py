@@ -7,6 +7,14 @@ Three figures, all on the grid's cells:
   * free-space precision: of the cells inside the polygon free space, the share the reference
     calls free (the polygon map claims no space the grid saw occupied or never saw);
   * free-space IoU between the two.
+Free-space precision samples each cell at its centre, so a cell the polygon boundary passes
+through counts as wholly free when its centre is on the free side. Along a wall that is the
+grid's resolution, not the map's error: the boundary sits at the returns, the returns lie in the
+grid's occupied cell, and about half those cells have their centre on the free side (on FR079
+4,989 of the 6,591 occupied cells the map "claimed" were such cells, and 6,569 of the 8,112
+unseen ones: the grid leaves out the cells where neighbouring beams end). So precision is also
+given over the cells wholly inside the free space (``free_precision_whole_cells``): a cell the
+boundary splits is claimed by neither map.
 The reference is an ``OccupancyGrid`` (real logs) or a floor plan's cells (simulated worlds):
 ``measure`` takes its occupied and free masks, whatever made them.
 """
@@ -31,6 +39,7 @@ class Fidelity:
     free_precision: float
     free_iou: float
     free_precision_off_walls: float  # the same, leaving out cells next to an occupied one
+    free_precision_whole_cells: float  # the same over the cells no polygon boundary passes through
     n_wall_cells: int
     n_polygon_free_cells: int
 
@@ -121,11 +130,28 @@ def measure(snapshot, occupied: np.ndarray, free: np.ndarray, geometry: GridGeom
     poly = rasterize_region(snapshot.free, geometry)
     n_poly = int(poly.sum())
     off = poly & ~cv2.dilate(occupied.astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
+    whole = poly & ~boundary_cells(snapshot.free, geometry)
     return Fidelity(wall_recall=float(np.mean(d <= tol)) if len(walls) else 1.0,
                     free_precision=float((poly & free).sum() / n_poly) if n_poly else 1.0,
                     free_iou=iou(poly, free),
                     free_precision_off_walls=float((off & free).sum() / off.sum()) if off.any() else 1.0,
+                    free_precision_whole_cells=float((whole & free).sum() / whole.sum()) if whole.any() else 1.0,
                     n_wall_cells=len(walls), n_polygon_free_cells=n_poly)
+
+
+def boundary_cells(region, geometry: GridGeometry) -> np.ndarray:
+    """bool[rows, cols]: the cells the region's boundary passes through (each ring sampled every
+    ``_SAMPLE_STEP_M``, so a corner clipped by less than that may be missed)."""
+    out = np.zeros(geometry.shape, dtype=bool)
+    rings = region.rings_m()
+    if not rings:
+        return out
+    pts = np.vstack([_densify(np.vstack([r, r[:1]])) for r in rings])
+    c = geometry.cells_of(pts)
+    rows, cols = geometry.shape
+    ok = (c[:, 0] >= 0) & (c[:, 0] < cols) & (c[:, 1] >= 0) & (c[:, 1] < rows)
+    out[c[ok, 1], c[ok, 0]] = True
+    return out
 
 
 def measure_against_grid(snapshot, posed_scans, resolution_m: float = 0.05) -> tuple[Fidelity, OccupancyGrid]:
@@ -140,8 +166,9 @@ def false_free_breakdown(snapshot, occupied: np.ndarray, free: np.ndarray, geome
     the reference says (occupied / not seen) and by where they lie (``thin``: in free parts under
     three cells wide, beams through gaps; ``boundary``: within one cell of the polygon boundary,
     what rasterising a boundary that runs through the wall cells and the frontier cells costs;
-    ``interior``: the rest, free space that swallowed what the grid saw). Counts, and the cells
-    as ``mask``."""
+    ``interior``: the rest, free space that swallowed what the grid saw). ``split_occupied`` and
+    ``split_unseen`` count, across all three, the cells the polygon boundary passes through (the
+    map claims only part of them; see the module note). Counts, and the cells as ``mask``."""
     poly = rasterize_region(snapshot.free, geometry)
     bad = poly & ~free
     inside = cv2.distanceTransform(poly.astype(np.uint8), cv2.DIST_L2, 5)
@@ -152,5 +179,7 @@ def false_free_breakdown(snapshot, occupied: np.ndarray, free: np.ndarray, geome
     for ref, ref_mask in (("occupied", occupied), ("unseen", ~occupied)):
         for w, w_mask in where.items():
             out[f"{ref}_{w}"] = int((bad & ref_mask & w_mask).sum())
+    split = bad & boundary_cells(snapshot.free, geometry)
+    out["split_occupied"], out["split_unseen"] = int((split & occupied).sum()), int((split & ~occupied).sum())
     out["mask"] = bad
     return out

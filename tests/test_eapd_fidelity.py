@@ -80,6 +80,39 @@ def test_false_free_cells_are_told_apart_by_where_they_lie():
     assert parts == bd["false_free_cells"] == int(bd["mask"].sum())
 
 
+def test_a_boundary_through_a_wall_cell_is_no_false_free_cell_over_whole_cells():
+    # the map's boundary at the wall surface x = 1.03 runs through the grid's wall cells
+    # (x in [1.00, 1.05)), whose centres (x = 1.025) fall on the free side: centre sampling
+    # calls every one of them free space the grid saw occupied, whole cells do not
+    from types import SimpleNamespace
+    from eapd.clipper import Region
+    from eapd.grid import rasterize_region
+    from readers.core.grid import GridGeometry
+    room = np.array([[0.0, 0.0], [1.03, 0.0], [1.03, 1.0], [0.0, 1.0]])
+    snap = SimpleNamespace(free=Region.from_rings([room]), obstacle_lines_m=(room[1:3],),
+                           config=SimpleNamespace(poly_epsilon=0.05))
+    geo = GridGeometry.covering((-0.5, -0.5), (1.5, 1.5), 0.05)
+    xs = geo.centres_x()
+    wall = np.zeros(geo.shape, dtype=bool)
+    wall[:, (xs > 1.0) & (xs < 1.05)] = True
+    poly = rasterize_region(snap.free, geo)
+    free = poly & ~wall
+    f = fidelity.measure(snap, wall, free, geo)
+    n_claimed_wall = int((poly & wall).sum())
+    assert n_claimed_wall == 20  # one per row of the room: the centre sampling's artefact
+    assert f.free_precision == pytest.approx(1 - n_claimed_wall / poly.sum())
+    assert f.free_precision_whole_cells == 1.0
+    # a post the map swallowed whole is a false free cell either way
+    post = wall.copy()
+    r, c = geo.cell_of(np.array([0.5, 0.5]))
+    post[r, c] = True
+    f2 = fidelity.measure(snap, post, free & ~post, geo)
+    assert f2.free_precision_whole_cells < 1.0
+    whole = poly & ~fidelity.boundary_cells(snap.free, geo)
+    assert f2.free_precision_whole_cells == pytest.approx(1 - 1 / whole.sum())
+    assert not whole[:, (xs > 1.0) & (xs < 1.05)].any() and whole[r, c]
+
+
 def _carmen(shared, name, max_range):
     from readers.carmen import CarmenReader
     topics = ["/carmen/FLASER", "/carmen/FLASER/laser_pose"]
