@@ -22,6 +22,8 @@ class MapConfig:
     obstacle_edge_min_m: float = ranged(0.10, ge=0.0)  # than max(min_m, factor * range * beam_step)
     min_frontier_length_m: float = ranged(0.3, ge=0.0)  # shorter frontier pieces are not goals
     min_hole_area_m2: float = ranged(0.0025, ge=0.0)  # holes smaller than poly_epsilon^2 are dropped from the map
+    min_free_width_m: float = ranged(0.05, ge=0.0)  # free parts of a scan narrower than this (poly_epsilon, the map's
+    #   resolution) are cut off (eapd.scan_polygon.open_ranges): rays through gaps; 0 keeps them
     min_cspace_area_m2: float = ranged(0.01, ge=0.0)  # smaller C-space pieces are dropped (noise islands)
     batch_scans: int = ranged(16, ge=1)  # scans unioned in one Clipper sweep before merging into their tile
     keep_walls: bool = True  # cut walls still believed (eapd.walls) out of the scans' union

@@ -9,12 +9,18 @@ Beam classes (``readers.core.scan.classify_beams`` with ``map_laser_range`` as t
 An edge between two consecutive returns is an obstacle when it is short enough to be one
 surface (see ``MapConfig.obstacle_edge_*``); every other edge, the two sides of a scan
 sector included, is a frontier.
+
+The free polygon holds no part narrower than ``min_free_width_m`` (``open_ranges``): a beam or
+two through a gap narrower than that are cut back to the gap. The raw ring (``ring_m``, what
+the wall evidence counts) keeps every beam as it was.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
 
 from eapd.clipper import Region
 from eapd.config import MapConfig
@@ -58,22 +64,148 @@ def scan_to_polygon(scan: LaserScan, T_map_laser: np.ndarray, cfg: MapConfig) ->
     obst = h[:-1] & h[1:] & (np.diff(idx) == 1) & (seg <= thr)
     full = _is_full_circle(scan) and n_invalid == 0
     closing = bool(full and h[-1] and h[0])
-    pts_l, labels = _step_depth_jumps(pts_l, r, obst, full, closing, cfg.poly_epsilon)
+    # the ring of what the beams saw: wall evidence (eapd.walls) counts its returns and passes
+    ring_m, edges = _ring(pts_l, r, obst, full, closing, cfg.poly_epsilon, T_map_laser)
+    if cfg.min_free_width_m > 0:
+        # the free polygon: the same ring with the parts narrower than min_free_width_m cut
+        # off (open_ranges). Only cuts deeper than poly_epsilon are made: the shallower ones
+        # (noise on a wall, the tip of a room's corner) are within the map's tolerance, and a
+        # beam cut deeper no longer ends on its return (a ray through a gap)
+        straight = obst | (np.abs(np.diff(r)) <= cfg.poly_epsilon)  # no step vertex between them
+        opened = open_ranges(r, idx, abs(scan.angle_increment_rad), cfg.min_free_width_m,
+                             straight=straight, wrap=full, min_cut_m=cfg.poly_epsilon)
+        near = opened == r
+        if not near.all():
+            o_obst = obst & near[:-1] & near[1:]
+            free_ring, free_edges = _ring(pts_l * (opened / r)[:, None], opened, o_obst, full,
+                                          closing and bool(near[-1] and near[0]), cfg.poly_epsilon,
+                                          T_map_laser)
+        else:
+            free_ring, free_edges = ring_m, edges
+    else:
+        free_ring, free_edges = ring_m, edges
+    # one simplification of the free ring; vertices where the edge label changes stay, so each
+    # simplified edge is all-obstacle or all-frontier
+    change = free_edges != np.roll(free_edges, 1)
+    kept = simplify_ring_indices(free_ring, 0.5 * cfg.poly_epsilon, change)
+    free = Region.from_rings([free_ring[kept]])
+    polylines = _obstacle_runs(free_ring, free_edges, kept)
+    return ScanPolygon(free=free, ring_m=ring_m, is_obstacle_edge=edges,
+                       obstacle_polylines_m=tuple(polylines), n_beams=scan.n_beams,
+                       n_invalid=n_invalid, n_frontier_beams=int((~h).sum()))
+
+
+def _ring(pts_l, r, obst, full: bool, closing: bool, min_jump_m: float, T_map_laser):
+    """The scan's ring in the world frame (step vertices at depth jumps, the laser origin
+    unless it is a full circle) and the obstacle label of each of its edges."""
+    pts_l, labels = _step_depth_jumps(pts_l, r, obst, full, closing, min_jump_m)
     if full:
         ring_l, edges = pts_l, labels
     else:
         ring_l = np.vstack([[0.0, 0.0], pts_l])
         edges = np.concatenate([[False], labels[:-1], [False]])  # origin->first, ..., last->origin
-    ring_m = se2_transform_points(T_map_laser, ring_l)
-    # one simplification of the ring; vertices where the edge label changes stay, so each
-    # simplified edge is all-obstacle or all-frontier
-    change = edges != np.roll(edges, 1)
-    kept = simplify_ring_indices(ring_m, 0.5 * cfg.poly_epsilon, change)
-    free = Region.from_rings([ring_m[kept]])
-    polylines = _obstacle_runs(ring_m, edges, kept)
-    return ScanPolygon(free=free, ring_m=ring_m, is_obstacle_edge=edges,
-                       obstacle_polylines_m=tuple(polylines), n_beams=scan.n_beams,
-                       n_invalid=n_invalid, n_frontier_beams=int((~h).sum()))
+    return se2_transform_points(T_map_laser, ring_l), edges
+
+
+_MAX_WINDOW_BEAMS = 8  # a run of this many beams is wide enough at any range (3.5 deg at 0.5 deg steps: 6 cm at 1 m)
+
+
+def open_ranges(r: np.ndarray, idx: np.ndarray, step_rad: float, min_width_m: float, *,
+                straight: np.ndarray | None = None, wrap: bool = False,
+                min_cut_m: float = 0.0) -> np.ndarray:
+    """Ranges cut so that no part of the scan's free space is narrower than ``min_width_m``: a
+    morphological opening of the scan in polar form. A beam keeps range rho only if some run
+    of consecutive beams holding it reaches rho on every beam and the free space there is
+    ``min_width_m`` wide at rho; otherwise it is cut to the farthest such run's range.
+
+    The width at rho is the angle between the run's outer beams times rho, plus, where the
+    ring runs on from an outer beam to its neighbour as a straight edge (``straight[k]``: edge
+    k -> k+1 has no step vertex, a surface), the part of that edge still beyond rho: so the tip
+    of a room's corner seen with coarse beams keeps all but its last centimetres, while a beam
+    or two through a gap (step vertices on both sides) make a ray of zero to a few centimetres
+    that goes. Such rays, out of a window or between chair legs, are free space no grid of the
+    map's resolution calls free and no robot can use; unioned over the poses that saw through
+    the same gap they made FR079's fans of "thin wedges". ``idx`` are the beams' indices
+    (dropped invalid beams count in the angles); ``wrap`` for a full circle. Cuts of at most
+    ``min_cut_m`` are not made (the beam keeps its range)."""
+    n = len(r)
+    if n < 3:
+        return r
+    if straight is None:
+        straight = np.zeros(n - 1, dtype=bool)
+    # d_next[k]: the angle from beam k to beam k+1 when their edge is straight, else 0
+    d_next = np.append((idx[1:] - idx[:-1]) * step_rad * straight, 0.0)
+    pad = min(_MAX_WINDOW_BEAMS, n) if wrap else 0
+    if pad:
+        total = int(round(2 * np.pi / step_rad))
+        # the closing edge (last -> first beam) counts as straight when their ranges are close
+        d_next[-1] = (idx[0] + total - idx[-1]) * step_rad * (abs(r[-1] - r[0]) <= min_width_m)
+        r = np.concatenate([r[-pad:], r, r[:pad]])
+        idx = np.concatenate([idx[-pad:] - total, idx, idx[:pad] + total])
+        d_next = np.concatenate([d_next[-pad:], d_next, d_next[:pad]])
+    m = len(r)
+    W = min(_MAX_WINDOW_BEAMS, m)
+    cand = _may_cut(r, W, min_cut_m)
+    if pad:
+        cand[:pad] = cand[m - pad:] = False
+    cand = np.flatnonzero(cand)
+    if not len(cand):
+        return r[pad:m - pad] if pad else r
+    d_prev = np.concatenate([[0.0], d_next[:-1]])
+    r_prev = np.concatenate([[0.0], r[:-1]])
+    r_next = np.append(r[1:], 0.0)
+
+    def beyond(rk, rn, d, rho):  # the part of the straight edge from beam k on beyond rho
+        drop = rk - rn
+        frac = np.where(rn >= rho, 1.0, (rk - rho) / np.where(drop > 0, drop, 1.0))
+        return d * np.clip(frac, 0.0, 1.0)
+    # only the windows holding a beam that may be cut: starts S
+    mark = np.zeros(m + W, dtype=bool)
+    mark[(cand[:, None] - np.arange(W)[None, :]).ravel() + W] = True
+    S = np.flatnonzero(mark[W:])
+    # F[i, w-1]: the nearest range of the w beams from S[i] (windows past the end do not fit)
+    view = sliding_window_view(np.concatenate([r, np.full(W - 1, np.inf)]), W)
+    F = np.minimum.accumulate(view[S], axis=1)
+    last = np.minimum(S[:, None] + np.arange(W)[None, :], m - 1)  # e = s + w - 1
+    span = (idx[last] - idx[S][:, None]) * step_rad  # between the window's outer beams
+    width = F * (span + beyond(r[S][:, None], r_prev[S][:, None], d_prev[S][:, None], F)
+                 + beyond(r[last], r_next[last], d_next[last], F))
+    fits = S[:, None] + np.arange(1, W + 1)[None, :] <= m
+    ok = fits & (width >= min_width_m)
+    ok[:, W - 1] = fits[:, W - 1]
+    # every beam of a window that is wide enough reaches at least the window's nearest range:
+    # M[i, j] = the best such range over the windows from S[i] of more than j beams, and beam
+    # k is in the windows from s = k - j of more than j beams
+    M = np.maximum.accumulate(np.where(ok, F, 0.0)[:, ::-1], axis=1)[:, ::-1]
+    M = np.vstack([M, np.zeros((1, W))])
+    pos = np.full(m + W, len(S))  # row of each start in M (the zero row for none)
+    pos[S] = np.arange(len(S))
+    starts = cand[:, None] - np.arange(W)[None, :]
+    best = M[pos[np.where(starts >= 0, starts, m)], np.arange(W)[None, :]].max(axis=1)
+    # a lone peak between two straight edges falling away (a corner's tip): cut where the two
+    # edges are min_width_m apart, depth ~ min_width / (r * sum(angle / drop)), if above both
+    rc, rp, rn, dp, dn = r[cand], r_prev[cand], r_next[cand], d_prev[cand], d_next[cand]
+    gl = np.where((dp > 0) & (rp < rc), dp / np.where(rc > rp, rc - rp, 1.0), 0.0)
+    gr = np.where((dn > 0) & (rn < rc), dn / np.where(rc > rn, rc - rn, 1.0), 0.0)
+    g = gl + gr
+    depth = min_width_m / (rc * np.where(g > 0, g, 1.0))
+    floor_nb = np.maximum(np.where(gl > 0, rp, 0.0), np.where(gr > 0, rn, 0.0))
+    best = np.where((g > 0) & (rc - depth >= floor_nb), np.maximum(best, rc - depth), best)
+    out = r.copy()
+    out[cand] = np.where(rc - best <= max(min_cut_m, 1e-6), rc, np.minimum(best, rc))
+    return out[pad:m - pad] if pad else out
+
+
+def _may_cut(r: np.ndarray, W: int, min_cut_m: float) -> np.ndarray:
+    """The beams ``open_ranges`` may cut by more than ``min_cut_m``: the others are within that
+    of the nearest range of some window of ``W`` beams holding them, and such windows are
+    always wide enough. Two C passes (a flat opening); a few beams a scan remain."""
+    floor = cv2.erode(r.astype(np.float32).reshape(1, -1), np.ones((1, W), np.uint8), anchor=(0, 0),
+                      borderType=cv2.BORDER_CONSTANT, borderValue=np.inf).ravel()
+    floor[len(r) - W + 1:] = 0.0  # windows running past the end are not windows
+    base = cv2.dilate(floor.reshape(1, -1), np.ones((1, W), np.uint8), anchor=(W - 1, 0),
+                      borderType=cv2.BORDER_CONSTANT, borderValue=0).ravel()
+    return r - base > min_cut_m - 1e-4  # float32 rounding: a margin, never a missed cut
 
 
 def _step_depth_jumps(pts: np.ndarray, r: np.ndarray, obst: np.ndarray, full: bool, closing: bool,

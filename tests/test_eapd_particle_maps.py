@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from eapd.config import MapConfig
 from eapd.errors import EapdError
 from eapd.particle_maps import ParticleMaps
 from eapd.polymap import PolygonMap
@@ -134,8 +135,12 @@ def _eager_map(sets, offsets) -> PolygonMap:
 
 def _same(a, b) -> bool:
     """Equal up to the placement's rounding: the synchroniser places each set's laser-frame
-    polygon at every pose, the eager map polygonises at the pose (0.1 mm Clipper units)."""
-    return a.difference(b).area_m2() < 1e-3 and b.difference(a).area_m2() < 1e-3
+    polygon at every pose, the eager map polygonises at the pose (0.1 mm Clipper units). The
+    rounding leaves slivers a fraction of a millimetre wide along the walls, whose total area
+    grows with the length of the boundary, so what must not differ is anything 1 mm wide."""
+    def none_wider_than_1mm(d):
+        return d.is_empty() or d.offset(-0.5e-3, round_joins=False).area_m2() < 1e-6
+    return none_wider_than_1mm(a.difference(b)) and none_wider_than_1mm(b.difference(a))
 
 
 def test_maps_built_on_demand_are_each_particles_own_map_through_switches_and_pruning():
@@ -143,16 +148,23 @@ def test_maps_built_on_demand_are_each_particles_own_map_through_switches_and_pr
     pm = ParticleMaps(gmapping_particles=4, checkpoint_every=2)
     for k, s in enumerate(sets):
         pm.update(s)
-        want = _eager_map(sets[:k + 1], lineage_at(sets[:k + 1], s.best_index)).snapshot().free
-        got = pm.snapshot().free
-        assert _same(got, want), k
+        eager = _eager_map(sets[:k + 1], lineage_at(sets[:k + 1], s.best_index))
+        assert _same(pm.map_of(s.best_index).free_with_walls(), eager.free_with_walls()), k
+        # the published maps: each simplified by poly_epsilon / 2, where sub-millimetre rounding
+        # may tip Douglas-Peucker to another vertex
+        assert _within(pm.snapshot().free, eager.snapshot().free, 0.5 * MapConfig().poly_epsilon), k
     for i in range(4):
-        want = _eager_map(sets, lineage_at(sets, i)).snapshot().free
-        got = pm.map_of(i).snapshot().free
-        assert _same(got, want), i
+        want = _eager_map(sets, lineage_at(sets, i)).free_with_walls()
+        assert _same(pm.map_of(i).free_with_walls(), want), i
     st = pm.stats()
     assert st.n_switches > 0 and st.n_replayed > 0  # the history does exercise rebuilding
     assert st.n_added < 4 * len(sets)  # and costs less than one map per particle
+
+
+def _within(a, b, tol_m: float) -> bool:
+    """Each region inside the other grown by ``tol_m``."""
+    return (a.difference(b.offset(tol_m)).area_m2() < 1e-6
+            and b.difference(a.offset(tol_m)).area_m2() < 1e-6)
 
 
 def lineage_at(sets, index):

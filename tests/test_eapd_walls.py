@@ -116,3 +116,40 @@ def test_scans_reaching_far_beyond_map_laser_range_get_a_warning():
     assert near.warning() is None
     w = far.warning()
     assert w is not None and "100 % of the returns" in w and "map_laser_range = 5 m" in w
+
+
+def _slit_world(slit_m: float) -> np.ndarray:
+    """Room (0, 0)-(3, 3) whose wall at x = 3 has a slit of ``slit_m`` at y = 1.5, and a far
+    wall at x = 4.5 that the beams through the slit reach."""
+    lo, hi = 1.5 - slit_m / 2, 1.5 + slit_m / 2
+    return np.concatenate([box_walls(0, 0, 3, 3)[[0, 2, 3]],  # bottom, top, left (x = 3 is split)
+                           np.array([[[3.0, 0.0], [3.0, lo]], [[3.0, hi], [3.0, 3.0]],
+                                     [[4.5, -2.0], [4.5, 5.0]]])])
+
+
+@pytest.mark.parametrize("min_width", [0.05, 0.0])
+def test_rays_through_a_slit_narrower_than_the_map_resolution_claim_no_free_space(min_width):
+    # a 2 cm slit lets a beam or two through per scan: a ray of free space a few cm wide that
+    # no grid of the map's resolution calls free (the FR079 "thin wedges" out of its windows)
+    world = _slit_world(0.02)
+    m = PolygonMap(MapConfig(min_free_width_m=min_width))
+    for k in range(6):
+        p = (1.0 + 0.1 * k, 1.2 + 0.1 * k, 0.0)
+        m.add_scan(cast_scan(world, p, n_beams=720), np.array(p))
+    beyond = Region.from_rings([np.array([[3.05, -2.0], [4.6, -2.0], [4.6, 5.0], [3.05, 5.0]])])
+    past = m.snapshot().free.intersection(beyond).area_m2()
+    if min_width > 0:
+        assert past < 1e-6
+        assert m.snapshot().free.contains_xy(2.9, 1.5)  # the room itself is untouched
+    else:  # the representation without the opening: the rays are there
+        assert past > 1e-3
+
+
+def test_a_doorway_wider_than_the_map_resolution_stays_open():
+    world = _slit_world(0.8)
+    m = PolygonMap()
+    for k in range(6):
+        p = (1.0 + 0.1 * k, 1.2 + 0.1 * k, 0.0)
+        m.add_scan(cast_scan(world, p, n_beams=720), np.array(p))
+    snap = m.snapshot()
+    assert snap.free.contains_xy(4.0, 1.5) and snap.free.contains_xy(3.0, 1.5)
