@@ -12,6 +12,12 @@ map as ``DIR/<set>_after.geojson`` (+ ``.eapd``, ``.svg``), and ``DIR/<set>_fals
 where the after map claims free space the reference does not (red on occupied cells, magenta on
 cells it never saw free; the counts by kind are ``false_free`` in the printed figures).
 
+Free-space precision is printed twice: ``free_precision`` samples each grid cell at its centre
+(a cell the polygon boundary runs through counts as claimed when its centre is on the free
+side), ``free_precision_whole_cells`` counts only the cells wholly inside the free space (see
+``eapd.fidelity``); ``split_*`` in ``false_free`` are the false-free cells the boundary runs
+through.
+
 FR079 and ACES use the GMapping-corrected poses the logs carry (``--poses log``); CSAIL is raw,
 so its poses come from mapmgr's 2D SLAM (``--poses slam``); campus and corridor use the
 simulator's ground truth with the laser's mount from ``/tf_static``.

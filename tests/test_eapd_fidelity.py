@@ -123,10 +123,11 @@ def _carmen(shared, name, max_range):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name,max_range,min_recall,min_precision", [
-    ("freiburg-079-corrected.log.gz", None, 0.93, 0.92),  # measured 0.963 / 0.932 (bench_fidelity.py)
-    ("aces-corrected.log.gz", 50.0, 0.97, 0.96),  # measured 0.990 / 0.975
+    ("freiburg-079-corrected.log.gz", None, 0.93, 0.945),  # measured 0.950 / 0.955, whole cells 0.989
+    ("aces-corrected.log.gz", 50.0, 0.97, 0.96),  # measured 0.985 / 0.981, whole cells 0.998 (bench_fidelity.py)
 ])
 def test_real_logs_keep_their_walls(shared_data, name, max_range, min_recall, min_precision):
     pairs = _carmen(shared_data, name, max_range)
     f, _ = fidelity.measure_against_grid(_snap(pairs), pairs)
     assert f.wall_recall >= min_recall and f.free_precision >= min_precision, f
+    assert f.free_precision_whole_cells >= f.free_precision, f
