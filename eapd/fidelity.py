@@ -10,9 +10,10 @@ Three figures, all on the grid's cells:
 Free-space precision samples each cell at its centre, so a cell the polygon boundary passes
 through counts as wholly free when its centre is on the free side. Along a wall that is the
 grid's resolution, not the map's error: the boundary sits at the returns, the returns lie in the
-grid's occupied cell, and about half those cells have their centre on the free side (on FR079
-4,989 of the 6,591 occupied cells the map "claimed" were such cells, and 6,569 of the 8,112
-unseen ones: the grid leaves out the cells where neighbouring beams end). So precision is also
+grid's occupied cell, and about half those cells have their centre on the free side (on FR079,
+before rays through gaps were cut from the scans, 4,989 of the 6,591 occupied cells the map
+"claimed" were such cells, and 6,569 of the 8,112 unseen ones: the grid leaves out the cells
+where neighbouring beams end; after, 4,868 of 6,627 and 2,434 of 2,962). So precision is also
 given over the cells wholly inside the free space (``free_precision_whole_cells``): a cell the
 boundary splits is claimed by neither map.
 The reference is an ``OccupancyGrid`` (real logs) or a floor plan's cells (simulated worlds):
