@@ -2,7 +2,9 @@
 
 Colour images become BGR uint8 [H,W,3]; mono8 stays uint8 [H,W], mono16 uint16 [H,W]. Depth
 images (16UC1 millimetres, 32FC1 metres, and the ``compressedDepth`` PNG transport) become float32
-metres with NaN where there is no reading (0, NaN or ±inf in the source).
+metres with NaN where there is no reading (0, NaN or ±inf in the source). A CompressedImage
+whose payload is JPEG becomes a ``JpegImage`` that keeps those bytes, so that storing the image
+again (a link point's images in the workspace) keeps exactly the pixels the replay compared.
 """
 from __future__ import annotations
 
@@ -12,9 +14,10 @@ import cv2
 import numpy as np
 
 from readers.core.errors import LogFormatError
-from readers.records import DepthImage, Image
+from readers.records import DepthImage, Image, JpegImage
 
 DEPTH_ENCODINGS = ("16UC1", "32FC1")
+JPEG_MAGIC = b"\xff\xd8\xff"  # a CompressedImage whose payload is JPEG (by its bytes, not its format string)
 # encoding → (numpy kind, channels)
 RAW_LAYOUTS = {
     "rgb8": ("u1", 3), "bgr8": ("u1", 3), "rgba8": ("u1", 4), "bgra8": ("u1", 4),
@@ -137,4 +140,7 @@ def compressed_image(msg, topic: str, log_time_ns: int, stamp_ns: int, frame_id:
         pixels, enc = decode_compressed(msg.data, msg.format)
     except ValueError as exc:
         raise _fail(topic, log_time_ns, exc) from None
+    data = bytes(msg.data[:3])
+    if data == JPEG_MAGIC:  # the bytes themselves kept: whoever stores the image again stores these
+        return JpegImage(topic, stamp_ns, log_time_ns, frame_id, pixels, enc, jpeg=bytes(msg.data))
     return Image(topic, stamp_ns, log_time_ns, frame_id, pixels, enc)

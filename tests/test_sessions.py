@@ -98,6 +98,28 @@ def test_initial_pose_skips_the_search_and_continues_the_map(small_log, replayed
     assert s.start == "initial_pose" and s.map_id == 0 and np.allclose(s.pose, (-2.33, 0.10, 0.727))
 
 
+def test_a_stored_link_point_reads_back_as_the_run_compared_it(small_log, replayed_small):
+    """A later session compares a door with the link point's stored images and laser view: they
+    must be what the run that made it compared (the last campus door was missed in a second
+    session when the front image was JPEG-encoded a second time and the laser view not read)."""
+    from mapmgr.config import load_config
+    from mapmgr.replay.places import PlaceMemory
+    from mapmgr.store import decode_image
+    from readers.open import open_log
+    with Workspace.open(replayed_small, writable=False) as w:
+        lp = w.link_points()[0]
+        rows = {r.side: r for r in w.images("link_point", lp.lp_id) if r.idx == 0}
+        memory = PlaceMemory(w, load_config().sections["feature_matching"])
+        view = memory.laser_cloud(f"link_point:{lp.lp_id}")
+        cloud3d = memory.cloud(f"link_point:{lp.lp_id}")
+    with open_log(small_log) as src:
+        front = {r.stamp_ns: r.pixels for r in src.iter_records(["/front_camera/image_raw/compressed"])}
+    assert rows["front"].format == "jpeg"
+    np.testing.assert_array_equal(decode_image(rows["front"].data), front[rows["front"].stamp_ns])
+    assert view is not None and view.shape[1] == 2 and len(view) >= 20  # the scan + local submap
+    assert cloud3d is None  # the laser view is no 3D cloud for the ICP check
+
+
 def test_initial_pose_needs_on_map(small_log, tmp_path):
     with pytest.raises(ReplayError, match="--on-map"):
         replay([small_log], tmp_path / "ws", options=ReplayOptions(initial_pose=(0.0, 0.0, 0.0)))
@@ -189,14 +211,15 @@ def test_campus_in_two_recordings_matches_one_replay(sample_logs, whole_tour, tm
         lps = [(lp.map_a, lp.map_b, None if lp.global_pose is None else lp.global_pose.mean) for lp in w.link_points()]
         profiles = [m.profile for m in w.maps()]
         sessions = w.sessions()
-    # the whole tour's maps come out the same, and each of its link points has one of the two
-    # sessions within 0.3 m. Not the same: the second session adds a map at the last door
-    # (hall -> south yard, 98.8 s), which the whole tour recognises and the second session
-    # does not (measured with bench/bench_sessions.py at every cut tried; issue 17 stays open)
-    assert profiles[:len(whole_profiles)] == whole_profiles and len(profiles) == len(whole_profiles) + 1
+    # the same maps, and the same link points (the same pair of maps, within 0.3 m): the last
+    # door (hall -> south yard, 98.8 s) is recognised as the first session's link point, as in
+    # the whole tour, because the link point's images and laser view read back from the
+    # workspace are the ones the first session compared
+    assert profiles == whole_profiles
+    assert len(lps) == len(whole_lps)
     for wa, wb, wg in whole_lps:
-        gaps = [np.hypot(*(g[:2] - wg[:2])) for _, _, g in lps if g is not None]
-        assert min(gaps) < 0.3, (wa, wb, wg, gaps)
+        gaps = [np.hypot(*(g[:2] - wg[:2])) for a, b, g in lps if g is not None and {a, b} == {wa, wb}]
+        assert gaps and min(gaps) < 0.3, (wa, wb, wg, gaps)
     assert all(g is not None for _, _, g in lps)  # every map is linked to the world
     assert [s.start for s in sessions] == ["new_workspace", "relocalised"]
 

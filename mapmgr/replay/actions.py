@@ -38,7 +38,7 @@ from mapmgr.statemachine import Action, Step, menu_choice_after
 from mapmgr.store import Tx, Workspace
 from mapmgr.topology import Candidate, LinkPoint, MapNode, Topology, TopologyError
 from readers.core.geometry import se2_between, se2_compose, se2_inverse
-from readers.records import Command, Image, LaserScan
+from readers.records import Command, Image, JpegImage, LaserScan
 
 
 @dataclass
@@ -302,11 +302,16 @@ class Actions:
         closes_loop = self._connected(cand.map_id, r.seen_from.map_id, at_cand)
         self.topo.candidates[ident] = dataclasses.replace(cand, pose=pc.PoseCov(at_cand, cand.pose.cov))
         lp_id = self.ids.new_link_point()
+        self.memory.laser_cloud(place_key("candidate", ident))  # an earlier run's view: read before it moves
         lp = self.topo.promote_candidate(ident, lp_id, r.seen_from.map_id,
                                          pc.PoseCov(pose_in_cur, self.mapping.initial_cov), step.log_time_ns)
         tx.promote_candidate(ident, lp, self._global_or_none(lambda: self.topo.link_point_global(lp_id)))
         moved = se2_between(at_cand, cand.pose.mean)  # the candidate's frame in the link point's
         self.memory.promoted(place_key("candidate", ident), place_key("link_point", lp_id), moved)
+        view = self.memory.laser_cloud(place_key("link_point", lp_id))
+        if view is not None and self.mm.record_imgs_and_pc:  # stored in the link point's frame, as kept
+            tx.add_point_cloud("link_point", lp_id, np.column_stack([view, np.zeros(len(view))]).astype(np.float32),
+                               step.log_time_ns, force=True)
         self.recognition.promoted(lp_id, se2_between(at_cand, robot_cand.T_map_base))
         self._promoted_now = True
         if closes_loop:
@@ -381,7 +386,12 @@ class Actions:
             if img is None:
                 continue
             px = np.asarray(img.pixels)
-            tx.add_image(kind, ident, side, px, img.stamp_ns, fmt="jpeg")
+            # stored so that a later session decodes the very pixels compared now: a JPEG as
+            # recorded (encoding it again would lose detail), any other image losslessly
+            if isinstance(img, JpegImage) and img.jpeg:
+                tx.add_image(kind, ident, side, img.jpeg, img.stamp_ns, fmt="jpeg")
+            else:
+                tx.add_image(kind, ident, side, px, img.stamp_ns, fmt="png")
             self.memory.keep_image(key, side, px)
 
     def _load_record(self, m: int) -> MapRecord:

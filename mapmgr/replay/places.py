@@ -35,6 +35,12 @@ def place_key(kind: str, place_id: int) -> str:
     return f"{kind}:{int(place_id)}"
 
 
+def is_laser_view(xyz_m: np.ndarray) -> bool:
+    """A stored place cloud that is the laser's view of the place (2D points stored with z = 0),
+    not a 3D sensor's cloud."""
+    return len(xyz_m) > 0 and not np.any(np.asarray(xyz_m)[:, 2])
+
+
 def parse_place_key(key: str) -> tuple[str, int]:
     kind, _, ident = key.partition(":")
     return kind, int(ident)
@@ -159,10 +165,10 @@ class PlaceMemory:
         return self._images[key]
 
     def cloud(self, key: str) -> np.ndarray | None:
-        """The place's stored point cloud (None: it has none)."""
+        """The place's 3D point cloud, for the ICP check (None: it has none, or its stored cloud
+        is its laser view)."""
         if key not in self._clouds:
-            self.workspace_reads += 1
-            self._clouds[key] = self.ws.point_cloud(*parse_place_key(key))
+            self._load_stored_cloud(key)
         return self._clouds[key]
 
     def keep_laser_cloud(self, key: str, xy_m: np.ndarray) -> None:
@@ -170,15 +176,28 @@ class PlaceMemory:
 
     def laser_cloud(self, key: str) -> np.ndarray | None:
         """The place's laser view (scan + local submap, (N, 2) in its frame); None without one.
-        Only this run's places have one: the store keeps them as the place's point cloud."""
+        This run's places keep it as they are stored; an earlier run's is read from the
+        workspace, where it is the place's point cloud with every z 0 (``is_laser_view``)."""
+        if key not in self._laser and key not in self._clouds:
+            self._load_stored_cloud(key)
         return self._laser.get(key)
+
+    def _load_stored_cloud(self, key: str) -> None:
+        """A place of an earlier run: its stored cloud is either its laser view or its 3D cloud."""
+        self.workspace_reads += 1
+        xyz = self.ws.point_cloud(*parse_place_key(key))
+        if xyz is not None and is_laser_view(xyz):
+            self._laser[key] = np.asarray(xyz[:, :2], dtype=np.float64)
+            self._clouds[key] = None
+        else:
+            self._clouds[key] = xyz
 
     def promoted(self, old_key: str, new_key: str, T_new_old: np.ndarray | None = None) -> None:
         """A candidate became a link point: its images and laser view are the link point's now
         (the view moved into the link point's frame by ``T_new_old``, the candidate's pose in it)."""
         if old_key in self._images:
             self._images[new_key] = self._images.pop(old_key)
-        if old_key in self._laser:
+        if self.laser_cloud(old_key) is not None:  # (an earlier run's: read before it moves)
             xy = self._laser.pop(old_key)
             self._laser[new_key] = xy if T_new_old is None else se2_transform_points(T_new_old, xy)
         self.features.forget(old_key)
