@@ -250,3 +250,79 @@ def test_campus_cut_in_the_north_yard_is_not_placed_in_the_south_yard(sample_log
     replay([parts[0]], ws)
     r = replay([parts[1]], ws)
     assert r.relocalisation["kind"] == "NotRelocalised" or r.relocalisation["map_id"] != 1
+
+
+# --- a session not relocalised joins the graph at the first known door (slow) ----------------
+
+@pytest.fixture(scope="module")
+def campus_first_30s(sample_logs, tmp_path_factory):
+    """The workspace of the campus tour's first 30 s (the hall, map 0; the south yard, map 1;
+    their door, link point 0): copy it before writing."""
+    tmp = tmp_path_factory.mktemp("first30")
+    parts = split_mcap(sample_logs / "campus.mcap", [30.0], tmp / "parts")
+    replay([parts[0]], tmp / "ws")
+    return tmp / "ws"
+
+
+def _origin_errors(ws, sample_logs):
+    """Per map with an origin: its error against the truth (m, deg). The world is map 0's
+    origin, the laser pose at its first keyframe; a map's origin is the laser at its first."""
+    from mapmgr.slam.database import SlamDatabase
+    from readers.core.geometry import se2_between
+    laser = _truth_laser(sample_logs)
+
+    def first(m):
+        with SlamDatabase.open(ws / f"map_{m}.db") as d:
+            return int(d.load().stamps_ns[0])
+    with Workspace.open(ws, writable=False) as w:
+        maps = w.maps()
+    out = {}
+    for m in maps:
+        if m.origin is not None:
+            e = m.origin.mean - se2_between(laser(first(0)), laser(first(m.map_id)))
+            out[m.map_id] = (float(np.hypot(e[0], e[1])), abs(float(np.degrees(np.angle(np.exp(1j * e[2]))))))
+    return out, [m.map_id for m in maps]
+
+
+@pytest.mark.slow
+def test_an_unlocalised_session_joins_at_a_known_link_point(sample_logs, campus_first_30s, tmp_path):
+    """The tour from 90 s starts in the hall, searched in the south yard's map only (--on-map 1):
+    not localised, so it records a new map (2) with no chain to the world. At 98.8 s it passes
+    the hall's door to the south yard, link point 0: recognised, a new link point at that door
+    joins map 2 to map 1, and map 2 gets its place in the world (as true as a mapped door)."""
+    ws = _copy(campus_first_30s, tmp_path)
+    part = split_mcap(sample_logs / "campus.mcap", [90.0], tmp_path / "parts")[1]
+    r = replay([part], ws, options=ReplayOptions(on_map=1))
+    assert r.relocalisation["kind"] == "NotRelocalised", r.relocalisation
+    with Workspace.open(ws, writable=False) as w:
+        s = w.sessions()[1]
+        lps = {lp.lp_id: lp for lp in w.link_points()}
+        kinds = [e.kind for e in _run_events(ws, 1)]
+    assert s.start == "not_relocalised" and s.maps_created == (2,)
+    assert "PlaceRecognised" in kinds
+    joined = [lp for lp in lps.values() if 2 in (lp.map_a, lp.map_b)]
+    assert len(joined) == 1 and {joined[0].map_a, joined[0].map_b} == {1, 2}
+    # the same door: within 0.3 m of link point 0 (both global poses)
+    assert np.hypot(*(joined[0].global_pose.mean[:2] - lps[0].global_pose.mean[:2])) < 0.3
+    errors, _ = _origin_errors(ws, sample_logs)
+    assert 2 in errors and errors[2][0] < 0.3 and errors[2][1] < 2.0, errors
+
+
+@pytest.mark.slow
+def test_an_unlocalised_chain_of_maps_joins_at_a_known_candidate(sample_logs, campus_first_30s, tmp_path):
+    """The tour from 47 s starts in the second building, which the first 30 s never saw: not
+    localised, it maps the building (map 2) and the north yard (map 3) with no chain to the
+    world, then comes back into the hall through the door whose candidate the first session
+    stored (88 s). Recognised (the ICP check started from the door crossing, as no global pose
+    tells where the robot is), the candidate becomes a link point, and both maps get their
+    places in the world: every map's origin within 0.3 m / 2 deg of the truth, and every link
+    point with a global pose."""
+    ws = _copy(campus_first_30s, tmp_path)
+    part = split_mcap(sample_logs / "campus.mcap", [47.0], tmp_path / "parts")[1]
+    r = replay([part], ws)
+    assert r.relocalisation["kind"] == "NotRelocalised", r.relocalisation
+    errors, map_ids = _origin_errors(ws, sample_logs)
+    assert set(errors) == set(map_ids), errors  # every map has an origin
+    assert all(e[0] < 0.3 and e[1] < 2.0 for e in errors.values()), errors
+    with Workspace.open(ws, writable=False) as w:
+        assert all(lp.global_pose is not None for lp in w.link_points())

@@ -282,7 +282,7 @@ class Actions:
         hits = self.tracking.places_near(self.topo, here) if here is not None else []
         if not hits:
             return [PlaceNotRecognised(step.log_time_ns, 0, 0.0)]
-        self.recognition.start(hits, here.map_id, max(step.log_time_ns, int(self._crossing_ns)))
+        self.recognition.start(hits, here.map_id, max(step.log_time_ns, int(self._crossing_ns)), int(self._crossing_ns))
         return []
 
     def _promote_candidate(self, step, tx, scan) -> None:
@@ -300,6 +300,7 @@ class Actions:
         at_cand = self.mapping.dead_reckon(robot_cand, t_at)
         pose_in_cur = self.mapping.dead_reckon(r.seen_from, t_at)
         closes_loop = self._connected(cand.map_id, r.seen_from.map_id, at_cand)
+        reachable_before = self.topo.reachable_maps()
         self.topo.candidates[ident] = dataclasses.replace(cand, pose=pc.PoseCov(at_cand, cand.pose.cov))
         lp_id = self.ids.new_link_point()
         self.memory.laser_cloud(place_key("candidate", ident))  # an earlier run's view: read before it moves
@@ -313,6 +314,8 @@ class Actions:
             tx.add_point_cloud("link_point", lp_id, np.column_stack([view, np.zeros(len(view))]).astype(np.float32),
                                step.log_time_ns, force=True)
         self.recognition.promoted(lp_id, se2_between(at_cand, robot_cand.T_map_base))
+        if set(self.topo.reachable_maps()) != set(reachable_before):  # a chain of maps not relocalised joins
+            self._place_joined(tx, reachable_before)
         self._promoted_now = True
         if closes_loop:
             self.tally.loop_closures += 1
@@ -320,26 +323,51 @@ class Actions:
     def _join_unconnected(self, tx, lp_id: int, t_ns: int) -> None:
         """A stored link point recognised from a map with no chain to the world (a session whose
         log was not relocalised): a new link point at the same door joins that map to the map
-        behind the door. The robot is at the door crossing; its pose there in the stored map is
-        the link point's, turned round when the rear image matched (it crosses the other way),
-        or as the laser check measured it."""
+        behind the door. A link point is the robot's pose at a door crossing, so the new one is
+        the robot's pose at this crossing in both maps: dead reckoned in the map left, and in
+        the map behind the door from the robot's pose relative to the stored link point as the
+        laser measured it at the recognition (without a laser view: at the stored link point,
+        turned round when the rear image matched, as the robot crosses the other way)."""
         r = self.recognition.recognised
         here_map = r.seen_from.map_id
         old = self.topo.link_points[lp_id]
         if here_map in (old.map_a, old.map_b) or here_map in self.topo.reachable_maps():
             return
         m = r.resume_map(self.topo)
-        rel = r.rel_base if r.rel_base is not None else np.array([0.0, 0.0, np.pi if r.side == "rear" else 0.0])
         t_at = self._crossing_stamp(None, r.seen_from.stamp_ns)
         pose_here = self.mapping.dead_reckon(r.seen_from, t_at)
+        if r.rel_base is not None:
+            seen = PoseAt(m, se2_compose(old.pose_in(m).mean, r.rel_base), r.seen_from.stamp_ns)
+            pose_there = self.mapping.dead_reckon(seen, t_at)
+        else:
+            pose_there = se2_compose(old.pose_in(m).mean, np.array([0.0, 0.0, np.pi if r.side == "rear" else 0.0]))
         new_id = self.ids.new_link_point()
         lp = LinkPoint(new_id, here_map, pc.PoseCov(pose_here, self.mapping.initial_cov), m,
-                       pc.PoseCov(se2_compose(old.pose_in(m).mean, rel), self.mapping.initial_cov), t_ns)
+                       pc.PoseCov(pose_there, self.mapping.initial_cov), t_ns)
+        before = self.topo.reachable_maps()
         self.topo.add_link_point(lp)
         tx.add_link_point(lp, self._global_or_none(lambda: self.topo.link_point_global(new_id)))
-        origin = self._global_or_none(lambda: self.topo.T_world_map(here_map))
-        if origin is not None:
-            tx.set_map_origin(here_map, origin)
+        self._place_joined(tx, before)
+
+    def _place_joined(self, tx, reachable_before: set[int]) -> None:
+        """Maps that have a chain to the world now and had none (a chain of maps of a session
+        not relocalised, joined at a door): their origins, and the global poses of their link
+        points and candidates, are stored."""
+        joined = set(self.topo.reachable_maps()) - set(reachable_before)
+        for mid in sorted(joined):
+            origin = self._global_or_none(lambda: self.topo.T_world_map(mid))
+            if origin is not None:
+                tx.set_map_origin(mid, origin)
+        for k, lp in sorted(self.topo.link_points.items()):
+            if {lp.map_a, lp.map_b} & joined:
+                g = self._global_or_none(lambda: self.topo.link_point_global(k))
+                if g is not None:
+                    tx.set_global_pose("link_point", k, g)
+        for k, c in sorted(self.topo.candidates.items()):
+            if c.map_id in joined:
+                g = self._global_or_none(lambda: self.topo.candidate_global(k))
+                if g is not None:
+                    tx.set_global_pose("candidate", k, g)
 
     def _connected(self, map_x: int, map_y: int, at_x: np.ndarray) -> bool:
         """The two maps are joined already through other doors: the new link at ``at_x`` (in

@@ -197,6 +197,8 @@ class PlaceMemory:
         (the view moved into the link point's frame by ``T_new_old``, the candidate's pose in it)."""
         if old_key in self._images:
             self._images[new_key] = self._images.pop(old_key)
+        if old_key in self._clouds:
+            self._clouds[new_key] = self._clouds.pop(old_key)
         if self.laser_cloud(old_key) is not None:  # (an earlier run's: read before it moves)
             xy = self._laser.pop(old_key)
             self._laser[new_key] = xy if T_new_old is None else se2_transform_points(T_new_old, xy)

@@ -129,9 +129,12 @@ class PlaceRecognition:
         self._decided: PlaceCheck | None = None  # the check whose verdict is being verified
         self._verifying: _Verifying | None = None
         self._clouds: deque[PointCloud] = deque(maxlen=CLOUDS_KEPT)
+        self._crossed_ns: int | None = None  # the door crossing of the check running (log time)
 
-    def start(self, hits: list[SearchHit], current_map: int, started_ns: int) -> None:
-        """Compare the front images (or the laser) from ``started_ns`` on with the places ``hits``."""
+    def start(self, hits: list[SearchHit], current_map: int, started_ns: int, crossed_ns: int | None = None) -> None:
+        """Compare the front images (or the laser) from ``started_ns`` on with the places ``hits``
+        (the robot crossed the door at ``crossed_ns``, log time; None: at ``started_ns``)."""
+        self._crossed_ns = int(started_ns if crossed_ns is None else crossed_ns)
         if self.by_laser:
             self._laser_pending = _LaserPending(hits, started_ns, started_ns + int(self.rc.laser_place_delay_s * 1e9))
             return
@@ -173,7 +176,7 @@ class PlaceRecognition:
         stored: answered as the images say)."""
         if d.stored_id is not None and (parse_place_key(d.stored_id)[0] == "link_point"
                                         or not self._needs_icp(d.stored_id)):
-            m = self._laser_check(d.stored_id, t_ns, self._decided.started_ns)
+            m = self._laser_check(d.stored_id, t_ns, self._decided.started_ns, d.side)
             if m is not None and m.score < self.rc.laser_place_thr:
                 self._decided.excluded.add(d.stored_id)
                 return self._resolve(self._decided.decision(t_ns), t_ns)
@@ -251,40 +254,74 @@ class PlaceRecognition:
         if best is None or best[0] < thr:
             score = 0.0 if best is None else best[0]
             return [PlaceNotRecognised(t_ns, len(hits), score)]
-        d = PlaceDecision(t_ns, best[1], "laser", best[0], thr, len(hits), best[0])
+        d = PlaceDecision(t_ns, best[1], self._laser_side(best[1], best[2], t_ns), best[0], thr, len(hits), best[0])
         return self._answer(d, t_ns, laser=best[2])
 
-    def _laser_check(self, key: str, t_ns: int, since_ns: int | None = None) -> LaserMatch | None:
+    def _laser_side(self, key: str, m: LaserMatch, t_ns: int) -> str:
+        """"laser"; for a link point of maps the robot's map has no chain to, the way the robot
+        passes it, as the image check names it: front (into its map_b, as the run that made it
+        passed) or rear (into its map_a, turned round), by the yaw the laser measured."""
+        kind, ident = parse_place_key(key)
+        here = self.mapping.pose_at_log(t_ns)
+        if kind != "link_point" or here is None or not self._unlinked(ident, here.map_id):
+            return "laser"
+        turn = m.rel_base[2] - self._since_crossing(here, 0.0)[2]
+        return "rear" if np.cos(turn) < 0 else "front"
+
+    def _laser_check(self, key: str, t_ns: int, since_ns: int | None = None,
+                     side: str | None = None) -> LaserMatch | None:
         """The laser's match of ``key`` (accepted when its score reaches ``laser_place_thr``);
-        None when there is nothing to compare (no cloud stored with the place, or none here)."""
+        None when there is nothing to compare (no cloud stored with the place, or none here).
+        ``side``: the stored image that matched (front or rear), when the images decided."""
         stored = self.memory.laser_cloud(key)
         now = self.laser_cloud_here(t_ns, since_ns)
         if stored is None or now is None:
             return None
         here, current = now
-        guess = self._guess(key, here)
-        with self.times.timed("icp"):
-            m = laser_match(current, stored, guess, self.rc.laser_place_window_m,
-                            np.deg2rad(self.rc.laser_place_window_yaw_deg), self.rc.laser_place_inlier_m)
-        if m is None:
+        best = None
+        for guess in self._guesses(key, here, side):
+            with self.times.timed("icp"):
+                m = laser_match(current, stored, guess, self.rc.laser_place_window_m,
+                                np.deg2rad(self.rc.laser_place_window_yaw_deg), self.rc.laser_place_inlier_m)
+            if m is not None and (best is None or m.score > best.score):
+                best = m
+        if best is None:
             return None
-        self.last_laser[key] = m.score
-        return m
+        self.last_laser[key] = best.score
+        return best
 
-    def _guess(self, key: str, here: PoseAt) -> np.ndarray:
+    def _guesses(self, key: str, here: PoseAt, side: str | None) -> list[np.ndarray]:
         """The robot's pose relative to the place: by the link point's pose in the robot's map,
-        else by the global poses (the tracker's)."""
+        else by the global poses (the tracker's); for a link point the robot's map has no chain
+        to (a session not relocalised), by the door crossing: a link point is the robot's pose
+        where it crossed, so the robot was there at this crossing, facing the same way (its
+        front image matched) or turned round (its rear image), and has moved as the odometry
+        says since (both ways when nothing tells)."""
         kind, ident = parse_place_key(key)
         if kind == "candidate":
-            return self._relative_guess(ident, here)
+            return [self._relative_guess(ident, here)]
         lp = self.topo.link_points[ident]
         if here.map_id in (lp.map_a, lp.map_b):
-            return se2_between(lp.pose_in(here.map_id).mean, here.T_map_base)
+            return [se2_between(lp.pose_in(here.map_id).mean, here.T_map_base)]
         try:
             g_lp = self.topo.link_point_global(ident).mean
-            return se2_between(g_lp, self.topo.global_pose(here.map_id, pc.PoseCov.exact(here.T_map_base)).mean)
+            return [se2_between(g_lp, self.topo.global_pose(here.map_id, pc.PoseCov.exact(here.T_map_base)).mean)]
         except TopologyError:
-            return np.zeros(3)
+            pass
+        turns = {"front": [0.0], "rear": [np.pi]}.get(side or "", [0.0, np.pi])
+        return [self._since_crossing(here, turn) for turn in turns]
+
+    def _since_crossing(self, here: PoseAt, turn_rad: float) -> np.ndarray:
+        """The robot's pose at ``here`` relative to its pose at the door crossing turned by
+        ``turn_rad`` (the odometry's motion since the crossing)."""
+        t_cross = (self._crossed_ns if self._crossed_ns is not None else here.stamp_ns) + self.mapping.stamp_offset_ns
+        return self.mapping.dead_reckon(PoseAt(here.map_id, np.array([0.0, 0.0, turn_rad]), int(t_cross)),
+                                        here.stamp_ns)
+
+    def _unlinked(self, lp_id: int, here_map: int) -> bool:
+        """The link point lies in maps ``here_map`` has no chain to."""
+        lp = self.topo.link_points[lp_id]
+        return here_map not in (lp.map_a, lp.map_b) and here_map not in self.topo.reachable_maps()
 
     # --- the ICP check -------------------------------------------------------------------------
     def _needs_icp(self, key: str) -> bool:
@@ -336,8 +373,9 @@ class PlaceRecognition:
             g_c = self.topo.candidate_global(cand_id).mean
             g_r = self.topo.global_pose(here.map_id, pc.PoseCov.exact(here.T_map_base)).mean
             return se2_between(g_c, g_r)
-        except TopologyError:
-            return np.zeros(3)
+        except TopologyError:  # no chain between the two maps: the robot came back through the
+            # candidate's door, turned round (the candidate stands in front of it)
+            return self._since_crossing(here, np.pi)
 
     def _sides_to_compare(self, hits: list[SearchHit], current_map: int) -> dict[str, tuple[str, ...]]:
         """A link point's front image looks into its map_b (taken after passing from map_a),
