@@ -16,7 +16,15 @@ gross error where the found map has no keyframe near the truth.
 Wrong place: the corridor log replayed into the workspace of the campus's first 60 s must be
 refused (NotRelocalised).
 
+Real (``--real``): the first and the second half of FR079 (``../shared/data``, cut by logger
+time, ``tests/support/split_carmen.py``) as two sessions: the second is localised in the maps of
+the first, and its pose is compared with the log's corrected poses (GMapping's, the laser pose
+of each FLASER line) relative to the found map's keyframes within 2 m, as for the campus. The
+replay's odometry on this log is its own robot_pose (the corrected poses: ``replay/topics.py``),
+so the query is stitched from good motion; the search and its refinement are what is measured.
+
 Run: .venv/bin/python bench/bench_sessions.py [--cuts 20,30,...] [--multi 30:60,40:90] [--no-foreign]
+     .venv/bin/python bench/bench_sessions.py --real [--real-cut 530]   (FR079 only)
 Prints CPU time and the load average (other processes share the machine).
 """
 from __future__ import annotations
@@ -39,25 +47,29 @@ from mapmgr.slam.database import SlamDatabase  # noqa: E402
 from mapmgr.store import Workspace  # noqa: E402
 from readers.core.geometry import se2_between, se2_compose  # noqa: E402
 from readers.open import open_log  # noqa: E402
+from tests.support.split_carmen import split_carmen  # noqa: E402
 from tests.support.split_mcap import split_mcap  # noqa: E402
 
 CAMPUS = REPO / "sample_logs" / "campus.mcap"
 CORRIDOR = REPO / "sample_logs" / "corridor.mcap"
+FR079 = REPO.parent / "shared" / "data" / "carmen" / "freiburg-079-corrected.log.gz"
 MOUNT = np.array([0.15, 0.0, 0.0])  # campus.yaml's laser mount
 
 
 class Truth:
-    def __init__(self, log: Path) -> None:
+    def __init__(self, log: Path, topic: str = "/ground_truth/odom", mount=MOUNT) -> None:
         with open_log(log) as src:
-            gt = [(r.stamp_ns, r.pose2d()) for r in src.iter_records(["/ground_truth/odom"])]
+            gt = [(r.stamp_ns, np.array([r.x_m, r.y_m, r.yaw_rad]) if hasattr(r, "yaw_rad") else r.pose2d())
+                  for r in src.iter_records([topic])]
         self.t = np.array([g[0] for g in gt], dtype=np.float64)
         self.p = np.array([g[1] for g in gt])
         self.yaw = np.unwrap(self.p[:, 2])
+        self.mount = np.asarray(mount, dtype=np.float64)
 
     def laser(self, ns) -> np.ndarray:
         base = np.array([np.interp(ns, self.t, self.p[:, 0]), np.interp(ns, self.t, self.p[:, 1]),
                          np.interp(ns, self.t, self.yaw)])
-        return se2_compose(base, MOUNT)
+        return se2_compose(base, self.mount)
 
     def in_map(self, db: Path, stamp_ns: int, before_ns: int):
         """(the true laser pose in the map's frame or None, distance to the nearest stored keyframe)."""
@@ -146,7 +158,7 @@ def run_pieces(cuts: list[float], truth: Truth, whole, tmp: Path) -> list[dict]:
                 row["mapped_dist_m"] = nearest_keyframe_any_map(ws, truth, start_ns, before)
             if d["kind"] == "Relocalised" and start_ns is not None:
                 row["world_err"] = world_error(ws, truth, d["map_id"], d["pose"], start_ns)
-                tr, dmin = truth.in_map(ws / f"map_{d['map_id']}.db", start_ns, before)
+                tr, dmin = truth.in_map(ws / f"map_{d['map_id']}.db", start_ns, start_ns)  # the first half's keyframes
                 row["kf_dist_m"] = dmin
                 if tr is not None:
                     e = np.asarray(d["pose"]) - tr
@@ -182,12 +194,53 @@ def foreign(tmp: Path) -> None:
           f"runner-up {d.get('runner_up_score') or 0:.2f}): {d.get('reason')}; cpu {time.process_time() - c0:.1f} s")
 
 
+def real_fr079(tmp: Path, cut_s: float) -> None:
+    """FR079's two halves as two sessions; the second's start against the corrected poses."""
+    if not FR079.exists():
+        print(f"\nreal: {FR079} is absent; skipped")
+        return
+    truth = Truth(FR079, "/carmen/FLASER/laser_pose", np.zeros(3))  # the corrected laser poses
+    parts = split_carmen(FR079, [cut_s], tmp / "fr079")
+    ws = tmp / "fr079_ws"
+    c0 = time.process_time()
+    r1 = replay([parts[0]], ws)
+    print(f"\nreal: FR079 cut at {cut_s:g} s (logger time); first half: {len(r1.maps)} maps, "
+          f"{r1.link_points} link points, cpu {time.process_time() - c0:.1f} s")
+    c0 = time.process_time()
+    r2 = replay([parts[1]], ws)
+    d = r2.relocalisation
+    line = (f"real: second half: {d['kind']} map {d.get('map_id')} score {d.get('score') or 0:.2f} runner-up "
+            f"{d.get('runner_up_score') or 0:.2f}, window {d.get('query', {}).get('window_s')} s, search "
+            f"{d.get('elapsed_s')} s; cpu {time.process_time() - c0:.1f} s")
+    if d["kind"] == "Relocalised":
+        start_ns = d["query"]["first_stamp_ns"]
+        tr, dmin = truth.in_map(ws / f"map_{d['map_id']}.db", start_ns, start_ns)  # the first half's keyframes
+        if tr is None:
+            line += f"; no keyframe of the found map within 2 m of the truth (nearest {dmin:.1f} m)"
+        else:
+            e = np.asarray(d["pose"]) - tr
+            line += (f"; error against the corrected poses {float(np.hypot(e[0], e[1])):.3f} m / "
+                     f"{abs(float(np.degrees(np.angle(np.exp(1j * e[2]))))):.2f} deg")
+    else:
+        line += f"; reason: {d.get('reason')}"
+    print(line)
+    print(f"real: after both: {len(r2.maps)} maps, {r2.link_points} link points")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--cuts", default="20,30,40,50,60,70,80,90,95,100")
     ap.add_argument("--multi", default="30:60,40:90")
     ap.add_argument("--no-foreign", action="store_true")
+    ap.add_argument("--real", action="store_true", help="FR079's two halves only")
+    ap.add_argument("--real-cut", type=float, default=530.0, help="the cut, s of logger time (FR079 lasts 1061 s)")
     a = ap.parse_args()
+    if a.real:
+        print(f"load average at start: {os.getloadavg()}")
+        with tempfile.TemporaryDirectory() as tmp_s:
+            real_fr079(Path(tmp_s), a.real_cut)
+        print(f"\nload average at end: {os.getloadavg()}")
+        return
     truth = Truth(CAMPUS)
     print(f"load average at start: {os.getloadavg()}")
     with tempfile.TemporaryDirectory() as tmp_s:

@@ -196,10 +196,13 @@ def whole_tour(sample_logs, tmp_path_factory):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("cut_s", [30.0, 40.0])
-def test_campus_in_two_recordings_matches_one_replay(sample_logs, whole_tour, tmp_path, cut_s):
+def test_campus_in_two_recordings_matches_one_replay(sample_logs, whole_tour, tmp_path, cut_s, request):
     parts = split_mcap(sample_logs / "campus.mcap", [cut_s], tmp_path / "parts")
-    ws = tmp_path / "ws"
-    replay([parts[0]], ws)
+    if cut_s == 30.0:  # the first 30 s are replayed once for the module
+        ws = _copy(request.getfixturevalue("campus_first_30s"), tmp_path)
+    else:
+        ws = tmp_path / "ws"
+        replay([parts[0]], ws)
     r2 = replay([parts[1]], ws)
     d = r2.relocalisation
     assert d["kind"] == "Relocalised", d
