@@ -22,9 +22,11 @@ the first, and its pose is compared with the log's corrected poses (GMapping's, 
 of each FLASER line) relative to the found map's keyframes within 2 m, as for the campus. The
 replay's odometry on this log is its own robot_pose (the corrected poses: ``replay/topics.py``),
 so the query is stitched from good motion; the search and its refinement are what is measured.
+A cut where the robot is near the first half's trajectory: 540 s (0.01-0.5 m from it over the
+first 6 s; at 530 s it is 2.5 m away).
 
 Run: .venv/bin/python bench/bench_sessions.py [--cuts 20,30,...] [--multi 30:60,40:90] [--no-foreign]
-     .venv/bin/python bench/bench_sessions.py --real [--real-cut 530]   (FR079 only)
+     .venv/bin/python bench/bench_sessions.py --real [--real-cut 540]   (FR079 only)
 Prints CPU time and the load average (other processes share the machine).
 """
 from __future__ import annotations
@@ -212,19 +214,23 @@ def real_fr079(tmp: Path, cut_s: float) -> None:
     line = (f"real: second half: {d['kind']} map {d.get('map_id')} score {d.get('score') or 0:.2f} runner-up "
             f"{d.get('runner_up_score') or 0:.2f}, window {d.get('query', {}).get('window_s')} s, search "
             f"{d.get('elapsed_s')} s; cpu {time.process_time() - c0:.1f} s")
-    if d["kind"] == "Relocalised":
+    if d.get("pose") is not None and d.get("map_id") is not None:  # localised, or the refused best fit
         start_ns = d["query"]["first_stamp_ns"]
         tr, dmin = truth.in_map(ws / f"map_{d['map_id']}.db", start_ns, start_ns)  # the first half's keyframes
+        what = "error" if d["kind"] == "Relocalised" else "the refused best fit's error"
         if tr is None:
-            line += f"; no keyframe of the found map within 2 m of the truth (nearest {dmin:.1f} m)"
+            line += f"; no keyframe of map {d['map_id']} within 2 m of the truth (nearest {dmin:.1f} m)"
         else:
             e = np.asarray(d["pose"]) - tr
-            line += (f"; error against the corrected poses {float(np.hypot(e[0], e[1])):.3f} m / "
+            line += (f"; {what} against the corrected poses {float(np.hypot(e[0], e[1])):.3f} m / "
                      f"{abs(float(np.degrees(np.angle(np.exp(1j * e[2]))))):.2f} deg")
-    else:
+    if d["kind"] != "Relocalised":
         line += f"; reason: {d.get('reason')}"
     print(line)
-    print(f"real: after both: {len(r2.maps)} maps, {r2.link_points} link points")
+    with Workspace.open(ws, writable=False) as w:
+        unlinked = sum(1 for m in w.maps() if m.origin is None)
+    print(f"real: after both: {len(r2.maps)} maps ({unlinked} with no place in the world), "
+          f"{r2.link_points} link points")
 
 
 def main() -> None:
@@ -233,7 +239,7 @@ def main() -> None:
     ap.add_argument("--multi", default="30:60,40:90")
     ap.add_argument("--no-foreign", action="store_true")
     ap.add_argument("--real", action="store_true", help="FR079's two halves only")
-    ap.add_argument("--real-cut", type=float, default=530.0, help="the cut, s of logger time (FR079 lasts 1061 s)")
+    ap.add_argument("--real-cut", type=float, default=540.0, help="the cut, s of logger time (FR079 lasts 1061 s)")
     a = ap.parse_args()
     if a.real:
         print(f"load average at start: {os.getloadavg()}")

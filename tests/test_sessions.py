@@ -2,8 +2,8 @@
 log in them (Relocalised: it continues that map from the found pose) or refuses (NotRelocalised:
 a new map with no link to the others); every session is recorded and shown by ``maps``/``graph``.
 
-Fast tests use the small world (one room, one door); the campus tour cut in two and a foreign
-world are slow."""
+Fast tests use the small world (one room, one door); the campus tour cut in two, a foreign
+world, and the sessions not relocalised that join the graph at a known door are slow."""
 from __future__ import annotations
 
 import json
