@@ -113,6 +113,8 @@ class _LaserPending:
 
 
 class PlaceRecognition:
+    _crossed_ns: int | None = None  # (a checkpoint of an older run has none: unpickled, it reads this)
+
     def __init__(self, topo: Topology, mapping: Mapping, memory: PlaceMemory, rc: ReplayConfig,
                  matcher_cfg: FeatureMatchingConfig, icp_cfg: IcpConfig, front_topic: str | None, times: StageTimes,
                  *, by_laser: bool = False) -> None:
