@@ -2,8 +2,8 @@
 log in them (Relocalised: it continues that map from the found pose) or refuses (NotRelocalised:
 a new map with no link to the others); every session is recorded and shown by ``maps``/``graph``.
 
-Fast tests use the small world (one room, one door); the campus tour cut in two and a foreign
-world are slow."""
+Fast tests use the small world (one room, one door); the campus tour cut in two, a foreign
+world, and the sessions not relocalised that join the graph at a known door are slow."""
 from __future__ import annotations
 
 import json
@@ -98,6 +98,28 @@ def test_initial_pose_skips_the_search_and_continues_the_map(small_log, replayed
     assert s.start == "initial_pose" and s.map_id == 0 and np.allclose(s.pose, (-2.33, 0.10, 0.727))
 
 
+def test_a_stored_link_point_reads_back_as_the_run_compared_it(small_log, replayed_small):
+    """A later session compares a door with the link point's stored images and laser view: they
+    must be what the run that made it compared (the last campus door was missed in a second
+    session when the front image was JPEG-encoded a second time and the laser view not read)."""
+    from mapmgr.config import load_config
+    from mapmgr.replay.places import PlaceMemory
+    from mapmgr.store import decode_image
+    from readers.open import open_log
+    with Workspace.open(replayed_small, writable=False) as w:
+        lp = w.link_points()[0]
+        rows = {r.side: r for r in w.images("link_point", lp.lp_id) if r.idx == 0}
+        memory = PlaceMemory(w, load_config().sections["feature_matching"])
+        view = memory.laser_cloud(f"link_point:{lp.lp_id}")
+        cloud3d = memory.cloud(f"link_point:{lp.lp_id}")
+    with open_log(small_log) as src:
+        front = {r.stamp_ns: r.pixels for r in src.iter_records(["/front_camera/image_raw/compressed"])}
+    assert rows["front"].format == "jpeg"
+    np.testing.assert_array_equal(decode_image(rows["front"].data), front[rows["front"].stamp_ns])
+    assert view is not None and view.shape[1] == 2 and len(view) >= 20  # the scan + local submap
+    assert cloud3d is None  # the laser view is no 3D cloud for the ICP check
+
+
 def test_initial_pose_needs_on_map(small_log, tmp_path):
     with pytest.raises(ReplayError, match="--on-map"):
         replay([small_log], tmp_path / "ws", options=ReplayOptions(initial_pose=(0.0, 0.0, 0.0)))
@@ -174,10 +196,13 @@ def whole_tour(sample_logs, tmp_path_factory):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("cut_s", [30.0, 40.0])
-def test_campus_in_two_recordings_matches_one_replay(sample_logs, whole_tour, tmp_path, cut_s):
+def test_campus_in_two_recordings_matches_one_replay(sample_logs, whole_tour, tmp_path, cut_s, request):
     parts = split_mcap(sample_logs / "campus.mcap", [cut_s], tmp_path / "parts")
-    ws = tmp_path / "ws"
-    replay([parts[0]], ws)
+    if cut_s == 30.0:  # the first 30 s are replayed once for the module
+        ws = _copy(request.getfixturevalue("campus_first_30s"), tmp_path)
+    else:
+        ws = tmp_path / "ws"
+        replay([parts[0]], ws)
     r2 = replay([parts[1]], ws)
     d = r2.relocalisation
     assert d["kind"] == "Relocalised", d
@@ -189,14 +214,15 @@ def test_campus_in_two_recordings_matches_one_replay(sample_logs, whole_tour, tm
         lps = [(lp.map_a, lp.map_b, None if lp.global_pose is None else lp.global_pose.mean) for lp in w.link_points()]
         profiles = [m.profile for m in w.maps()]
         sessions = w.sessions()
-    # the whole tour's maps come out the same, and each of its link points has one of the two
-    # sessions within 0.3 m. Not the same: the second session adds a map at the last door
-    # (hall -> south yard, 98.8 s), which the whole tour recognises and the second session
-    # does not (measured with bench/bench_sessions.py at every cut tried; issue 17 stays open)
-    assert profiles[:len(whole_profiles)] == whole_profiles and len(profiles) == len(whole_profiles) + 1
+    # the same maps, and the same link points (the same pair of maps, within 0.3 m): the last
+    # door (hall -> south yard, 98.8 s) is recognised as the first session's link point, as in
+    # the whole tour, because the link point's images and laser view read back from the
+    # workspace are the ones the first session compared
+    assert profiles == whole_profiles
+    assert len(lps) == len(whole_lps)
     for wa, wb, wg in whole_lps:
-        gaps = [np.hypot(*(g[:2] - wg[:2])) for _, _, g in lps if g is not None]
-        assert min(gaps) < 0.3, (wa, wb, wg, gaps)
+        gaps = [np.hypot(*(g[:2] - wg[:2])) for a, b, g in lps if g is not None and {a, b} == {wa, wb}]
+        assert gaps and min(gaps) < 0.3, (wa, wb, wg, gaps)
     assert all(g is not None for _, _, g in lps)  # every map is linked to the world
     assert [s.start for s in sessions] == ["new_workspace", "relocalised"]
 
@@ -227,3 +253,79 @@ def test_campus_cut_in_the_north_yard_is_not_placed_in_the_south_yard(sample_log
     replay([parts[0]], ws)
     r = replay([parts[1]], ws)
     assert r.relocalisation["kind"] == "NotRelocalised" or r.relocalisation["map_id"] != 1
+
+
+# --- a session not relocalised joins the graph at the first known door (slow) ----------------
+
+@pytest.fixture(scope="module")
+def campus_first_30s(sample_logs, tmp_path_factory):
+    """The workspace of the campus tour's first 30 s (the hall, map 0; the south yard, map 1;
+    their door, link point 0): copy it before writing."""
+    tmp = tmp_path_factory.mktemp("first30")
+    parts = split_mcap(sample_logs / "campus.mcap", [30.0], tmp / "parts")
+    replay([parts[0]], tmp / "ws")
+    return tmp / "ws"
+
+
+def _origin_errors(ws, sample_logs):
+    """Per map with an origin: its error against the truth (m, deg). The world is map 0's
+    origin, the laser pose at its first keyframe; a map's origin is the laser at its first."""
+    from mapmgr.slam.database import SlamDatabase
+    from readers.core.geometry import se2_between
+    laser = _truth_laser(sample_logs)
+
+    def first(m):
+        with SlamDatabase.open(ws / f"map_{m}.db") as d:
+            return int(d.load().stamps_ns[0])
+    with Workspace.open(ws, writable=False) as w:
+        maps = w.maps()
+    out = {}
+    for m in maps:
+        if m.origin is not None:
+            e = m.origin.mean - se2_between(laser(first(0)), laser(first(m.map_id)))
+            out[m.map_id] = (float(np.hypot(e[0], e[1])), abs(float(np.degrees(np.angle(np.exp(1j * e[2]))))))
+    return out, [m.map_id for m in maps]
+
+
+@pytest.mark.slow
+def test_an_unlocalised_session_joins_at_a_known_link_point(sample_logs, campus_first_30s, tmp_path):
+    """The tour from 90 s starts in the hall, searched in the south yard's map only (--on-map 1):
+    not localised, so it records a new map (2) with no chain to the world. At 98.8 s it passes
+    the hall's door to the south yard, link point 0: recognised, a new link point at that door
+    joins map 2 to map 1, and map 2 gets its place in the world (as true as a mapped door)."""
+    ws = _copy(campus_first_30s, tmp_path)
+    part = split_mcap(sample_logs / "campus.mcap", [90.0], tmp_path / "parts")[1]
+    r = replay([part], ws, options=ReplayOptions(on_map=1))
+    assert r.relocalisation["kind"] == "NotRelocalised", r.relocalisation
+    with Workspace.open(ws, writable=False) as w:
+        s = w.sessions()[1]
+        lps = {lp.lp_id: lp for lp in w.link_points()}
+        kinds = [e.kind for e in _run_events(ws, 1)]
+    assert s.start == "not_relocalised" and s.maps_created == (2,)
+    assert "PlaceRecognised" in kinds
+    joined = [lp for lp in lps.values() if 2 in (lp.map_a, lp.map_b)]
+    assert len(joined) == 1 and {joined[0].map_a, joined[0].map_b} == {1, 2}
+    # the same door: within 0.3 m of link point 0 (both global poses)
+    assert np.hypot(*(joined[0].global_pose.mean[:2] - lps[0].global_pose.mean[:2])) < 0.3
+    errors, _ = _origin_errors(ws, sample_logs)
+    assert 2 in errors and errors[2][0] < 0.3 and errors[2][1] < 2.0, errors
+
+
+@pytest.mark.slow
+def test_an_unlocalised_chain_of_maps_joins_at_a_known_candidate(sample_logs, campus_first_30s, tmp_path):
+    """The tour from 47 s starts in the second building, which the first 30 s never saw: not
+    localised, it maps the building (map 2) and the north yard (map 3) with no chain to the
+    world, then comes back into the hall through the door whose candidate the first session
+    stored (88 s). Recognised (the ICP check started from the door crossing, as no global pose
+    tells where the robot is), the candidate becomes a link point, and both maps get their
+    places in the world: every map's origin within 0.3 m / 2 deg of the truth, and every link
+    point with a global pose."""
+    ws = _copy(campus_first_30s, tmp_path)
+    part = split_mcap(sample_logs / "campus.mcap", [47.0], tmp_path / "parts")[1]
+    r = replay([part], ws)
+    assert r.relocalisation["kind"] == "NotRelocalised", r.relocalisation
+    errors, map_ids = _origin_errors(ws, sample_logs)
+    assert set(errors) == set(map_ids), errors  # every map has an origin
+    assert all(e[0] < 0.3 and e[1] < 2.0 for e in errors.values()), errors
+    with Workspace.open(ws, writable=False) as w:
+        assert all(lp.global_pose is not None for lp in w.link_points())
