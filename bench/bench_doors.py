@@ -7,6 +7,7 @@
     .venv/bin/python bench/bench_doors.py --only sim      # 360 deg lidar worlds + sample logs
     .venv/bin/python bench/bench_doors.py --only office   # office floors with a 180 deg laser
     .venv/bin/python bench/bench_doors.py --only generated  # readers/sim/worldsets.py: EVALUATION, TUNING
+    .venv/bin/python bench/bench_doors.py --only generated --set tuning  # only the TUNING set
 
 FR079 is run as ``mapmgr detect`` runs it (``detect_log`` with the topics it picks: the
 FLASER scans and the ODOM poses) and scored with ``mapmgr.evaluation.doors`` against
@@ -218,7 +219,7 @@ def _passages_at(passages, dets):
     return [p for p in passages if round(p.crossing_time_ns * 1e-9, 6) in ts]
 
 
-def report_sim(kind: str) -> None:
+def report_sim(kind: str, which: str = "both") -> None:
     """The simulated worlds scored against the simulator's truth (``match_passages``)."""
     from readers.sim.generate import write_world as write_generated
     from readers.sim.worldsets import EVALUATION_SEEDS, TUNING_SEEDS, members
@@ -238,7 +239,8 @@ def report_sim(kind: str) -> None:
         else:  # generated worlds (readers.sim.worldsets): 2 Hz 240-column lidar, people
             sets = {f"generated worlds, {name} set (readers/sim/worldsets.py)": {
                 f"{k}_{s}": write_generated(s, tmp / f"{k}_{s}.yaml", kind=k) for k, s in members(seeds)}
-                for name, seeds in (("EVALUATION", EVALUATION_SEEDS), ("TUNING", TUNING_SEEDS))}
+                for name, seeds in (("EVALUATION", EVALUATION_SEEDS), ("TUNING", TUNING_SEEDS))
+                if which in ("both", name.lower())}
         for title, paths in sets.items():
             score_set(title, paths)
 
@@ -274,12 +276,14 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--only", choices=("fr079", "sim", "office", "generated"))
     ap.add_argument("--pictures", type=Path, help="FR079: write a crop per false passage and miss here")
+    ap.add_argument("--set", choices=("both", "tuning", "evaluation"), default="both",
+                    help="generated worlds: which set (while changing the detector, run tuning only)")
     a = ap.parse_args()
     if a.only in (None, "fr079"):
         report_fr079(a.pictures)
     for kind in ("sim", "office", "generated"):
         if a.only in (None, kind):
-            report_sim(kind)
+            report_sim(kind, a.set)
 
 
 if __name__ == "__main__":
