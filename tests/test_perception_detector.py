@@ -381,6 +381,19 @@ def test_wall_coverage_of_a_door_in_a_wall_and_of_two_posts():
     assert min(wall_coverage(np.concatenate([half, leaf]), jambs, 0.5, 0.15)) == 1.0
 
 
+def test_a_wall_running_through_a_jamb_is_no_wall_end():
+    from mapmgr.perception.gapcheck import through_wall
+    jambs = np.array([[-0.4, 0.0], [0.4, 0.0]])
+    along_normal = lambda ys: np.column_stack((np.full(len(ys), 0.42), ys))
+    # a straight wall along the path through the jamb at x = 0.4, 1 m on both sides of the
+    # door line: a point in the middle of a wall, no wall end
+    assert through_wall(along_normal(np.arange(-0.99, 1.0, 0.02)), jambs, 0.3, 1.0, 0.15, 0.6)
+    # a room's side wall meeting the jamb (or an open leaf): one side only
+    assert not through_wall(along_normal(np.arange(0.02, 1.0, 0.02)), jambs, 0.3, 1.0, 0.15, 0.6)
+    # the reveal of a 0.6 m thick wall, the door line through its middle
+    assert not through_wall(along_normal(np.arange(-0.29, 0.3, 0.02)), jambs, 0.3, 1.0, 0.15, 0.6)
+
+
 def test_a_door_separates_two_spaces_and_a_gap_between_partitions_does_not():
     from mapmgr.perception.separation import separates
 
@@ -452,3 +465,22 @@ def test_an_opening_whose_jamb_moves_is_not_observed():
     far = ("front", np.array([4.0, -0.5]), np.array([4.0, 0.4]), 4.0)  # beyond near_m: not judged
     kept = det._static_openings(500_000_000, [door_end, both, far], laser)
     assert [k[2] for k in kept] == [2.2, 4.0]
+
+
+def test_front_laser_between_a_wall_and_a_cabinet_row_is_no_doorway():
+    """Driving along a wall with a row of cabinets beside it (narrow 0.8 m where a cabinet
+    stands, wide between them; the row reaches the far wall, so no way around is seen): a
+    doorway sits in a wall line, and a jamb is a wall's END. The wall here runs along the path
+    through the would-be jamb, so the gap check reports no doorway (without the rule it passed
+    every test of the gap check: width, wider on both sides, walls, no way around)."""
+    hall = [(-0.4, -1, -0.4, 8), (6, -1, 6, 8), (-0.4, -1, 6, -1), (-0.4, 8, 6, 8)]
+    cabinets = []
+    for x in np.arange(0.4, 5.5, 1.0):  # 0.6 m along the row, 0.2 m deep, 0.4 m apart
+        cabinets += [(x, 3.0, x + 0.6, 3.0), (x + 0.6, 3.0, x + 0.6, 3.2), (x + 0.6, 3.2, x, 3.2),
+                     (x, 3.2, x, 3.0)]
+    det = EnvironmentDetector(trace=True)
+    events = drive_front(det, hall + cabinets, lambda t: (0.0, min(0.35 * t, 6.0), math.pi / 2), 20.0)
+    judged = [g for g in det.trace["gaps"] if abs(g["width_m"] - 0.8) < 0.1]
+    assert judged  # the narrow place was judged ...
+    assert all("through_wall" in g["fails"] for g in judged)  # ... and is no doorway: no wall end
+    assert passages(events) == []

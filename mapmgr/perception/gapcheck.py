@@ -15,7 +15,10 @@ doorway is the middle of the narrowest stretch where that width is of door width
 and at least ``wide_margin_m`` wider within ``side_m`` of path before it AND after it (a
 corridor or a niche stays narrow), where points continue beyond both jambs (``wall_cover`` of
 ``wall_m`` along the door line, one side may be a leaf or wall at a right angle: a door sits in
-a wall) and where no way around the gap was seen (``separation``: furniture in a room has one).
+a wall), where no straight wall runs THROUGH a jamb along the path on both sides of the door
+line (``through_wall``: a jamb is a wall's end; the space between a wall along the path and a
+chair or cabinet beside it is no doorway) and where no way around the gap was seen
+(``separation``: furniture in a room has one).
 The jambs are the mean points of the two sides' nearest reveals there (``GapEvidence``).
 
 With a 360 deg scan this check works too; the detector then accepts either it or the rear view
@@ -51,6 +54,12 @@ class GapConfig:
     wall_m: float = ranged(0.5, ge=0.0)  # wall looked for beyond each jamb, along the door line
     wall_band_m: float = ranged(0.15, ge=0.0)  # ... within this of the door line
     wall_cover: float = ranged(0.6, ge=0.0, le=1.0)  # fraction of that wall (0.1 m bins) with points
+    # a jamb is a wall's END: no straight wall may run through it along the path, on both sides
+    # of the door line, beyond a thick wall's reveal (``through_wall``); through_m <= reveal_m
+    # turns it off. Physical sizes (half a thick wall plus its frame; a wall, not a chair),
+    # chosen while looking at FR079's false passages, not fitted to its figures
+    reveal_m: float = ranged(0.3, ge=0.0)  # a reveal or frame reaches at most this far from the door line
+    through_m: float = ranged(1.0, ge=0.0)  # ... and a wall running through is looked for up to this far
     separation_radius_m: float = ranged(3.0, ge=0.0)  # no way around the gap seen within this (0: not checked)
     separation_width_frac: float = ranged(0.5, ge=0.0)  # a way around must be this much of the gap's width wide
 
@@ -250,7 +259,9 @@ class GapFinder:
         fails = [name for name, ok in (
             ("width", c.width_min_m <= w <= c.width_max_m),
             ("wide_before", wb >= w + c.wide_margin_m), ("wide_after", wa >= w + c.wide_margin_m),
-            ("walls", min(cover) >= c.wall_cover)) if not ok]
+            ("walls", min(cover) >= c.wall_cover),
+            ("through_wall", c.through_m <= c.reveal_m or not through_wall(
+                pts, smp.jambs, c.reveal_m, c.through_m, c.wall_band_m, c.wall_cover))) if not ok]
         if not fails and c.separation_radius_m > 0 and not separates(
                 *history.memory(), smp.jambs, c.separation_radius_m,
                 clearance_m=max(0.2, c.separation_width_frac * w)):
@@ -304,3 +315,35 @@ def wall_coverage(pts: np.ndarray, jambs: np.ndarray, wall_m: float, band_m: flo
     best_a = (collinear[0], max(collinear[1], perp[1]))
     best_b = (max(collinear[0], perp[0]), collinear[1])
     return best_a if min(best_a) >= min(best_b) else best_b
+
+
+def through_wall(pts: np.ndarray, jambs: np.ndarray, reveal_m: float, through_m: float, band_m: float,
+                 wall_cover: float) -> bool:
+    """Whether a straight wall runs THROUGH a jamb across the door line: points within
+    ``band_m`` of the normal through the jamb (not inside the opening) cover ``wall_cover`` of
+    the 0.1 m bins from ``reveal_m`` to ``through_m`` on BOTH sides of the door line.
+
+    A jamb is where the wall the door sits in ends. The reveal of a thick wall and its frame
+    reach a little way along the normal on both sides (up to ``reveal_m``), and a room's side
+    wall meeting the jamb, or an open leaf, runs on one side only. A wall that continues on
+    both sides is a wall along the robot's path: the "doorway" is the space between that wall
+    and a cabinet, a chair row or a desk beside the path, and the robot drove beside a wall,
+    not through one (the gap check's width and walls cannot tell: the wall's thickness, smeared
+    by the pose error of the last seconds, passes for the door wall beyond the jamb)."""
+    a, b = jambs
+    L = float(np.linalg.norm(b - a))
+    u = (b - a) / max(L, 1e-9)
+    n = np.array([-u[1], u[0]])
+    q = pts - a
+    along, off = q @ u, q @ n
+    nbins = max(1, int(round((through_m - reveal_m) / 0.1)))
+
+    def cover(x: np.ndarray) -> float:
+        x = x[(x > reveal_m) & (x <= through_m)] - reveal_m
+        return len(np.unique(np.minimum((x / 0.1).astype(int), nbins - 1))) / nbins
+
+    for beyond in (-along, along - L):
+        sel = (np.abs(beyond) <= band_m) & (beyond >= -0.05)
+        if min(cover(off[sel]), cover(-off[sel])) >= wall_cover:
+            return True
+    return False
