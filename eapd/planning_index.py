@@ -151,6 +151,26 @@ class EdgeIndex:
         seg, cells, cnt = seg[has], cells[has], cnt[has]
         if len(seg) == 0:
             return ok
+        # each segment's cells in sample order, tested in rounds of 1, 2, 4, ... cells: a
+        # segment found crossing an edge skips the cells after it. The same tests as one
+        # sweep over every cell, so the same answer; why: most candidate pairs of the
+        # visibility graph cross a wall within their first cells, and testing all their cells
+        # was most of a replan's compute on an outdoor map (issue 16 profile)
+        starts = np.flatnonzero(np.r_[True, seg[1:] != seg[:-1]])
+        rank = np.arange(len(seg)) - np.repeat(starts, np.diff(np.r_[starts, len(seg)]))
+        by_rank = np.argsort(rank, kind="stable")
+        bounds = np.searchsorted(rank[by_rank], [0, *(2 ** np.arange(1, 40) - 1)])
+        for b0, b1 in zip(bounds[:-1], bounds[1:]):
+            if b0 >= len(by_rank):
+                break
+            sel = by_rank[b0:b1]
+            sel = sel[ok[seg[sel]]]
+            if len(sel):
+                self._test_cells(p, q, seg[sel], cells[sel], cnt[sel], ok)
+        return ok
+
+    def _test_cells(self, p, q, seg, cells, cnt, ok) -> None:
+        """Clear ``ok[s]`` for every segment s crossing an edge registered in its cells."""
         pair_seg = np.repeat(seg, cnt)
         offs = np.arange(len(pair_seg)) - np.repeat(np.cumsum(cnt) - cnt, cnt)
         pair_edge = self._edges[np.repeat(self._start[cells], cnt) + offs]
@@ -158,7 +178,6 @@ class EdgeIndex:
             ps, pe = pair_seg[s:s + _PAIRS_PER_CHUNK], pair_edge[s:s + _PAIRS_PER_CHUNK]
             hit = segments_cross(p[ps], q[ps], self.a[pe], self.b[pe])
             ok[ps[hit]] = False
-        return ok
 
 
 def _default_cell_m(a, b, lo, hi) -> float:
