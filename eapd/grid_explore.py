@@ -206,25 +206,49 @@ def _shift(a: np.ndarray, dy: int, dx: int) -> np.ndarray:
 
 def _bfs(passable: np.ndarray, s) -> np.ndarray:
     """Steps (8-connected) from s through passable cells, inf where unreachable: a numpy
-    wavefront, one ring of cells per iteration. The robot's own cell counts as passable."""
+    wavefront, one ring of cells per iteration. The robot's own cell counts as passable.
+
+    Each step works on the box around the current ring only (one cell more on every side),
+    inside the box of the passable cells and s: nothing outside those can be reached, so the
+    distances are those of a wavefront over the whole grid. Why: on an indoor/outdoor world
+    the whole-grid wavefront was most of the baseline's compute (issue 16 profile)."""
     H, W = passable.shape
     dist = np.full(passable.shape, np.inf)
     if not (0 <= s[0] < H and 0 <= s[1] < W):
         return dist
-    reached = np.zeros_like(passable)
-    reached[s] = True
-    front, step = reached.copy(), 0
     dist[s] = 0.0
-    while front.any():
+    rows, cols = np.flatnonzero(passable.any(axis=1)), np.flatnonzero(passable.any(axis=0))
+    if len(rows) == 0:
+        return dist
+    R0, R1 = min(int(rows[0]), s[0]), max(int(rows[-1]), s[0]) + 1
+    C0, C1 = min(int(cols[0]), s[1]), max(int(cols[-1]), s[1]) + 1
+    passable, dist_c = passable[R0:R1, C0:C1], dist[R0:R1, C0:C1]  # views
+    h, w = passable.shape
+    reached = np.zeros((h, w), dtype=bool)
+    reached[s[0] - R0, s[1] - C0] = True
+    front, (r0, c0), step = reached[s[0] - R0:s[0] - R0 + 1, s[1] - C0:s[1] - C0 + 1].copy(), \
+        (s[0] - R0, s[1] - C0), 0
+    while True:
+        fr, fc = np.flatnonzero(front.any(axis=1)), np.flatnonzero(front.any(axis=0))
+        if len(fr) == 0:
+            break
         step += 1
-        grown = front.copy()
-        grown[1:] |= front[:-1]
-        grown[:-1] |= front[1:]
+        front = front[fr[0]:fr[-1] + 1, fc[0]:fc[-1] + 1]
+        r0, c0 = r0 + int(fr[0]), c0 + int(fc[0])
+        # the ring's box in the crop, grown by one cell where the crop allows
+        a0, a1 = max(r0 - 1, 0), min(r0 + front.shape[0] + 1, h)
+        b0, b1 = max(c0 - 1, 0), min(c0 + front.shape[1] + 1, w)
+        grown = np.zeros((a1 - a0, b1 - b0), dtype=bool)
+        grown[r0 - a0:r0 - a0 + front.shape[0], c0 - b0:c0 - b0 + front.shape[1]] = front
+        g = grown.copy()
+        grown[1:] |= g[:-1]
+        grown[:-1] |= g[1:]
         grown[:, 1:] |= grown[:, :-1].copy()
         grown[:, :-1] |= grown[:, 1:].copy()
-        front = grown & passable & ~reached
-        reached |= front
-        dist[front] = step
+        front = grown & passable[a0:a1, b0:b1] & ~reached[a0:a1, b0:b1]
+        reached[a0:a1, b0:b1] |= front
+        dist_c[a0:a1, b0:b1][front] = step
+        r0, c0 = a0, b0
     return dist
 
 

@@ -205,3 +205,35 @@ def test_grid_baseline_finds_frontiers_from_closer_than_robot_radius_to_a_wall()
     assert cfg.body_radius_m < 0.16 < cfg.map.robot_radius
     near_wall = g.frontiers(np.array([2.0, 0.16]))  # 0.16 m above the wall y = 0
     assert len(near_wall) == len(g.frontiers(START[:2])) >= 1
+
+
+def _bfs_by_queue(passable: np.ndarray, s) -> np.ndarray:
+    """8-connected step counts by a plain queue: the reference for the wavefront."""
+    from collections import deque
+    H, W = passable.shape
+    dist = np.full(passable.shape, np.inf)
+    if not (0 <= s[0] < H and 0 <= s[1] < W):
+        return dist
+    dist[s] = 0.0
+    q = deque([s])
+    while q:
+        r, c = q.popleft()
+        for dr in (-1, 0, 1):
+            for dc in (-1, 0, 1):
+                rr, cc = r + dr, c + dc
+                if 0 <= rr < H and 0 <= cc < W and passable[rr, cc] and not np.isfinite(dist[rr, cc]):
+                    dist[rr, cc] = dist[r, c] + 1
+                    q.append((rr, cc))
+    return dist
+
+
+def test_grid_wavefront_on_the_ring_box_gives_the_step_counts_of_a_plain_bfs():
+    from eapd.grid_explore import _bfs
+    rng = np.random.default_rng(5)
+    for _ in range(150):
+        H, W = (int(v) for v in rng.integers(1, 30, 2))
+        passable = rng.random((H, W)) < rng.uniform(0.2, 1.0)
+        if rng.random() < 0.3:  # free space in one corner of a large unknown grid
+            passable[:, W // 2:] = False
+        s = (int(rng.integers(-1, H + 1)), int(rng.integers(-1, W + 1)))
+        assert np.array_equal(_bfs(passable, s), _bfs_by_queue(passable, s)), (H, W, s)
