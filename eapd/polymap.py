@@ -34,6 +34,7 @@ class MapSnapshot:
     frontier_lines_m: tuple  # pieces of the free boundary that are not obstacles, long enough
     n_scans: int
     _cspace: list = field(default_factory=list, repr=False, compare=False)
+    _interior: list = field(default_factory=list, repr=False, compare=False)
 
     def cspace(self) -> Region:
         """Free space offset inward by ``robot_radius`` minus obstacles grown by it (cached).
@@ -73,10 +74,13 @@ class MapSnapshot:
 
     def interior_obstacles(self) -> Region:
         """Obstacles lying inside the free space (the ones on its boundary are already kept
-        at ``robot_radius`` by the inward offset)."""
+        at ``robot_radius`` by the inward offset). Cached: both C-spaces use it."""
         if self.obstacles.is_empty():
             return self.obstacles
-        return self.obstacles.intersection(self.free.offset(-2 * self.config.poly_epsilon, round_joins=False))
+        if not self._interior:
+            self._interior.append(self.obstacles.intersection(
+                self.free.offset(-2 * self.config.poly_epsilon, round_joins=False)))
+        return self._interior[0]
 
     def frontier_length_m(self) -> float:
         return sum(polyline_length_m(f) for f in self.frontier_lines_m)
