@@ -3,6 +3,7 @@
     .venv/bin/python bench/bench_explore.py                      # evaluation set + hand-written worlds
     .venv/bin/python bench/bench_explore.py --set tuning         # the worlds parameters may be tuned on
     .venv/bin/python bench/bench_explore.py --kinds indoor --workers 2 --json out.json
+    .venv/bin/python bench/bench_explore.py --set tuning --kinds indoor_outdoor --seeds 1 --no-hand-written
 
 Every world is explored from its route's start by both strategies with the same config
 (``ExploreConfig`` defaults). Coverage is the share of the free space a robot of
@@ -85,10 +86,17 @@ def main() -> None:
     ap.add_argument("--set", choices=["evaluation", "tuning"], default="evaluation")
     ap.add_argument("--kinds", nargs="*", default=list(KINDS))
     ap.add_argument("--no-hand-written", action="store_true")
+    ap.add_argument("--seeds", nargs="*", type=int, help="only these seeds of the set (default: all)")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--json", type=Path)
     args = ap.parse_args()
     seeds = EVALUATION_SEEDS if args.set == "evaluation" else TUNING_SEEDS
+    if args.seeds:
+        unknown = sorted(set(args.seeds) - {s for k in args.kinds for s in seeds.get(k, ())})
+        if unknown:
+            ap.exit(2, f"bench_explore.py: error: --seeds {unknown} are not {args.set} seeds of "
+                       f"{args.kinds}; see readers/sim/worldsets.py\n")
+        seeds = {k: tuple(s for s in v if s in args.seeds) for k, v in seeds.items()}
     with tempfile.TemporaryDirectory() as d:
         jobs = [] if args.no_hand_written else [("hand-written", n, str(p)) for n, p in HAND_WRITTEN.items()]
         by_size = sorted(members(seeds), key=lambda m: _RUN_ORDER.index(m[0]))  # quick ones first
