@@ -47,19 +47,25 @@ def _parse_offset(text: str) -> np.ndarray:
     return v
 
 
-def _slam_places_scans(tick, online: bool = False, map_frequency: int = 50):
+def _slam_places_scans(source, tick, online: bool = False, map_frequency: int = 50):
     """--poses slam: mapmgr's 2D SLAM places the scans (eapd does not import mapmgr, so the CLI
     composes the two). Imported here: gtsam takes seconds to load and only this option needs it.
-    ``online`` (--refine auto): each scan at the pose the SLAM had when it came in, with the
-    corrections of the SLAM's loop closures (a ``SlamPlacement``); else the final poses."""
+    The SLAM predicts with the log's odometry as ``mapmgr slam`` does (an Odometry topic, else a
+    CARMEN log's Pose2D poses; none: scan-only). ``online`` (--refine auto): each scan at the pose
+    the SLAM had when it came in, with the corrections of the SLAM's loop closures (a
+    ``SlamPlacement``); else the final poses."""
     from mapmgr.slam.config import SlamConfig
     from mapmgr.slam.pipeline import run_slam
+    from mapmgr.slam.slamlog import odometry_choice
+
+    odo_type, odo_topic = odometry_choice(source, "auto")
 
     def place(records, scan_topic):
         def seen(rec) -> None:
             if isinstance(rec, LaserScan) and rec.topic == scan_topic:
                 tick()
-        res = run_slam(records, SlamConfig(), pose_source="slam", scan_topic=scan_topic, progress=seen)
+        res = run_slam(records, SlamConfig(), pose_source="slam", scan_topic=scan_topic, progress=seen,
+                       odometry_type=odo_type, odometry_topic=odo_topic)
         if online:
             return SlamPlacement([(res.scans[int(i)], p) for i, p in zip(res.scan_index, res.online_poses)],
                                  from_loop_closures(res.loop_corrections_at_scans(), map_frequency))
@@ -192,7 +198,7 @@ def build(log, poses, scan_topic, output, config_path, laser_offset, particles, 
                                             T_base_laser=offset, progress=tick)
             else:
                 result = build_log_map(source, cfg, poses=choice, scan_topic=scan_topic, T_base_laser=offset,
-                                       place_scans=(_slam_places_scans(tick, online=corrections == AUTO)
+                                       place_scans=(_slam_places_scans(source, tick, online=corrections == AUTO)
                                                     if choice.kind == "slam" else None),
                                        progress=tick, corrections=corrections)
     for w in result.warnings:

@@ -253,20 +253,22 @@ def test_builder_with_tf_poses_reports_a_scan_frame_missing_from_the_tree():
 
 def test_cli_build_with_slam_poses_maps_in_the_slam_frame(tmp_path):
     """--poses slam: mapmgr's 2D SLAM places the scans (the CLI composes it with EAPD, which does
-    not import mapmgr). SLAM's frame starts at the first scan, which faces west at (7, 1.5) in the
-    world, so the L's arm (north of the corridor in the world, y > 3) lies at negative y."""
+    not import mapmgr). The SLAM predicts with the log's odometry, here the CARMEN log's own
+    (exact) poses, so its map lies on the map from those poses; scan-only (--poses slam on a log
+    without odometry) its frame starts at the first scan instead."""
     log = tmp_path / "room.log"
     _write_carmen(log, l_room_walls(), _route())
-    out = tmp_path / "slam.geojson"
+    out, ref = tmp_path / "slam.geojson", tmp_path / "log.geojson"
     res = CliRunner().invoke(eapd, ["build", str(log), "--poses", "slam", "-o", str(out), "--json"])
     assert res.exit_code == 0, res.output
     summary = json.loads(res.output[res.output.index("{"):])
     assert summary["scans_integrated"] == 30 and summary["files"]["geojson"] == str(out)
     assert summary["pose_source"] == "slam" and summary["scan_topic"] == "/carmen/FLASER"
-    free = load_geojson(out).free
+    assert CliRunner().invoke(eapd, ["build", str(log), "--poses", "log", "-o", str(ref)]).exit_code == 0
+    free, truth = load_geojson(out).free, load_geojson(ref).free
     assert 20.0 < free.area_m2() < 60.0
-    lo = np.vstack(free.rings_m()).min(axis=0)
-    assert lo[1] < -3.0  # with the log's own poses the map has y >= 0
+    apart = free.difference(truth).area_m2() + truth.difference(free).area_m2()
+    assert apart < 0.05 * truth.area_m2(), (apart, truth.area_m2())
 
 
 def test_pose_choice_names_what_it_accepts():
@@ -278,3 +280,19 @@ def test_pose_choice_names_what_it_accepts():
     for bad in ("tf", "odom:base", "gps"):
         with pytest.raises(EapdError, match="expected log, odom, tf:FRAME"):
             PoseChoice.parse(bad)
+
+
+def test_cli_build_with_slam_poses_predicts_with_the_robots_odometry(small_log, tmp_path):
+    """A simulated log carries two Odometry topics, /odom and /ground_truth/odom: --poses slam
+    predicts with the robot's (as ``mapmgr slam`` does) instead of refusing the mix of two topics
+    (which made --poses slam fail on every simulated log)."""
+    from readers.open import open_log, topics_of
+    with open_log([str(small_log)]) as src:
+        odometry = sorted(t.name for t in topics_of(src, Odometry))
+    assert "/odom" in odometry and len(odometry) == 2, odometry
+    out = tmp_path / "slam.geojson"
+    res = CliRunner().invoke(eapd, ["build", str(small_log), "--poses", "slam", "-o", str(out), "--json"])
+    assert res.exit_code == 0, res.output
+    summary = json.loads(res.output[res.output.index("{"):])
+    assert summary["pose_source"] == "slam" and summary["scans_integrated"] > 0
+    assert load_geojson(out).free.area_m2() > 1.0
