@@ -28,15 +28,15 @@ cases:
         max: {cartographer.trans_mean_m: 0.1}
   # FR079: door passages against the hand-labelled crossings (26 clear, 11 ambiguous = don't care).
   # The bounds are a regression floor, not the aim (issue 11's aim: precision and recall 0.9,
-  # median time error 0.5 s). The detector of main at 7625cbf finds 23 of the 26 crossings with
-  # 13 false passages (recall 0.885, precision 0.639, median time error 0.094 s); the floor sits
-  # just under that. Raise it as the detector improves.
+  # median time error 0.5 s). The detector with the through-wall jamb rule (main at 0ec88f2) finds
+  # 23 of the 26 crossings with 10 false passages (recall 0.885, precision 0.697, median time
+  # error 0.094 s); the floor sits just under that. Raise it as the detector improves.
   - name: fr079-doors
     log: ../../shared/data/carmen/freiburg-079-corrected.log.gz
     pipeline: detect
     truth: {doors: ../../shared/data/carmen/freiburg-079.doors.yaml}
     metrics:
-      doors: {min: {recall: 0.85, precision: 0.6, n_clear: 26}, max: {median_time_error_s: 0.5}}
+      doors: {min: {recall: 0.85, precision: 0.67, n_clear: 26}, max: {median_time_error_s: 0.5}}
   # EAPD polygon maps from the corrected poses: the compact binary at least 20x smaller than an
   # 8-bit grid of the same extent, and its free space agreeing with the grid of the same scans
   - name: aces-polygon-map
@@ -50,5 +50,6 @@ cases:
     pipeline: eapd build
     pose_source: log
     metrics:
-    # size_ratio 12 (was 20): the map now keeps its walls (eapd/walls.py), 2.4x the vertices; measured 14.8
-      polygon_map: {min: {size_ratio: 12, grid_iou: 0.85, scans_integrated: 4791}}
+    # size_ratio 18 (was 20): the map keeps its walls (eapd/walls.py), and compact binary format 3;
+    # measured 21.1 (14.8 before the scan opening and the shared edge runs)
+      polygon_map: {min: {size_ratio: 18, grid_iou: 0.85, scans_integrated: 4791}}
