@@ -31,6 +31,27 @@ def test_a_command_in_a_terminal_draws_no_traceback(args, tmp_path):
     assert "Traceback" not in screen
 
 
+@pytest.mark.parametrize("case", ["missing file", "empty bag", "missing topic"])
+def test_replay_input_errors_in_a_terminal_are_one_line_and_exit_2(case, tmp_path):
+    """The issue's first finding: in a terminal every replay input error was the same traceback,
+    exit 1. Each is one ``mapmgr: error:`` line naming what is wrong, exit 2, nothing written."""
+    ws = tmp_path / "ws"
+    if case == "missing file":
+        args, named = ["replay", str(tmp_path / "nope.mcap"), "-w", str(ws)], "nope.mcap"
+    elif case == "empty bag":
+        (tmp_path / "empty.bag").write_bytes(b"")
+        args, named = ["replay", str(tmp_path / "empty.bag"), "-w", str(ws)], "empty.bag"
+    else:
+        args, named = ["replay", str(CAMPUS), "-w", str(ws), "--scan-topic", "/no_such_scan"], "/no_such_scan"
+    rc, screen = _in_terminal(args, tmp_path)
+    assert rc == 2, screen[-3000:]
+    assert "Traceback" not in screen
+    errors = [line for line in screen.splitlines() if line.startswith("mapmgr: error:")]
+    assert len(errors) == 1, screen[-3000:]  # one message (a missing topic lists what the log has under it)
+    assert named in screen[screen.index(errors[0]):], screen[-3000:]
+    assert not ws.exists()
+
+
 def test_the_readme_demo_steps_in_a_terminal(tmp_path):
     ws = tmp_path / "ws"
     for args in (["info", str(CAMPUS)], ["replay", str(CAMPUS), "-w", str(ws), "--force"],
