@@ -117,17 +117,9 @@ def bench_maps(name):
 
 
 def format_2_bytes(snap) -> int:
-    """The GeoJSON layout before format 3, for comparison in the same run: a Polygon feature
-    per piece and the obstacle and frontier lines drawn again as MultiLineStrings, at 1 cm."""
-    coords = lambda a, close: np.round(np.vstack([a, a[:1]]) if close else a, 2).tolist()  # noqa: E731
-    feats = [{"type": "Feature", "geometry": None, "properties": {"kind": "parameters"}}]
-    for outer, holes in snap.free.rings_with_holes_m():
-        feats.append({"type": "Feature", "properties": {"kind": "free"},
-                      "geometry": {"type": "Polygon", "coordinates": [coords(r, True) for r in (outer, *holes)]}})
-    for kind, lines in (("obstacle", snap.obstacle_lines_m), ("frontier", snap.frontier_lines_m)):
-        feats.append({"type": "Feature", "properties": {"kind": kind},
-                      "geometry": {"type": "MultiLineString", "coordinates": [coords(l, False) for l in lines]}})
-    return len(json.dumps({"type": "FeatureCollection", "features": feats}, separators=(",", ":")).encode())
+    """The GeoJSON layout before format 3, for comparison in the same run."""
+    from tests.support.geojson_format2 import format_2_geojson
+    return len(json.dumps(format_2_geojson(snap), separators=(",", ":")).encode())
 
 
 def geojson_round_trip(snap, doc) -> None:

@@ -17,6 +17,7 @@ from exporters.map_rings import (FRONTIER, OBSTACLE, OTHER, LabelledRing, expand
 from readers.core.errors import MapFileError
 from readers.records import Pose2D
 from tests.support.eapd_world import box_walls, cast_scan, l_room_walls
+from tests.support.geojson_format2 import format_2_geojson
 
 NS = 1_000_000_000
 
@@ -80,24 +81,10 @@ def test_lines_come_back_from_the_edge_labels():
     assert distance_to_polylines(pts, snap.obstacle_lines_m, 0.05).max() <= 0.012
 
 
-def _format_2(snap) -> dict:
-    """The layout this replaced: a Polygon feature per piece, the lines drawn again as two
-    MultiLineStrings, every vertex at 1 cm."""
-    coords = lambda a, close: np.round(np.vstack([a, a[:1]]) if close else a, 2).tolist()  # noqa: E731
-    feats = [{"type": "Feature", "geometry": None, "properties": {"kind": "parameters"}}]
-    for outer, holes in snap.free.rings_with_holes_m():
-        feats.append({"type": "Feature", "properties": {"kind": "free"},
-                      "geometry": {"type": "Polygon", "coordinates": [coords(r, True) for r in (outer, *holes)]}})
-    for kind, lines in (("obstacle", snap.obstacle_lines_m), ("frontier", snap.frontier_lines_m)):
-        feats.append({"type": "Feature", "properties": {"kind": kind},
-                      "geometry": {"type": "MultiLineString", "coordinates": [coords(l, False) for l in lines]}})
-    return {"type": "FeatureCollection", "features": feats}
-
-
 def test_geojson_is_smaller_than_drawing_the_lines_apart():
     snap = _cluttered_snapshot()
     new = len(json.dumps(to_geojson(snap), separators=(",", ":")))
-    old = len(json.dumps(_format_2(snap), separators=(",", ":")))
+    old = len(json.dumps(format_2_geojson(snap), separators=(",", ":")))
     assert new < 0.75 * old  # 0.55 measured; on FR079 0.40 (bench/bench_eapd.py --only maps)
 
 
@@ -159,7 +146,7 @@ def test_run_length_round_trip_and_damaged_labels():
 
 def test_format_2_files_still_read():
     snap = _cluttered_snapshot()
-    doc = _format_2(snap)
+    doc = format_2_geojson(snap)
     doc["features"][0]["properties"]["n_scans"] = snap.n_scans
     back = from_geojson(doc)
     perimeter = _length(snap.free.boundary_polylines_m())

@@ -288,18 +288,23 @@ def _plateau_middle(samples: list[_Sample], tol_m: float) -> _Sample:
     return samples[(a + b) // 2]
 
 
+def _door_frame(pts: np.ndarray, jambs: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    """Points in the door's frame: (along the door line from jamb a, off it along the normal,
+    the door's width)."""
+    a, b = jambs
+    L = float(np.linalg.norm(b - a))
+    u = (b - a) / max(L, 1e-9)
+    q = pts - a
+    return q @ u, q @ np.array([-u[1], u[0]]), L
+
+
 def wall_coverage(pts: np.ndarray, jambs: np.ndarray, wall_m: float, band_m: float) -> tuple[float, float]:
     """Wall at each jamb: the fraction of 0.1 m bins over ``wall_m`` from the jamb that hold a
     point within ``band_m`` of the door line, beyond the jamb (the wall the door sits in). At
     most one jamb may instead have the wall at a right angle (a door leaf standing open along
     it, which hides the door wall behind it from one side, or a wall meeting the jamb): there
     the better of the two counts."""
-    a, b = jambs
-    L = float(np.linalg.norm(b - a))
-    u = (b - a) / max(L, 1e-9)
-    n = np.array([-u[1], u[0]])
-    q = pts - a
-    along, off = q @ u, q @ n
+    along, off, L = _door_frame(pts, jambs)
     nbins = max(1, int(round(wall_m / 0.1)))
 
     def cover(x: np.ndarray) -> float:
@@ -330,12 +335,7 @@ def through_wall(pts: np.ndarray, jambs: np.ndarray, reveal_m: float, through_m:
     and a cabinet, a chair row or a desk beside the path, and the robot drove beside a wall,
     not through one (the gap check's width and walls cannot tell: the wall's thickness, smeared
     by the pose error of the last seconds, passes for the door wall beyond the jamb)."""
-    a, b = jambs
-    L = float(np.linalg.norm(b - a))
-    u = (b - a) / max(L, 1e-9)
-    n = np.array([-u[1], u[0]])
-    q = pts - a
-    along, off = q @ u, q @ n
+    along, off, L = _door_frame(pts, jambs)
     nbins = max(1, int(round((through_m - reveal_m) / 0.1)))
 
     def cover(x: np.ndarray) -> float:
