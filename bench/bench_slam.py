@@ -23,7 +23,9 @@ beams, no odometry: scan-only), in CPU seconds against its log duration, with th
 the same run: reading through rosbags' objects instead of the fast MultiEchoLaserScan decoder,
 and SLAM with every scan matched over the full no-odometry window (``motion_filter.min_interval_s:
 0``, ``matcher.no_odometry_full_window_s: 0``, the behaviour before them); and how far the two
-trajectories are apart (there is no ground truth for this bag).
+trajectories are apart (there is no ground truth for this bag). Then the whole ``mapmgr slam``
+command, with the ROS1 reader's next-chunk decompression on a thread against without it, and in a
+new interpreter as a user runs it (wall time: what "x real time" means to a user).
 
 Run: .venv/bin/python bench/bench_slam.py [--only csail|aces|fr079|carto]
 """
@@ -258,6 +260,52 @@ def bench_carto() -> None:
           f"mean {dyaw.mean():.3f} deg; path {np.hypot(*np.diff(res_new.poses[:, :2], axis=0).T).sum():.2f} m")
 
 
+def _command_s(outdir: Path) -> tuple[float, float]:
+    """Wall and CPU seconds of the body of ``mapmgr slam CARTO -o OUTDIR`` (imports excluded)."""
+    from click.testing import CliRunner
+    from cli.slam import slam
+    w0, c0 = time.perf_counter(), time.process_time()
+    res = CliRunner().invoke(slam, [str(CARTO), "-o", str(outdir), "--force", "--no-progress"])
+    assert res.exit_code == 0, res.output
+    return time.perf_counter() - w0, time.process_time() - c0
+
+
+def bench_carto_command() -> None:
+    """The whole ``mapmgr slam`` command on the bag: with the ROS1 reader decompressing the next
+    bz2 chunk on a thread (now) against one chunk after the other (baseline), best of 3 each, in
+    this process; then the command as a user runs it (a new interpreter, imports included)."""
+    import subprocess
+    import tempfile
+    from readers.ros1 import StreamingBag
+    dur = 6.262
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "out"
+        _command_s(out)  # imports and the file cache out of the figures
+        best = {}
+        for prefetch in (False, True, False, True, False, True):
+            StreamingBag.prefetch = prefetch
+            w, c = _command_s(out)
+            b = best.setdefault(prefetch, [np.inf, np.inf])
+            b[0], b[1] = min(b[0], w), min(b[1], c)
+        StreamingBag.prefetch = True
+        (w0, c0), (w1, c1) = best[False], best[True]
+        print(f"carto command (in process, best of 3): one chunk after the other {w0:.2f} s wall "
+              f"({dur / w0:.1f}x real time), {c0:.2f} s CPU -> next chunk decompressed on a thread "
+              f"{w1:.2f} s wall ({dur / w1:.1f}x), {c1:.2f} s CPU; {w0 / w1:.2f}x faster in wall time; "
+              f"os.getloadavg {os.getloadavg()[0]:.1f}")
+        walls, cpus = [], []
+        for _ in range(3):
+            w = time.perf_counter()
+            r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+            subprocess.run([sys.executable, "-m", "cli.main", "slam", str(CARTO), "-o", str(out), "--force",
+                            "--no-progress"], cwd=REPO, check=True, stdout=subprocess.DEVNULL)
+            r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+            walls.append(time.perf_counter() - w)
+            cpus.append(r1.ru_utime + r1.ru_stime - r0.ru_utime - r0.ru_stime)
+        print(f"carto `mapmgr slam` in a new interpreter (best of 3): {min(walls):.2f} s wall "
+              f"({dur / min(walls):.1f}x real time), {min(cpus):.2f} s CPU ({dur / min(cpus):.1f}x)")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--only", choices=["csail", "aces", "fr079", "carto"])
@@ -270,6 +318,7 @@ def main() -> None:
         bench_corrected("FR079", "freiburg-079-corrected.log.gz", "fr079.relations", None, None)
     if args.only in (None, "carto"):
         bench_carto()
+        bench_carto_command()
 
 
 if __name__ == "__main__":

@@ -7,11 +7,12 @@ rosbags keeps every message's index entry in memory (about 130 bytes a message, 
 with the log). ``StreamingBag`` keeps rosbags' parsing but, when the chunks do not overlap in
 time (what recorders write, even when the chunks sit out of order in the file), skips the
 per-message index and streams chunk after chunk in time order, sorting each chunk's messages:
-memory is bounded by one chunk. Bags whose chunks overlap in time use rosbags' full index merge.
+memory is bounded by two chunks (the next one is decompressed while this one is read). Bags whose chunks overlap in time use rosbags' full index merge.
 """
 from __future__ import annotations
 
 import os
+from concurrent.futures import Future, ThreadPoolExecutor
 from io import BytesIO
 from operator import itemgetter
 from pathlib import Path
@@ -56,6 +57,7 @@ class StreamingBag(Bag1Reader):
     """rosbags' ROS1 reader without the per-message index when chunks do not overlap in time."""
 
     lean: bool | None = None
+    prefetch: bool = True  # decompress the next chunk on a thread (False: the baseline of bench_slam)
 
     def read_index_data(self, pos, indexes) -> None:
         if self.lean is None:
@@ -81,14 +83,34 @@ class StreamingBag(Bag1Reader):
             for conn, t, data in self.messages(conns):
                 yield conn.id, t, data
             return
-        for ci in sorted(self.chunk_infos, key=lambda c: (c.start_time, c.pos)):
-            if conn_ids & ci.connection_counts.keys():
-                yield from self._chunk_messages(ci.pos, conn_ids)
+        wanted = [ci.pos for ci in sorted(self.chunk_infos, key=lambda c: (c.start_time, c.pos))
+                  if conn_ids & ci.connection_counts.keys()]
+        if not wanted:
+            return
+        if not self.prefetch:
+            for pos in wanted:
+                chunk = self.chunks[pos]
+                _ = self.bio.seek(chunk.datapos)
+                yield from self._chunk_messages(chunk.decompressor(read_bytes(self.bio, chunk.datasize)), conn_ids)
+            return
+        # The next chunk is decompressed on a worker thread while the caller consumes this one:
+        # bz2 and lz4 release the GIL, so on a bz2 bag the decompression (a third of a
+        # `mapmgr slam` run of the cartographer_ros bag) overlaps the SLAM instead of adding to it.
+        # At most two decompressed chunks are held at once.
+        with ThreadPoolExecutor(max_workers=1, thread_name_prefix="ros1-chunk") as pool:
+            ahead = self._submit(pool, wanted[0])
+            for i in range(len(wanted)):
+                raw = ahead.result()
+                ahead = self._submit(pool, wanted[i + 1]) if i + 1 < len(wanted) else None
+                yield from self._chunk_messages(raw, conn_ids)
 
-    def _chunk_messages(self, pos: int, conn_ids: set) -> list[tuple[int, int, bytes]]:
+    def _submit(self, pool: ThreadPoolExecutor, pos: int) -> Future:
         chunk = self.chunks[pos]
         _ = self.bio.seek(chunk.datapos)
-        raw = chunk.decompressor(read_bytes(self.bio, chunk.datasize))
+        return pool.submit(chunk.decompressor, read_bytes(self.bio, chunk.datasize))
+
+    @staticmethod
+    def _chunk_messages(raw: bytes, conn_ids: set) -> list[tuple[int, int, bytes]]:
         buf, end, out = BytesIO(raw), len(raw), []
         while buf.tell() < end:
             header = Header.read(buf)

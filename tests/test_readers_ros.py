@@ -408,6 +408,28 @@ def test_ros1_chunks_out_of_order_or_overlapping(order, tmp_path):
     assert [r.stamp_ns for r in recs] == sorted(times)
 
 
+@pytest.mark.parametrize("compression", ["bz2", "lz4"])
+def test_ros1_next_chunk_on_a_thread_streams_the_same(compression, tmp_path, monkeypatch):
+    """The next chunk decompressed on a worker thread gives the same messages, in the same order,
+    as one chunk after the other, also when the reader is left before the end."""
+    from readers.ros1 import StreamingBag
+    n = 60
+    msgs = [Msg("/scan", "sensor_msgs/msg/LaserScan", T0 + i * S, lambda s, i=i: rl.laser_scan(
+        s, T0 + i * S, "laser", [float(i), float(i) / 2])) for i in range(n)]
+    path = rl.write_ros1(tmp_path / "c.bag", msgs, chunk_threshold=300, compression=compression)
+    with StreamingBag(path) as bag:
+        assert bag.lean and len(bag.chunk_infos) > 5
+        ids = {c.id for c in bag.connections}
+        ahead = list(bag.stream(ids))
+        monkeypatch.setattr(StreamingBag, "prefetch", False)
+        plain = list(bag.stream(ids))
+        monkeypatch.setattr(StreamingBag, "prefetch", True)
+        first = bag.stream(ids)
+        part = [next(first) for _ in range(7)]
+        first.close()  # leaves the worker thread's pool cleanly
+    assert len(ahead) == n and ahead == plain and part == plain[:7]
+
+
 def test_fast_constructor_builds_the_same_records():
     """decode's fast constructors give the very objects the dataclass __init__ gives."""
     import dataclasses
