@@ -49,6 +49,7 @@ from mapmgr.slam.database import SlamDatabase  # noqa: E402
 from mapmgr.store import Workspace  # noqa: E402
 from readers.core.geometry import se2_between, se2_compose  # noqa: E402
 from readers.open import open_log  # noqa: E402
+from readers.records import Pose2D  # noqa: E402
 from tests.support.split_carmen import split_carmen  # noqa: E402
 from tests.support.split_mcap import split_mcap  # noqa: E402
 
@@ -61,7 +62,7 @@ MOUNT = np.array([0.15, 0.0, 0.0])  # campus.yaml's laser mount
 class Truth:
     def __init__(self, log: Path, topic: str = "/ground_truth/odom", mount=MOUNT) -> None:
         with open_log(log) as src:
-            gt = [(r.stamp_ns, np.array([r.x_m, r.y_m, r.yaw_rad]) if hasattr(r, "yaw_rad") else r.pose2d())
+            gt = [(r.stamp_ns, r.as_array() if isinstance(r, Pose2D) else r.pose2d())
                   for r in src.iter_records([topic])]
         self.t = np.array([g[0] for g in gt], dtype=np.float64)
         self.p = np.array([g[1] for g in gt])
