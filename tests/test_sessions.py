@@ -255,6 +255,73 @@ def test_campus_cut_in_the_north_yard_is_not_placed_in_the_south_yard(sample_log
     assert r.relocalisation["kind"] == "NotRelocalised" or r.relocalisation["map_id"] != 1
 
 
+# --- a chain of maps with no place in the world joins at a known candidate (fast) -------------
+
+def test_an_unlinked_chain_recognising_a_known_candidate_gets_its_place_in_the_world(tmp_path):
+    """Map 0 is the world and holds candidate 0 (a door). Maps 1 and 2 come from a session not
+    relocalised: joined to each other by link point 0, with no chain to the world. From map 1 the
+    robot recognises candidate 0 (the robot 0.5 m from it, turned round): the candidate becomes a
+    link point, and both maps get their origin in the world, where the robot's two poses say."""
+    from mapmgr import posecov as pc
+    from mapmgr.events import PlaceRecognised
+    from mapmgr.replay.journal import Journal, Run
+    from mapmgr.replay.mapping import PoseAt
+    from mapmgr.replay.recognition import Recognition
+    from mapmgr.replay.run import build
+    from mapmgr.replay.timing import StageTimes
+    from mapmgr.replay.topics import select_topics
+    from mapmgr.statemachine import Action, State, Step
+    from mapmgr.topology import Candidate, LinkPoint
+    from readers.core.geometry import se2_compose, se2_inverse
+    from readers.base import TopicInfo
+
+    class Log:  # the topic list select_topics reads: a laser and odometry
+        def topics(self):
+            return [TopicInfo("/scan", "pkg/msg/LaserScan", 1, "LaserScan"),
+                    TopicInfo("/odom", "pkg/msg/Odometry", 1, "Odometry")]
+
+    t0, cov = 1_000_000_000, np.eye(3) * 0.01
+    cand_m0 = np.array([4.0, 1.0, np.pi / 2])
+    lp_m1, lp_m2 = np.array([1.0, -2.0, 0.3]), np.array([0.0, 0.0, 0.0])
+    robot_m1, robot_rel_cand = np.array([5.0, 5.0, -0.4]), np.array([0.5, 0.0, np.pi])
+    cfg = load_config()
+    with Workspace.create(tmp_path / "ws") as ws:
+        with ws.event(t0, "Setup", {}) as tx:
+            tx.add_map(0, "indoor", {}, pc.PoseCov.exact(np.zeros(3)))
+            tx.add_map(1, "indoor", {})
+            tx.add_map(2, "outdoor", {})
+            tx.add_candidate(Candidate(0, 0, pc.PoseCov(cand_m0, cov), t0), pc.PoseCov(cand_m0, cov))
+            tx.add_link_point(LinkPoint(0, 1, pc.PoseCov(lp_m1, cov), 2, pc.PoseCov(lp_m2, cov), t0))
+        times = StageTimes()
+        journal = Journal(ws, Run("log", "automated", "", None), [], None, times)
+        topics = select_topics(Log(), cfg, "automated")
+        actions = build(ws, cfg, topics, ReplayOptions(), journal, times).machine.actions
+        assert actions.topo.reachable_maps() == {0}
+        actions.recognition.recognised = Recognition("candidate:0", "front", PoseAt(1, robot_m1, t0),
+                                                     rel_base=robot_rel_cand, candidate_map=0)
+        ev = PlaceRecognised(t0 + 1, "candidate:0", 50.0, 15.0)
+        step = Step(t0 + 1, ev, State.KILL_MAPPING, State.MAPPING, (Action.PROMOTE_CANDIDATE,))
+        with ws.event(t0 + 1, "PlaceRecognised", {}) as tx:
+            actions.do(Action.PROMOTE_CANDIDATE, step, tx, None)
+        origins = {m.map_id: m.origin for m in ws.maps()}
+        lps = {lp.lp_id: lp for lp in ws.link_points()}
+    # the robot in the world (map 0): at the candidate, 0.5 m out and turned round; in map 1 at robot_m1
+    robot_w = se2_compose(cand_m0, robot_rel_cand)
+    w_m1 = se2_compose(robot_w, se2_inverse(robot_m1))
+    w_m2 = se2_compose(se2_compose(w_m1, lp_m1), se2_inverse(lp_m2))
+
+    def close(a, b):
+        d = np.asarray(a) - np.asarray(b)
+        return np.hypot(d[0], d[1]) < 1e-6 and abs(np.angle(np.exp(1j * d[2]))) < 1e-6
+
+    assert origins[1] is not None and close(origins[1].mean, w_m1), origins
+    assert origins[2] is not None and close(origins[2].mean, w_m2), origins
+    new = [lp for k, lp in lps.items() if k != 0]
+    assert len(new) == 1 and {new[0].map_a, new[0].map_b} == {0, 1}
+    assert new[0].global_pose is not None and close(new[0].global_pose.mean, robot_w)
+    assert lps[0].global_pose is not None and close(lps[0].global_pose.mean, se2_compose(w_m1, lp_m1))
+
+
 # --- a session not relocalised joins the graph at the first known door (slow) ----------------
 
 @pytest.fixture(scope="module")
