@@ -17,6 +17,7 @@ from mapmgr.replay import ReplayError, ReplayOptions, replay
 from mapmgr.slam.config import SlamConfig
 from mapmgr.slam.graph import Constraint, PoseGraph, odometry_cov
 from mapmgr.store import Workspace
+from mapmgr.store.schema import SCHEMA_VERSION
 from tests.support.workspaces import workspace_dump
 
 # the laser's pose in map 0 at the small log's first scan (tests/test_sessions.py gives it too)
@@ -154,13 +155,15 @@ def test_a_version_1_workspace_gets_the_checkpoints_table_when_opened_to_write(r
     shutil.copytree(reference[0], ws)
     con = sqlite3.connect(ws / "mapmanager.db")
     con.execute("DROP TABLE checkpoints")
+    con.execute("ALTER TABLE point_clouds DROP COLUMN kind")  # schema 3's, which version 1 had not either
     con.execute("PRAGMA user_version=1")
     con.commit()
     con.close()
     with Workspace.open(ws) as w:
         assert w.last_checkpoint(1) is None
     con = sqlite3.connect(ws / "mapmanager.db")
-    assert con.execute("PRAGMA user_version").fetchone()[0] == 2
+    assert con.execute("PRAGMA user_version").fetchone()[0] == SCHEMA_VERSION  # and every later migration
+    assert con.execute("SELECT COUNT(*) FROM point_clouds WHERE kind NOT IN ('cloud', 'laser_view')").fetchone()[0] == 0
     con.close()
 
 

@@ -78,6 +78,57 @@ def test_round_trip_of_maps_link_points_candidates_and_blobs(tmp_path):
         assert ws.last_committed_event().kind == "ImagesStored"
 
 
+def test_a_place_cloud_says_whether_it_is_a_3d_cloud_or_the_lasers_view(tmp_path):
+    """The kind is stored, not read from the points: a 3D cloud that happens to lie in z = 0 (a
+    lidar's ground ring) stays a cloud."""
+    chain_workspace(tmp_path)
+    flat = np.column_stack([np.random.default_rng(1).normal(size=(40, 2)), np.zeros(40)]).astype(np.float32)
+    view = np.random.default_rng(2).normal(size=(30, 2))
+    with Workspace.open(tmp_path) as ws:
+        with ws.event(100, "CloudsStored") as tx:
+            tx.add_point_cloud("candidate", 50, flat, 100)
+            tx.add_laser_view("link_point", 1, view, 101)
+    with Workspace.open(tmp_path, writable=False) as ws:
+        c, v = ws.place_cloud("candidate", 50), ws.place_cloud("link_point", 1)
+        assert c.kind == "cloud" and np.array_equal(c.xyz_m, flat)
+        assert v.kind == "laser_view" and v.stamp_ns == 101 and np.allclose(v.xyz_m[:, :2], view, atol=1e-6)
+        assert not v.xyz_m[:, 2].any()
+        assert ws.place_cloud("link_point", 2) is None
+
+
+def _as_version_2(db) -> None:
+    """``db`` as a version-2 file: no kind column."""
+    con = sqlite3.connect(db)
+    con.execute("ALTER TABLE point_clouds DROP COLUMN kind")
+    con.execute("PRAGMA user_version=2")
+    con.commit()
+    con.close()
+
+
+def test_a_version_2_workspace_gets_the_cloud_kinds_by_the_rule_it_had(tmp_path):
+    """Version 2 told a laser view by every z being 0: read-only, a version-2 file is read by that
+    rule; opened to write, it becomes version 3 with each row's kind stored by it, once."""
+    chain_workspace(tmp_path)
+    cloud = np.random.default_rng(0).normal(size=(50, 3)).astype(np.float32)
+    with Workspace.open(tmp_path) as ws:
+        with ws.event(100, "CloudsStored") as tx:
+            tx.add_point_cloud("candidate", 50, cloud, 100)
+            tx.add_laser_view("link_point", 1, cloud[:, :2], 100)
+    _as_version_2(tmp_path / DB_NAME)
+    with Workspace.open(tmp_path, writable=False) as ws:
+        assert [ws.place_cloud("candidate", 50).kind, ws.place_cloud("link_point", 1).kind] == ["cloud", "laser_view"]
+    con = sqlite3.connect(tmp_path / DB_NAME)
+    assert con.execute("PRAGMA user_version").fetchone()[0] == 2  # reading changed nothing
+    con.close()
+    with Workspace.open(tmp_path) as ws:
+        pass
+    con = sqlite3.connect(tmp_path / DB_NAME)
+    assert con.execute("PRAGMA user_version").fetchone()[0] == SCHEMA_VERSION
+    kinds = dict(((k, i), kind) for k, i, kind in con.execute("SELECT owner_kind, owner_id, kind FROM point_clouds"))
+    con.close()
+    assert kinds == {("candidate", 50): "cloud", ("link_point", 1): "laser_view"}
+
+
 @dataclasses.dataclass(frozen=True)
 class _DoorCrossed(Event):
     criteria: tuple[str, ...]
@@ -88,7 +139,7 @@ def test_workspace_is_wal_with_versioned_schema_and_records_events(tmp_path):
     chain_workspace(tmp_path)
     con = sqlite3.connect(f"file:{tmp_path / DB_NAME}?mode=ro", uri=True)
     assert con.execute("PRAGMA journal_mode").fetchone()[0] == "wal"
-    assert con.execute("PRAGMA user_version").fetchone()[0] == SCHEMA_VERSION == 2
+    assert con.execute("PRAGMA user_version").fetchone()[0] == SCHEMA_VERSION == 3
     con.close()
     with Workspace.open(tmp_path) as ws:
         with ws.record(_DoorCrossed(123, ("front", "rear"), 100), run_id=1) as tx:

@@ -250,13 +250,13 @@ class Actions:
 
     def _store_laser_view(self, tx, kind: str, ident: int, at: PoseAt, t_ns: int) -> None:
         """Keep the laser's view of a place (scan + local submap in its frame) for the laser
-        check; the store keeps it as the place's point cloud (z = 0)."""
+        check; the store keeps it as the place's point cloud of kind ``laser_view``."""
         xy = self.recognition.local.around(at.map_id, at.T_map_base)
         if len(xy) == 0:
             return
         self.memory.keep_laser_cloud(place_key(kind, ident), xy)
         if self.mm.record_imgs_and_pc:
-            tx.add_point_cloud(kind, ident, np.column_stack([xy, np.zeros(len(xy))]).astype(np.float32), int(t_ns))
+            tx.add_laser_view(kind, ident, xy, int(t_ns))
 
     def _link_point_images(self) -> tuple[Image | None, Image | None]:
         """Front: ``front_image_lag_s`` after the crossing; rear: the one SAVE_REAR_IMAGE kept
@@ -311,8 +311,7 @@ class Actions:
         self.memory.promoted(place_key("candidate", ident), place_key("link_point", lp_id), moved)
         view = self.memory.laser_cloud(place_key("link_point", lp_id))
         if view is not None and self.mm.record_imgs_and_pc:  # stored in the link point's frame, as kept
-            tx.add_point_cloud("link_point", lp_id, np.column_stack([view, np.zeros(len(view))]).astype(np.float32),
-                               step.log_time_ns, force=True)
+            tx.add_laser_view("link_point", lp_id, view, step.log_time_ns, force=True)
         self.recognition.promoted(lp_id, se2_between(at_cand, robot_cand.T_map_base))
         if set(self.topo.reachable_maps()) != set(reachable_before):  # a chain of maps not relocalised joins
             self._place_joined(tx, reachable_before)

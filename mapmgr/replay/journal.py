@@ -75,6 +75,10 @@ class SkippedTx:
                         *, force: bool = False) -> None:
         pass
 
+    def add_laser_view(self, owner_kind: str, owner_id: int, xy_m: np.ndarray, stamp_ns: int,
+                       *, force: bool = False) -> None:
+        pass
+
     def set_global_pose(self, owner_kind: str, owner_id: int, pose: pc.PoseCov) -> None:
         pass
 

@@ -35,12 +35,6 @@ def place_key(kind: str, place_id: int) -> str:
     return f"{kind}:{int(place_id)}"
 
 
-def is_laser_view(xyz_m: np.ndarray) -> bool:
-    """A stored place cloud that is the laser's view of the place (2D points stored with z = 0),
-    not a 3D sensor's cloud."""
-    return len(xyz_m) > 0 and not np.any(np.asarray(xyz_m)[:, 2])
-
-
 def parse_place_key(key: str) -> tuple[str, int]:
     kind, _, ident = key.partition(":")
     return kind, int(ident)
@@ -177,7 +171,7 @@ class PlaceMemory:
     def laser_cloud(self, key: str) -> np.ndarray | None:
         """The place's laser view (scan + local submap, (N, 2) in its frame); None without one.
         This run's places keep it as they are stored; an earlier run's is read from the
-        workspace, where it is the place's point cloud with every z 0 (``is_laser_view``)."""
+        workspace, where it is the place's point cloud of kind ``laser_view``."""
         if key not in self._laser and key not in self._clouds:
             self._load_stored_cloud(key)
         return self._laser.get(key)
@@ -185,12 +179,12 @@ class PlaceMemory:
     def _load_stored_cloud(self, key: str) -> None:
         """A place of an earlier run: its stored cloud is either its laser view or its 3D cloud."""
         self.workspace_reads += 1
-        xyz = self.ws.point_cloud(*parse_place_key(key))
-        if xyz is not None and is_laser_view(xyz):
-            self._laser[key] = np.asarray(xyz[:, :2], dtype=np.float64)
+        row = self.ws.place_cloud(*parse_place_key(key))
+        if row is not None and row.kind == "laser_view":
+            self._laser[key] = np.asarray(row.xyz_m[:, :2], dtype=np.float64)
             self._clouds[key] = None
         else:
-            self._clouds[key] = xyz
+            self._clouds[key] = None if row is None else row.xyz_m
 
     def promoted(self, old_key: str, new_key: str, T_new_old: np.ndarray | None = None) -> None:
         """A candidate became a link point: its images and laser view are the link point's now

@@ -15,6 +15,7 @@ from mapmgr import posecov as pc
 from mapmgr.store.codecs import CLOUD_CODEC, decode_cloud, pose_from_cols
 from mapmgr.store.errors import SchemaError, StoreError
 from mapmgr.store.rows import (CandidateRow, CheckpointRow, EdgeRow, EventRow, GlobalPoseRow, ImageRow, LinkPointRow,
+                               PlaceCloudRow,
                                MapRow, OptimisationRow, RunRow, SessionRow)
 from mapmgr.store.schema import ID_TABLES, owner_table
 from mapmgr.topology import Candidate, LinkPoint, MapNode, Topology
@@ -176,15 +177,27 @@ def images(con: sqlite3.Connection, owner_kind: str, owner_id: int, side: str | 
 
 
 def point_cloud(con: sqlite3.Connection, owner_kind: str, owner_id: int) -> np.ndarray | None:
+    """The place's stored cloud, whatever its kind (``place_cloud`` says which)."""
+    row = place_cloud(con, owner_kind, owner_id)
+    return None if row is None else row.xyz_m
+
+
+def place_cloud(con: sqlite3.Connection, owner_kind: str, owner_id: int) -> PlaceCloudRow | None:
+    """The place's stored cloud and its kind. A file older than schema 3 opened read-only (not
+    migrated) has no kind column: its clouds are told apart by the rule of those versions (a
+    laser view has every z 0)."""
     owner_table(owner_kind)
-    row = con.execute("SELECT n_points, codec, data FROM point_clouds WHERE owner_kind=? AND owner_id=?",
-                      (owner_kind, owner_id)).fetchone()
+    has_kind = con.execute("PRAGMA user_version").fetchone()[0] >= 3
+    row = con.execute(f"SELECT n_points, codec, data, stamp_ns, {'kind' if has_kind else 'NULL'} FROM point_clouds "
+                      "WHERE owner_kind=? AND owner_id=?", (owner_kind, owner_id)).fetchone()
     if row is None:
         return None
     if row[1] != CLOUD_CODEC:
         raise SchemaError(f"point cloud of {owner_kind} {owner_id} uses unknown codec {row[1]!r}; "
                           f"this mapmgr reads {CLOUD_CODEC}")
-    return decode_cloud(row[2], row[0])
+    xyz = decode_cloud(row[2], row[0])
+    kind = row[4] if has_kind else ("laser_view" if len(xyz) and not np.any(xyz[:, 2]) else "cloud")
+    return PlaceCloudRow(kind, int(row[3]), xyz)
 
 
 def global_pose(con: sqlite3.Connection, owner_kind: str, owner_id: int) -> pc.PoseCov | None:

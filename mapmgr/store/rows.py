@@ -56,6 +56,13 @@ class ImageRow:
 
 
 @dataclass(frozen=True, slots=True)
+class PlaceCloudRow:
+    kind: str  # cloud (a 3D sensor's) or laser_view (the laser's view of the place, z = 0)
+    stamp_ns: int
+    xyz_m: np.ndarray  # float32[N,3]
+
+
+@dataclass(frozen=True, slots=True)
 class EventRow:
     seq: int  # commit order; ``Workspace.events(after_seq=)`` resumes from it
     run_id: int | None

@@ -12,12 +12,19 @@ import os
 import sqlite3
 from pathlib import Path
 
+import numpy as np
+
+from mapmgr.store.codecs import CLOUD_CODEC, decode_cloud
 from mapmgr.store.errors import SchemaError, StoreError, WorkspaceLockedError
 
 DB_NAME = "mapmanager.db"
 LOCK_NAME = "mapmanager.lock"
-SCHEMA_VERSION = 2  # 2: the replay checkpoints (a version-1 file gets the table when opened to write)
+SCHEMA_VERSION = 3  # 2: the replay checkpoints; 3: what a place's stored cloud is (point_clouds.kind)
+# (an older file is brought up to date when opened to write: MIGRATIONS)
 OWNER_KINDS = ("link_point", "candidate")
+# what a place's stored cloud is: a 3D sensor's cloud, or the laser's view of the place (the scan
+# and local submap, 2D points stored with z = 0) that the laser place check compares
+CLOUD_KINDS = ("cloud", "laser_view")
 # the table and key column of each kind of id (images and clouds belong to the last two)
 ID_TABLES = {"map": ("maps", "map_id"), "link_point": ("link_points", "lp_id"),
              "candidate": ("candidates", "cand_id")}
@@ -84,7 +91,26 @@ CREATE TABLE checkpoints (
   n_events INTEGER NOT NULL, log_time_ns INTEGER NOT NULL, state BLOB NOT NULL);
 """
 SCHEMA_SQL += CHECKPOINTS_SQL
-MIGRATIONS = {2: CHECKPOINTS_SQL}  # version -> what turns the version before it into it
+CLOUD_KIND_SQL = ("ALTER TABLE point_clouds ADD COLUMN kind TEXT NOT NULL DEFAULT 'cloud' "
+                  "CHECK (kind IN ('cloud', 'laser_view'));")
+SCHEMA_SQL += CLOUD_KIND_SQL
+
+
+def _cloud_kinds(con: sqlite3.Connection) -> None:
+    """Version 3: the stored clouds get their kind. A version-2 file told a laser view from a 3D
+    cloud by its points (every z 0: the rule this version replaces), so its rows are classified
+    by that rule once, here."""
+    con.execute(CLOUD_KIND_SQL)
+    rows = con.execute("SELECT owner_kind, owner_id, n_points, codec, data FROM point_clouds").fetchall()
+    for kind, ident, n, codec, data in rows:
+        if codec != CLOUD_CODEC or n == 0:
+            continue  # unreadable or empty: stays a cloud (point_cloud reports an unknown codec)
+        if not np.any(decode_cloud(data, n)[:, 2]):
+            con.execute("UPDATE point_clouds SET kind='laser_view' WHERE owner_kind=? AND owner_id=?", (kind, ident))
+
+
+# version -> what turns the version before it into it (SQL, or a function of the connection)
+MIGRATIONS = {2: CHECKPOINTS_SQL, 3: _cloud_kinds}
 
 
 def slam_db_path(workspace: str | Path, map_id: int) -> Path:
@@ -184,7 +210,18 @@ def migrate(con: sqlite3.Connection) -> None:
     transaction per version, so a kill leaves it at one version or the next."""
     version = con.execute("PRAGMA user_version").fetchone()[0]
     for v in range(version + 1, SCHEMA_VERSION + 1):
-        con.executescript("BEGIN IMMEDIATE;" + MIGRATIONS[v] + f"PRAGMA user_version={v}; COMMIT;")
+        step = MIGRATIONS[v]
+        if isinstance(step, str):
+            con.executescript("BEGIN IMMEDIATE;" + step + f"PRAGMA user_version={v}; COMMIT;")
+            continue
+        con.execute("BEGIN IMMEDIATE")
+        try:
+            step(con)
+            con.execute(f"PRAGMA user_version={v}")
+        except BaseException:
+            con.execute("ROLLBACK")
+            raise
+        con.execute("COMMIT")
 
 
 def connect_read_only(db: Path) -> sqlite3.Connection:

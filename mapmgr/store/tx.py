@@ -135,12 +135,25 @@ class Tx:
 
     def add_point_cloud(self, owner_kind: str, owner_id: int, xyz_m: np.ndarray, stamp_ns: int,
                         *, force: bool = False) -> None:
+        """The place's 3D point cloud (kind ``cloud``)."""
+        self._put_cloud(owner_kind, owner_id, np.asarray(xyz_m, dtype=np.float32).reshape(-1, 3), stamp_ns,
+                        "cloud", force)
+
+    def add_laser_view(self, owner_kind: str, owner_id: int, xy_m: np.ndarray, stamp_ns: int,
+                       *, force: bool = False) -> None:
+        """The place's laser view (scan + local submap, (N, 2) in the place's frame), kept as its
+        point cloud with z = 0 and kind ``laser_view``."""
+        xy = np.asarray(xy_m, dtype=np.float32).reshape(-1, 2)
+        self._put_cloud(owner_kind, owner_id, np.column_stack([xy, np.zeros(len(xy), np.float32)]), stamp_ns,
+                        "laser_view", force)
+
+    def _put_cloud(self, owner_kind: str, owner_id: int, xyz: np.ndarray, stamp_ns: int, kind: str,
+                   force: bool) -> None:
         self._require_owner(owner_kind, owner_id)
-        xyz = np.asarray(xyz_m, dtype=np.float32).reshape(-1, 3)
         verb = "INSERT OR REPLACE" if force else "INSERT"
-        self._unique(f"{verb} INTO point_clouds(owner_kind, owner_id, stamp_ns, n_points, codec, data) "
-                     "VALUES (?,?,?,?,?,?)", (owner_kind, owner_id, int(stamp_ns), len(xyz), CLOUD_CODEC,
-                                              encode_cloud(xyz)),
+        self._unique(f"{verb} INTO point_clouds(owner_kind, owner_id, stamp_ns, n_points, codec, data, kind) "
+                     "VALUES (?,?,?,?,?,?,?)", (owner_kind, owner_id, int(stamp_ns), len(xyz), CLOUD_CODEC,
+                                                encode_cloud(xyz), kind),
                      f"point cloud of {owner_kind.replace('_', ' ')} {owner_id} (pass force to replace)")
 
     def set_global_pose(self, owner_kind: str, owner_id: int, pose: pc.PoseCov) -> None:

@@ -20,7 +20,7 @@ from mapmgr.store import reads, schema
 from mapmgr.store.codecs import payload_json
 from mapmgr.store.errors import ConfirmationRequired, OverwriteError, StoreError
 from mapmgr.store.rows import (CandidateRow, CheckpointRow, EdgeRow, EventRow, GlobalPoseRow, ImageRow, LinkPointRow,
-                               MapRow, OptimisationRow, RunRow, SessionRow)
+                               MapRow, OptimisationRow, PlaceCloudRow, RunRow, SessionRow)
 from mapmgr.store.tx import Tx, save_checkpoint
 from mapmgr.topology import DeletionImpact, Topology
 
@@ -198,6 +198,10 @@ class Workspace:
 
     def point_cloud(self, owner_kind: str, owner_id: int) -> np.ndarray | None:
         return reads.point_cloud(self._connection(), owner_kind, owner_id)
+
+    def place_cloud(self, owner_kind: str, owner_id: int) -> PlaceCloudRow | None:
+        """The place's stored cloud with its kind (a 3D cloud or the laser's view)."""
+        return reads.place_cloud(self._connection(), owner_kind, owner_id)
 
     def global_pose(self, owner_kind: str, owner_id: int) -> pc.PoseCov | None:
         return reads.global_pose(self._connection(), owner_kind, owner_id)
