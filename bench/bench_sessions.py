@@ -23,10 +23,19 @@ of each FLASER line) relative to the found map's keyframes within 2 m, as for th
 replay's odometry on this log is its own robot_pose (the corrected poses: ``replay/topics.py``),
 so the query is stitched from good motion; the search and its refinement are what is measured.
 A cut where the robot is near the first half's trajectory: 540 s (0.01-0.5 m from it over the
-first 6 s; at 530 s it is 2.5 m away).
+first 6 s; at 530 s it is 2.5 m away). Later cuts in areas the first half mapped (the hand-labelled
+door crossings, ``freiburg-079.doors.yaml``): 560 s (room N4, entered at 549.8 s, left at 586.5 s),
+640 s (the east corridor, between 630.4 s and 650.6 s), 660 s (the east hall, which the log's
+first 32 s saw). A refused start reports its best fit's error too: a refusal is right when that
+fit is far off.
+
+CSAIL (``--csail-cuts``): raw odometry, no corrected poses. The truth is the relations file: a
+relation between a time of the first half and one of the second, both in the map the second
+session was localised in, compares a pose the first session mapped with one the second mapped
+(the map's stored scan poses, interpolated): a real cross-session error (``real_csail``).
 
 Run: .venv/bin/python bench/bench_sessions.py [--cuts 20,30,...] [--multi 30:60,40:90] [--no-foreign]
-     .venv/bin/python bench/bench_sessions.py --real [--real-cut 540]   (FR079 only)
+     .venv/bin/python bench/bench_sessions.py --real [--real-cuts 540,...] [--csail-cuts 212,...]
 Prints CPU time and the load average (other processes share the machine).
 """
 from __future__ import annotations
@@ -56,6 +65,8 @@ from tests.support.split_mcap import split_mcap  # noqa: E402
 CAMPUS = REPO / "sample_logs" / "campus.mcap"
 CORRIDOR = REPO / "sample_logs" / "corridor.mcap"
 FR079 = REPO.parent / "shared" / "data" / "carmen" / "freiburg-079-corrected.log.gz"
+CSAIL = REPO.parent / "shared" / "data" / "carmen" / "mit-csail.clf"
+CSAIL_RELATIONS = REPO.parent / "shared" / "data" / "carmen" / "mit-csail.relations"
 MOUNT = np.array([0.15, 0.0, 0.0])  # campus.yaml's laser mount
 
 
@@ -234,18 +245,127 @@ def real_fr079(tmp: Path, cut_s: float) -> None:
           f"{r2.link_points} link points")
 
 
+def _ipc_range(log: Path) -> tuple[float, float]:
+    """The first and last ipc timestamp of a CARMEN log's message lines: the clock of the scans'
+    stamps and of the relations (split_carmen cuts by the logger clock, which starts at 0 in CSAIL)."""
+    from tests.support.split_carmen import MESSAGES, _open
+    ts = []
+    with _open(log) as f:
+        for ln in f:
+            w = ln.split(maxsplit=1)[0] if ln.strip() else ""
+            if w in MESSAGES:
+                ts.append(float(ln.split()[-3]))
+    if not ts:
+        raise SystemExit(f"{log}: no message line")
+    return min(ts), max(ts)
+
+
+def real_csail(tmp: Path, cut_s: float, early_s: float = 10.0, baseline: bool = False) -> None:
+    """MIT CSAIL (raw odometry, no corrected poses) as two sessions. The truth is the relations
+    file: a relation whose t1 lies in the first half and t2 in the second links a pose the first
+    session mapped to one the second session mapped in the same map, so its error (Cartographer's
+    form, E = (P1^-1 P2) G^-1, keyframe poses of the map interpolated in time) is a real
+    cross-session error. Reported for the relations with t2 in the second session's first
+    ``early_s`` s (the localisation, little drift since) and for all cross-session relations;
+    ``baseline``: also for the same relations in one replay of the whole log (the SLAM's own error
+    on them, where one map holds both times)."""
+    from mapmgr.evaluation.relations import Relations, evaluate_relations, load_relations
+    from mapmgr.evaluation.trajectory import Trajectory2D
+    if not CSAIL.exists() or not CSAIL_RELATIONS.exists():
+        print(f"\nreal: {CSAIL} or its relations are absent; skipped")
+        return
+    parts = split_carmen(CSAIL, [cut_s], tmp / "csail")
+    t_cut = _ipc_range(parts[0])[1] + 1e-6  # the first session's last stamp
+    t_second = _ipc_range(parts[1])[0]
+    whole = None
+    if baseline:
+        replay([CSAIL], tmp / "csail_whole")
+        whole = []
+        for db_path in sorted((tmp / "csail_whole").glob("map_*.db")):
+            with SlamDatabase.open(db_path) as db:
+                whole.append(db.load())
+    ws = tmp / "csail_ws"
+    c0 = time.process_time()
+    r1 = replay([parts[0]], ws)
+    print(f"\nreal: CSAIL cut at {cut_s:g} s; first half: {len(r1.maps)} maps, {r1.link_points} link points, "
+          f"cpu {time.process_time() - c0:.1f} s")
+    c0 = time.process_time()
+    r2 = replay([parts[1]], ws)
+    d = r2.relocalisation
+    print(f"real: second half: {d['kind']} map {d.get('map_id')} score {d.get('score') or 0:.2f} runner-up "
+          f"{d.get('runner_up_score') or 0:.2f}, window {d.get('query', {}).get('window_s')} s; "
+          f"cpu {time.process_time() - c0:.1f} s")
+    if d["kind"] != "Relocalised":
+        print(f"real: reason: {d.get('reason')}")
+        return
+    with SlamDatabase.open(ws / f"map_{d['map_id']}.db") as db:
+        m = db.load()
+    t = m.stamps_ns * 1e-9
+    first, second = t < t_cut, t >= t_second - 1e-6
+    if not first.any() or not second.any():
+        print(f"real: map {d['map_id']} holds keyframes of {'only the second' if second.any() else 'only the first'} "
+              "session: no cross-session relation")
+        return
+    traj = Trajectory2D(t, m.poses)
+    rels = load_relations(CSAIL_RELATIONS)
+    # t1 among the first session's keyframes of this map, t2 among the second's (no interpolation
+    # across the sessions' gap or across the first session's time in other maps)
+    def inside(ts, sel):
+        tt = t[sel]
+        j = np.searchsorted(tt, ts)
+        ok = (j > 0) & (j < len(tt))
+        gap = np.where(ok, tt[np.clip(j, 0, len(tt) - 1)] - tt[np.clip(j - 1, 0, len(tt) - 1)], np.inf)
+        return ok & (gap < 2.0)
+    # a relation the other way round (t1 in the second session) is the inverse one from t2
+    back = inside(rels.t2_s, first) & inside(rels.t1_s, second)
+    from readers.core.geometry import se2_inverse
+    rels = Relations(np.where(back, rels.t2_s, rels.t1_s), np.where(back, rels.t1_s, rels.t2_s),
+                     np.where(back[:, None], se2_inverse(rels.rel), rels.rel))
+    cross = inside(rels.t1_s, first) & inside(rels.t2_s, second)
+    for label, sel in ((f"t2 in the second session's first {early_s:g} s", cross & (rels.t2_s < t_second + early_s)),
+                       ("all cross-session", cross)):
+        if not sel.any():
+            print(f"real: CSAIL relations, {label}: none")
+            continue
+        sub = Relations(rels.t1_s[sel], rels.t2_s[sel], rels.rel[sel])
+        ca = evaluate_relations(traj, sub, tolerance_s=2.0).cartographer  # interpolated poses (Cartographer form)
+        print(f"real: CSAIL relations, {label}: n {ca.n_used}, translation {ca.trans_mean_m:.3f} +- "
+              f"{ca.trans_std_m:.3f} m, rotation {ca.rot_mean_deg:.2f} +- {ca.rot_std_deg:.2f} deg")
+        if whole is not None:  # the same relations in one replay of the whole log (each within one map)
+            errs = []
+            for m_w in whole:
+                tw = m_w.stamps_ns * 1e-9
+                both = (rels.t1_s[sel] >= tw[0]) & (rels.t2_s[sel] <= tw[-1]) & (rels.t1_s[sel] <= tw[-1]) & \
+                       (rels.t2_s[sel] >= tw[0])
+                if both.any():
+                    r_w = Relations(sub.t1_s[both], sub.t2_s[both], sub.rel[both])
+                    res = evaluate_relations(Trajectory2D(tw, m_w.poses), r_w, tolerance_s=2.0).cartographer
+                    errs.append((res.n_used, res.trans_mean_m, res.rot_mean_deg))
+            n = sum(e[0] for e in errs)
+            if n:
+                print(f"real:   the same relations in one replay of the whole log: n {n} (within one map), translation "
+                      f"{sum(e[0] * e[1] for e in errs) / n:.3f} m, rotation {sum(e[0] * e[2] for e in errs) / n:.2f} deg "
+                      "(means)")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--cuts", default="20,30,40,50,60,70,80,90,95,100")
     ap.add_argument("--multi", default="30:60,40:90")
     ap.add_argument("--no-foreign", action="store_true")
-    ap.add_argument("--real", action="store_true", help="FR079's two halves only")
-    ap.add_argument("--real-cut", type=float, default=540.0, help="the cut, s of logger time (FR079 lasts 1061 s)")
+    ap.add_argument("--real", action="store_true", help="the real logs' two sessions only (FR079, CSAIL)")
+    ap.add_argument("--real-cuts", default="540", help="FR079's cuts, s of logger time (FR079 lasts 1061 s); '' none")
+    ap.add_argument("--csail-cuts", default="", help="CSAIL's cuts, s of logger time (CSAIL lasts 424 s)")
+    ap.add_argument("--csail-baseline", action="store_true", help="the same relations in one replay of all of CSAIL")
     a = ap.parse_args()
     if a.real:
         print(f"load average at start: {os.getloadavg()}")
-        with tempfile.TemporaryDirectory() as tmp_s:
-            real_fr079(Path(tmp_s), a.real_cut)
+        for c in [float(v) for v in a.real_cuts.split(",") if v]:
+            with tempfile.TemporaryDirectory() as tmp_s:
+                real_fr079(Path(tmp_s), c)
+        for c in [float(v) for v in a.csail_cuts.split(",") if v]:
+            with tempfile.TemporaryDirectory() as tmp_s:
+                real_csail(Path(tmp_s), c, baseline=a.csail_baseline)
         print(f"\nload average at end: {os.getloadavg()}")
         return
     truth = Truth(CAMPUS)
