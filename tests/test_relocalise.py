@@ -130,6 +130,28 @@ def test_a_second_identical_map_makes_it_ambiguous():
     assert not loc.localised and loc.runner_up_map in (0, 1) and loc.runner_up_map != loc.map_id
 
 
+@pytest.mark.parametrize("map1_origin, localised", [((0.0, 0.0, 0.0), True), ((0.4, -0.3, 0.1), True),
+                                                     ((25.0, 0.0, 0.0), False), ((0.0, 0.0, np.pi), False), (None, False)])
+def test_two_maps_of_one_place_agree_when_the_world_says_so(map1_origin, localised):
+    """Two maps holding the same room fit the query equally. Placed in the world where they put
+    it at one pose (the same frame, or within the exclusion), they are one answer; placed 25 m
+    apart or turned round, or with no chain to the world, they are two rival places."""
+    path = loop_path()
+    stored = _stored_map(l_room(), path[::4])
+    maps = [build_index(0, stored), build_index(1, stored)]
+    part = path[40:70]
+    q = build_query(iter(_records(l_room(), part)), SlamConfig(), window_s=3.0, scan_topic="/scan",
+                    odometry_type=type(make_odom(part[0], 0)), odometry_topic="/odom")
+    origins = {0: np.zeros(3), 1: None if map1_origin is None else np.array(map1_origin)}
+    loc = localise(q, maps, RelocaliseConfig(window_s=3.0), origins)
+    assert loc.localised is localised, loc.reason
+    if localised:
+        assert "fit the same world pose" in loc.reason
+        assert _pose_error(loc.pose, part[0])[0] < 0.05
+    else:
+        assert "ambiguous" in loc.reason and loc.runner_up_map != loc.map_id
+
+
 # --- the campus sample log: its first minute mapped, later stretches localised in it ---------------
 
 @pytest.fixture(scope="module")

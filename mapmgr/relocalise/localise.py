@@ -12,6 +12,15 @@ localised only when
 
 Otherwise the answer is "not localised" with both scores, so the caller can start a new map,
 or the user can give the pose. Nothing is forced onto a map.
+
+One place, several maps: maps of one building overlap (a yard's map sees a room through its
+door; a corridor is in the maps on both sides of each door). When the maps' origins in the
+world are known (``origins``: the topological graph's, from the workspace), another map's best
+fit that puts the query at the winner's world pose (within ``exclusion_m`` and
+``exclusion_yaw_deg``) is the same answer, not a rival: it cannot make the winner ambiguous, and
+that map's runner-up is searched outside that pose instead. Measured on the campus tour cut at
+50 s: the lab's map scored 0.90 and the south yard's 0.80 at world poses 0.03 m / 1 deg apart,
+which the ratio test alone refused as ambiguous.
 """
 from __future__ import annotations
 
@@ -27,6 +36,7 @@ from mapmgr.relocalise.mapindex import MapIndex
 from mapmgr.relocalise.query import Query
 from mapmgr.relocalise.search import Hit, global_search, runner_up, yaw_step_for
 from mapmgr.slam.scan_matcher import refine
+from readers.core.geometry import se2_compose
 
 
 @dataclass(frozen=True)
@@ -60,7 +70,21 @@ class Localisation:
                 "elapsed_s": round(self.elapsed_s, 3)}
 
 
-def localise(query: Query, indexes: list[MapIndex], cfg: RelocaliseConfig = RelocaliseConfig()) -> Localisation:
+Origins = dict[int, np.ndarray | None]  # map id -> its frame in the world (x, y, yaw), None: unlinked
+
+
+def same_place(origins: Origins | None, map_a: int, pose_a, map_b: int, pose_b, cfg: RelocaliseConfig) -> bool:
+    """Whether two fits in two maps put the query at one world pose (both origins known)."""
+    if not origins or map_a == map_b or origins.get(map_a) is None or origins.get(map_b) is None:
+        return False
+    a = se2_compose(np.asarray(origins[map_a], dtype=np.float64), np.asarray(pose_a, dtype=np.float64))
+    b = se2_compose(np.asarray(origins[map_b], dtype=np.float64), np.asarray(pose_b, dtype=np.float64))
+    d_yaw = abs(float(np.angle(np.exp(1j * (a[2] - b[2])))))
+    return float(np.hypot(a[0] - b[0], a[1] - b[1])) <= cfg.exclusion_m and d_yaw <= np.deg2rad(cfg.exclusion_yaw_deg)
+
+
+def localise(query: Query, indexes: list[MapIndex], cfg: RelocaliseConfig = RelocaliseConfig(),
+             origins: Origins | None = None) -> Localisation:
     t0 = time.perf_counter()
     pts_all = query.pts_xy
     pts = pts_all if len(pts_all) <= cfg.search_points else \
@@ -84,17 +108,21 @@ def localise(query: Query, indexes: list[MapIndex], cfg: RelocaliseConfig = Relo
     best_id = max(hits, key=lambda k: hits[k].score)
     best = hits[best_id]
     by_id = {i.map_id: i for i in indexes}
-    # runner-up: the second map's best, or another place in the winner's map
-    others = [(h.score, k) for k, h in hits.items() if k != best_id]
+    # runner-up: the second map's best, or another place in the winner's map; a map whose best
+    # is the winner's world pose is the same answer (see the module docstring): its other places
+    # are searched like the winner's own
+    agree = sorted(k for k, h in hits.items() if same_place(origins, best_id, best.pose, k, h.pose, cfg))
+    others = [(h.score, k) for k, h in hits.items() if k != best_id and k not in agree]
     ru_score, ru_map = max(others) if others else (0.0, None)
     # places below runner_up_floor x best cannot make it ambiguous; searching from there (not
     # from max_ambiguity) still reports how close the runner-up came
     ru_floor = max(floor, ru_score, cfg.runner_up_floor * best.score)
-    inner = runner_up(by_id[best_id].pyramid, pts, best, min_score=ru_floor,
-                      radius_m=cfg.exclusion_m, yaw_rad=np.deg2rad(cfg.exclusion_yaw_deg),
-                      yaw_step_rad=yaw_step_for(pts, by_id[best_id].pyramid.resolution_m))
-    if inner is not None and inner.score > ru_score:
-        ru_score, ru_map = inner.score, best_id
+    for k in [best_id, *agree]:
+        inner = runner_up(by_id[k].pyramid, pts, hits[k], min_score=ru_floor,
+                          radius_m=cfg.exclusion_m, yaw_rad=np.deg2rad(cfg.exclusion_yaw_deg),
+                          yaw_step_rad=yaw_step_for(pts, by_id[k].pyramid.resolution_m))
+        if inner is not None and inner.score > ru_score:
+            ru_score, ru_map = inner.score, k
     fine = refine(by_id[best_id].fine, pts_all, best.pose, cfg.refine_iterations)
     pose = tuple(float(v) for v in fine.pose)
     elapsed = time.perf_counter() - t0
@@ -109,12 +137,15 @@ def localise(query: Query, indexes: list[MapIndex], cfg: RelocaliseConfig = Relo
                             f"scores {ru_score:.2f} (ratio {ratio:.2f} > max_ambiguity {cfg.max_ambiguity:.2f})",
                             best_id, pose, best.score, ru_score, ru_map, fine.score, per_map, elapsed)
     ru_text = f"runner-up {ru_score:.2f} (ratio {ratio:.2f})" if ru_score > 0 else f"no other place above {ru_floor:.2f}"
+    if agree:
+        ru_text += f"; map(s) {', '.join(str(k) for k in agree)} fit the same world pose"
     return Localisation(True, f"map {best_id}: score {best.score:.2f}, {ru_text}", best_id, pose, best.score, ru_score, ru_map, fine.score,
                         per_map, elapsed)
 
 
 def localise_growing(query_of: Callable[[float], Query | None], indexes: list[MapIndex],
-                     cfg: RelocaliseConfig = RelocaliseConfig()) -> tuple[Localisation | None, Query | None, float]:
+                     cfg: RelocaliseConfig = RelocaliseConfig(),
+                     origins: Origins | None = None) -> tuple[Localisation | None, Query | None, float]:
     """``localise`` on the query of ``window_s`` seconds, retried with twice the window while the
     answer is ambiguous or weak, up to ``max_window_s`` (more of the log sees more of the
     building: a corridor's doors look alike from one place, not along 20 m of it). Stops early
@@ -125,10 +156,10 @@ def localise_growing(query_of: Callable[[float], Query | None], indexes: list[Ma
         query = query_of(window)
         if query is None or len(query.pts_xy) < 20:
             return (shorter[-1], query, window / 2) if shorter else (None, query, window)
-        loc = localise(query, indexes, dataclasses.replace(cfg, window_s=window))
+        loc = localise(query, indexes, dataclasses.replace(cfg, window_s=window), origins)
         for earlier in shorter:
             if loc.localised:
-                loc = confirmed_by_shorter(loc, earlier, window, cfg)
+                loc = confirmed_by_shorter(loc, earlier, window, cfg, origins)
         span_s = (query.last_ns - query.first_ns) * 1e-9
         if loc.localised or window * 2 > cfg.max_window_s or span_s < 0.9 * window:
             return loc, query, window
@@ -137,13 +168,16 @@ def localise_growing(query_of: Callable[[float], Query | None], indexes: list[Ma
 
 
 def confirmed_by_shorter(loc: Localisation, shorter: Localisation, window_s: float,
-                         cfg: RelocaliseConfig) -> Localisation:
+                         cfg: RelocaliseConfig, origins: Origins | None = None) -> Localisation:
     """A longer window's answer stands only where each shorter window's best fit was too (the
     query frame is the same first scan): a place that only fits once the query reaches far
     past the stored map is a coincidence of the parts the map never saw (measured: the campus
     log cut in a room the first log only glimpsed, placed 0.9 m off and turned round at
-    12 s after a weak 6 s answer elsewhere). No shorter best at all: nothing contradicts it."""
+    12 s after a weak 6 s answer elsewhere). No shorter best at all: nothing contradicts it. A
+    shorter best in another map at the same world pose agrees (``same_place``)."""
     if shorter.pose is None:
+        return loc
+    if same_place(origins, loc.map_id, loc.pose, shorter.map_id, shorter.pose, cfg):
         return loc
     d_m = float(np.hypot(loc.pose[0] - shorter.pose[0], loc.pose[1] - shorter.pose[1]))
     d_yaw = abs(float(np.angle(np.exp(1j * (loc.pose[2] - shorter.pose[2])))))

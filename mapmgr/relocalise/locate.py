@@ -8,8 +8,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
+
 from mapmgr.config import RelocaliseConfig
-from mapmgr.relocalise.localise import Localisation, localise_growing
+from mapmgr.relocalise.localise import Localisation, Origins, localise_growing
 from mapmgr.relocalise.mapindex import IndexSettings, load_indexes
 from mapmgr.relocalise.query import Query, build_query
 from mapmgr.slam.config import SlamConfig
@@ -50,12 +52,29 @@ def odometry_source(source) -> tuple[type | None, str | None]:
     return (Pose2D, laser[0]) if laser else (None, None)
 
 
+def workspace_origins(folder: str | Path) -> Origins | None:
+    """Each stored map's origin in the world (None for a map with no chain to it), or None when
+    ``folder`` is not a workspace (a lone map database)."""
+    from mapmgr.store import StoreError, Workspace
+    if not Path(folder).is_dir():
+        return None
+    try:
+        with Workspace.open(folder, writable=False) as ws:
+            return {m.map_id: None if m.origin is None else np.asarray(m.origin.mean, dtype=np.float64)
+                    for m in ws.maps()}
+    except StoreError:
+        return None
+
+
 def locate_log(source, maps: str | Path, slam_cfg: SlamConfig, cfg: RelocaliseConfig = RelocaliseConfig(), *,
                start_s: float = 0.0, scan_topic: str | None = None, map_ids: list[int] | None = None,
-               index_settings: IndexSettings = IndexSettings()) -> LocateResult:
+               index_settings: IndexSettings = IndexSettings(), origins: Origins | None = None) -> LocateResult:
     """``source``: an open log (``readers.open.open_log``); ``maps``: a workspace folder (its
-    ``map_<id>.db``) or one map database."""
+    ``map_<id>.db``) or one map database. ``origins``: the maps' frames in the world (None: read
+    from the workspace when ``maps`` is one), so that maps fitting one world pose agree."""
     indexes = load_indexes(maps, map_ids, index_settings)
+    if origins is None:
+        origins = workspace_origins(maps)
     if not indexes:
         which = "" if map_ids is None else f" among map(s) {', '.join(str(m) for m in map_ids)}"
         raise LocaliseError(f"{maps}: no stored map with scans{which}; replay or slam a log into it first")
@@ -75,7 +94,7 @@ def locate_log(source, maps: str | Path, slam_cfg: SlamConfig, cfg: RelocaliseCo
         return build_query(after_start(), slam_cfg, window_s=window_s, scan_topic=topic, odometry_type=odo_type,
                            odometry_topic=odo_topic, max_points=cfg.max_points)
 
-    loc, query, window = localise_growing(query_of, indexes, cfg)
+    loc, query, window = localise_growing(query_of, indexes, cfg, origins)
     if loc is None:
         raise LocaliseError(f"the log has no usable scans on {topic} after {start_s:g} s; pass --start "
                             "earlier or --scan-topic")
