@@ -23,7 +23,7 @@ from eapd.config import ExploreConfig
 from eapd.errors import ExplorationFinished, PlanningError, StartNotFreeError
 from eapd.frontiers import rank_frontiers, summarise
 from eapd.planning import VisibilityPlanner
-from eapd.polymap import PolygonMap
+from eapd.polymap import LastResults, PolygonMap
 from readers.records import LaserScan
 
 
@@ -71,14 +71,20 @@ class Strategy(Protocol):
 
 class PolygonStrategy:
     """EAPD: the polygon map, its C-space, the visibility planner and the frontier verdicts.
-    ``bounds`` is the area to explore (frontiers wholly outside it are "beyond the world")."""
+    ``bounds`` is the area to explore (frontiers wholly outside it are "beyond the world").
+
+    ``reuse`` (the default) lets a replan reuse what did not change since the last one: the
+    map's snapshot steps (``polymap.LastResults``), the C-space with the bumps cut out, and
+    the visibility graph of an unchanged C-space. The same plans either way;
+    ``reuse=False`` recomputes everything at every replan (the benchmark's baseline)."""
 
     name = "eapd-polygon"
 
-    def __init__(self, cfg: ExploreConfig, bounds: Region | None = None) -> None:
+    def __init__(self, cfg: ExploreConfig, bounds: Region | None = None, *, reuse: bool = True) -> None:
         self.cfg = cfg
         self.bounds = bounds
-        self.map = PolygonMap(cfg.map)
+        self.map = PolygonMap(cfg.map, reuse=reuse)
+        self._last = LastResults(reuse)
         self._verdicts: tuple = ()
         self._bumps: list[np.ndarray] = []
         self._beyond_goal_xy: np.ndarray | None = None  # a point just past the goal's frontier
@@ -106,13 +112,27 @@ class PolygonStrategy:
     def blocked_region(self) -> Region | None:
         if not self._bumps:
             return None
-        return buffer_polylines(self._bumps, self.cfg.map.robot_radius)
+        return self._last.get("blocked", (len(self._bumps),),
+                              lambda: buffer_polylines(self._bumps, self.cfg.map.robot_radius))
+
+    def _cspace(self, snap) -> tuple[Region, Region | None]:
+        """The planner's C-space (the snapshot's, bumps cut out) and the bumps' region."""
+        blocked = self.blocked_region()
+        base = snap.cspace()
+        if blocked is None:
+            return base, None
+        return self._last.get("cspace", (base, blocked), lambda: base.difference(blocked)), blocked
+
+    def _planner(self, cspace: Region) -> VisibilityPlanner:
+        """The visibility graph of ``cspace``: the last one when the C-space is the same, else
+        built from it (only pairs near what changed are tested again)."""
+        last = self._last.last("planner")
+        return self._last.get("planner", (cspace,), lambda: VisibilityPlanner(cspace, previous=last))
 
     def plan(self, robot_xy, exclude_xy) -> Plan:
         snap = self.map.snapshot()
-        blocked = self.blocked_region()
-        cspace = snap.cspace() if blocked is None else snap.cspace().difference(blocked)
-        planner = VisibilityPlanner(cspace)
+        cspace, blocked = self._cspace(snap)
+        planner = self._planner(cspace)
         try:
             sel = rank_frontiers(snap, robot_xy, self.cfg.planner, planner, exclude_xy,
                                  bounds=self.bounds, blocked=blocked)
@@ -138,11 +158,10 @@ class PolygonStrategy:
         against the current C-space, with nothing excluded: the check that a finished run left
         nothing it could reach, independent of where the robot happened to stop."""
         snap = self.map.snapshot()
-        blocked = self.blocked_region()
-        cspace = snap.cspace() if blocked is None else snap.cspace().difference(blocked)
+        cspace, blocked = self._cspace(snap)
         far = replace(self.cfg.planner, start_snap_m=self.cfg.recovery_snap_m)
         try:
-            sel = rank_frontiers(snap, from_xy, far, VisibilityPlanner(cspace), (),
+            sel = rank_frontiers(snap, from_xy, far, self._planner(cspace), (),
                                  bounds=self.bounds, blocked=blocked)
         except PlanningError as e:
             return [{"reason": f"not re-tested: {e}"}]

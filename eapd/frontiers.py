@@ -19,12 +19,12 @@ from typing import Sequence
 
 import numpy as np
 
-from eapd.clipper import Region, clip_polylines_outside
+from eapd.clipper import Region
 from eapd.config import PlannerConfig
 from eapd.errors import ExplorationFinished, PlanningError, StartNotFreeError
 from eapd.planning import Path, VisibilityPlanner
 from eapd.polygons import point_along, polyline_length_m
-from eapd.polymap import MapSnapshot, join_polylines
+from eapd.polymap import MapSnapshot
 
 _SAMPLE_STEP_M = 0.1
 _INWARD_M = 0.005  # goals sit this far inside the C-space boundary
@@ -226,9 +226,7 @@ def summarise(verdicts) -> str:
 
 def short_frontier_lines(snapshot: MapSnapshot) -> list[np.ndarray]:
     """Frontier pieces the map left out for being shorter than ``min_frontier_length_m``."""
-    boundary = snapshot.free.boundary_polylines_m()
-    pieces = join_polylines(clip_polylines_outside(boundary, snapshot.obstacles))
-    return [p for p in pieces if 0 < polyline_length_m(p) < snapshot.config.min_frontier_length_m]
+    return snapshot.short_frontier_lines()
 
 
 def _midpoint(line: np.ndarray) -> np.ndarray:

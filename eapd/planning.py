@@ -7,7 +7,12 @@ tested through ``EdgeIndex`` (a grid over the boundary edges), so building costs
 number of tangent pairs times their length in cells, not pairs times edges: a whole-building
 map builds in well under a second. Queries join start and goal to the nodes they see and run
 A* (one goal) or Dijkstra (many goals) on adjacency lists. A goal that cannot be reached
-raises; a path is never empty. ``eapd.planning_reference`` keeps the all-pairs graph this one
+raises; a path is never empty. Built with ``previous`` (the graph of the last replan's
+C-space), a pair of nodes both graphs have keeps its old verdict unless the box of its segment
+meets an edge that one C-space has and the other has not: a segment crossing no changed edge
+crosses the same edges as before, and its midpoint is inside both regions or neither (the
+changed edges bound the region where they differ), so the verdict is the one a fresh test
+gives; only the other pairs are tested. ``eapd.planning_reference`` keeps the all-pairs graph this one
 is tested and benchmarked against.
 """
 from __future__ import annotations
@@ -33,7 +38,8 @@ class Path:
 class VisibilityPlanner:
     """The reduced visibility graph of one C-space (immutable once built)."""
 
-    def __init__(self, cspace: Region, cell_m: float | None = None) -> None:
+    def __init__(self, cspace: Region, cell_m: float | None = None,
+                 previous: "VisibilityPlanner | None" = None) -> None:
         self.cspace = cspace
         self._pieces = cspace.components()
         comp_of_ring = cspace.ring_component_ids()
@@ -43,7 +49,10 @@ class VisibilityPlanner:
         self.nodes_m = a[reflex]
         self._prev, self._next = prev[reflex], b[reflex]
         self._comp = comp_of_ring[ring_id[reflex]] if len(ring_id) else np.zeros(0, dtype=int)
-        ii, jj = self._visible_pairs()
+        self._edges_ab = np.hstack([a, b])  # what the next graph compares its C-space with
+        self.n_tested = 0  # candidate pairs whose segment was tested (the rest kept their verdict)
+        ii, jj = self._visible_pairs(previous)
+        self._visible = (ii, jj)
         bp = consecutive(np.flatnonzero(reflex), ring_id)
         self.edges_ij = np.unique(np.sort(np.vstack([np.column_stack([ii, jj]), bp]), axis=1), axis=0) \
             if len(ii) + len(bp) else np.zeros((0, 2), dtype=int)
@@ -58,10 +67,11 @@ class VisibilityPlanner:
         return len(self.edges_ij)
 
     # ---- construction -------------------------------------------------------------------
-    def _visible_pairs(self) -> tuple[np.ndarray, np.ndarray]:
+    def _visible_pairs(self, previous: "VisibilityPlanner | None" = None) -> tuple[np.ndarray, np.ndarray]:
         """Tangent node pairs of one piece whose segment stays in the C-space."""
         n, P = len(self.nodes_m), self.nodes_m
         out_i, out_j = [], []
+        known = _KnownVerdicts(previous, self) if previous is not None else None
         rows_per_block = max(1, _PAIR_BLOCK // max(n, 1))
         for r0 in range(0, max(n - 1, 0), rows_per_block):
             i = np.repeat(np.arange(r0, min(n, r0 + rows_per_block)), n)
@@ -71,7 +81,13 @@ class VisibilityPlanner:
             keep = tangent(P[i], P[j], self._prev[i], self._next[i]) & \
                 tangent(P[j], P[i], self._prev[j], self._next[j])
             i, j = i[keep], j[keep]
-            vis = self.index.segments_clear(P[i], P[j])
+            if known is None:
+                vis = self.index.segments_clear(P[i], P[j])
+                self.n_tested += len(i)
+            else:
+                vis, fresh = known.verdicts(i, j)
+                vis[fresh] = self.index.segments_clear(P[i[fresh]], P[j[fresh]])
+                self.n_tested += int(fresh.sum())
             out_i.append(i[vis])
             out_j.append(j[vis])
         if not out_i:
@@ -139,6 +155,60 @@ class VisibilityPlanner:
             err = StartNotFreeError if what == "start" else GoalNotFreeError
             raise err(f"{what} ({p[0]:.2f}, {p[1]:.2f}) is not in the free C-space ({why})")
         return p
+
+
+class _KnownVerdicts:
+    """The last graph's visibility verdicts, for the node pairs of a new graph (see the module
+    note): ``verdicts(i, j)`` gives (visible, must be tested afresh) per new pair."""
+
+    def __init__(self, old: VisibilityPlanner, new: VisibilityPlanner) -> None:
+        # a node is the same node when its position and both neighbours are: the tangent test
+        # depends on nothing else
+        old_key = np.hstack([old.nodes_m, old._prev, old._next])
+        new_key = np.hstack([new.nodes_m, new._prev, new._next])
+        where = {row.tobytes(): k for k, row in enumerate(old_key)}
+        self.old_of = np.array([where.get(row.tobytes(), -1) for row in new_key], dtype=np.int64)
+        n_old = max(len(old_key), 1)
+        oi, oj = old._visible
+        self.n_old = n_old
+        self.visible_codes = np.unique(np.minimum(oi, oj) * n_old + np.maximum(oi, oj))
+        # edges one C-space has and the other has not (directed: a reversed ring differs)
+        before = {row.tobytes() for row in old._edges_ab}
+        after = {row.tobytes() for row in new._edges_ab}
+        changed = [np.frombuffer(k, dtype=np.float64) for k in before.symmetric_difference(after)]
+        ab = np.vstack(changed) if changed else np.zeros((0, 4))
+        pad = 1e-9
+        self.lo = np.minimum(ab[:, :2], ab[:, 2:]) - pad
+        self.hi = np.maximum(ab[:, :2], ab[:, 2:]) + pad
+        self.P = new.nodes_m
+
+    def verdicts(self, i: np.ndarray, j: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        oi, oj = self.old_of[i], self.old_of[j]
+        fresh = (oi < 0) | (oj < 0)
+        vis = np.zeros(len(i), dtype=bool)
+        ok = np.flatnonzero(~fresh)
+        if len(ok):
+            fresh[ok] = self._near_change(i[ok], j[ok])
+            ok = ok[~fresh[ok]]
+            code = np.minimum(oi[ok], oj[ok]) * self.n_old + np.maximum(oi[ok], oj[ok])
+            pos = np.searchsorted(self.visible_codes, code)
+            pos = np.minimum(pos, max(len(self.visible_codes) - 1, 0))
+            vis[ok] = (self.visible_codes[pos] == code) if len(self.visible_codes) else False
+        return vis, fresh
+
+    def _near_change(self, i: np.ndarray, j: np.ndarray) -> np.ndarray:
+        """bool per pair: the box of its segment meets the box of a changed edge."""
+        out = np.zeros(len(i), dtype=bool)
+        if len(self.lo) == 0:
+            return out
+        lo = np.minimum(self.P[i], self.P[j])
+        hi = np.maximum(self.P[i], self.P[j])
+        step = max(1, _PAIR_BLOCK // len(self.lo))
+        for s in range(0, len(i), step):
+            a, b = lo[s:s + step, None, :], hi[s:s + step, None, :]
+            meet = ((a <= self.hi[None]) & (b >= self.lo[None])).all(axis=2)
+            out[s:s + step] = meet.any(axis=1)
+        return out
 
 
 def _adjacency(n: int, edges_ij: np.ndarray, P: np.ndarray) -> list[list[tuple[int, float]]]:

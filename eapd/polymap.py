@@ -7,8 +7,8 @@ the free-space boundary, and (on demand) the C-space.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import Literal
+from dataclasses import dataclass, field, replace
+from typing import Callable, Literal
 
 import numpy as np
 
@@ -35,6 +35,7 @@ class MapSnapshot:
     n_scans: int
     _cspace: list = field(default_factory=list, repr=False, compare=False)
     _interior: list = field(default_factory=list, repr=False, compare=False)
+    _short: list = field(default_factory=list, repr=False, compare=False)
 
     def cspace(self) -> Region:
         """Free space offset inward by ``robot_radius`` minus obstacles grown by it (cached).
@@ -85,6 +86,55 @@ class MapSnapshot:
     def frontier_length_m(self) -> float:
         return sum(polyline_length_m(f) for f in self.frontier_lines_m)
 
+    def short_frontier_lines(self) -> list[np.ndarray]:
+        """Frontier pieces the map left out for being shorter than ``min_frontier_length_m``
+        (cached: every replan's frontier verdicts list them)."""
+        if not self._short:
+            pieces = frontier_pieces(self.free, self.obstacles)
+            self._short.append([p for p in pieces
+                                if 0 < polyline_length_m(p) < self.config.min_frontier_length_m])
+        return self._short[0]
+
+
+class LastResults:
+    """The last result of each named computation and the inputs it came from: a call with the
+    same inputs (equal regions: they are values) returns it instead of computing it again.
+
+    Why: between two replans of an exploration run the robot often drives through space it
+    has seen, its scans add nothing to the obstacle union (or nothing to the wall cells), and
+    the map snapshot recomputed the same offsets and booleans every time (issue 16 profile:
+    the wall strip's offset was 17 % of EAPD's compute). Exact by construction: a hit returns
+    what the same call on the same inputs returned before. ``enabled=False`` computes every
+    time (the benchmark's baseline)."""
+
+    def __init__(self, enabled: bool = True) -> None:
+        self.enabled = enabled
+        self._slots: dict[str, tuple[tuple, object]] = {}
+        self.hits = self.misses = 0
+
+    def get(self, name: str, inputs: tuple, compute: Callable[[], object]):
+        if not self.enabled:
+            return compute()
+        last = self._slots.get(name)
+        if last is not None and len(last[0]) == len(inputs) and all(
+                a is b or a == b for a, b in zip(last[0], inputs)):
+            self.hits += 1
+            return last[1]
+        self.misses += 1
+        value = compute()
+        self._slots[name] = (inputs, value)
+        return value
+
+    def last(self, name: str):
+        """The last result computed for ``name`` (None before the first, or when disabled)."""
+        hit = self._slots.get(name)
+        return hit[1] if hit is not None else None
+
+    def copy(self) -> "LastResults":
+        twin = LastResults(self.enabled)
+        twin._slots = dict(self._slots)  # inputs and results are immutable values
+        return twin
+
 
 class PolygonMap:
     """Incremental polygon map. ``merge='tree'`` (batches + a binary merge tree, the default:
@@ -93,8 +143,9 @@ class PolygonMap:
     into the whole map: the baseline)."""
 
     def __init__(self, config: MapConfig | None = None, *,
-                 merge: Literal["tiles", "tree", "naive"] = "tree") -> None:
+                 merge: Literal["tiles", "tree", "naive"] = "tree", reuse: bool = True) -> None:
         self.config = config or MapConfig()
+        self._last = LastResults(reuse)  # snapshot steps whose inputs did not change
         self._merge = merge
         b, tile = self.config.batch_scans, 2.0 * self.config.map_laser_range
         make = {"tiles": lambda: TiledUnion(tile, b), "tree": lambda: MergeTree(b)}.get(merge)
@@ -141,6 +192,7 @@ class PolygonMap:
         if self._merge != "tree":
             raise ValueError(f"only merge='tree' maps can be copied, this one is {self._merge!r}")
         twin = PolygonMap(self.config, merge="tree")
+        twin._last = self._last.copy()
         twin._free, twin._obst = self._free.copy(), self._obst.copy()
         twin._walls = self._walls.copy() if self._walls is not None else None
         twin._snapshot, twin.n_scans = self._snapshot, self.n_scans
@@ -160,22 +212,28 @@ class PolygonMap:
         cells = self._walls.wall_region()
         if cells.is_empty():
             return cells
-        strip = self.raw_obstacles().offset(-0.75 * self.config.poly_epsilon, round_joins=False)
-        return cells.intersection(strip)
+        obst, d = self.raw_obstacles(), -0.75 * self.config.poly_epsilon
+        strip = self._last.get("strip", (obst,), lambda: obst.offset(d, round_joins=False))
+        return self._last.get("walls", (cells, strip), lambda: cells.intersection(strip))
 
     def free_with_walls(self) -> Region:
         """The scans' union with the believed walls cut out: what the map publishes."""
         free = self.raw_free()
         walls = self.walls()
-        return free.difference(walls) if not walls.is_empty() else free
+        if walls.is_empty():
+            return free
+        return self._last.get("free", (free, walls), lambda: free.difference(walls))
 
     def raw_obstacles(self) -> Region:
         return self._obst.result() if self._obst is not None else self._naive_obst
 
     def snapshot(self) -> MapSnapshot:
         if self._snapshot is None:
-            self._snapshot = build_snapshot(self.free_with_walls(), self.raw_obstacles(),
-                                            self.config, self.n_scans)
+            free, obst = self.free_with_walls(), self.raw_obstacles()
+            snap = self._last.get("snapshot", (free, obst),
+                                  lambda: build_snapshot(free, obst, self.config, self.n_scans))
+            # the same map as the last one: the same snapshot (and its C-space, computed once)
+            self._snapshot = snap if snap.n_scans == self.n_scans else replace(snap, n_scans=self.n_scans)
         return self._snapshot
 
 
@@ -193,11 +251,18 @@ def build_snapshot(free_raw: Region, obst_raw: Region, cfg: MapConfig, n_scans: 
     boundary = free.boundary_polylines_m()
     near_obst = obstacles  # bands of poly_epsilon around every obstacle polyline
     obstacle_lines = [p for p in clip_polylines_inside(boundary, near_obst) if polyline_length_m(p) > 0]
-    frontier_pieces = join_polylines(clip_polylines_outside(boundary, near_obst))
-    frontiers = [p for p in frontier_pieces if polyline_length_m(p) >= cfg.min_frontier_length_m]
+    pieces = frontier_pieces(free, near_obst, boundary)
+    frontiers = [p for p in pieces if polyline_length_m(p) >= cfg.min_frontier_length_m]
+    short = [p for p in pieces if 0 < polyline_length_m(p) < cfg.min_frontier_length_m]
     return MapSnapshot(config=cfg, free=free, obstacles=obstacles,
                        obstacle_lines_m=tuple(join_polylines(obstacle_lines)),
-                       frontier_lines_m=tuple(frontiers), n_scans=n_scans)
+                       frontier_lines_m=tuple(frontiers), n_scans=n_scans, _short=[short])
+
+
+def frontier_pieces(free: Region, obstacles: Region, boundary: list | None = None) -> list[np.ndarray]:
+    """The pieces of the free boundary outside the obstacle bands, chained."""
+    boundary = free.boundary_polylines_m() if boundary is None else boundary
+    return join_polylines(clip_polylines_outside(boundary, obstacles))
 
 
 def _is_tiny_hole(ring: np.ndarray, min_area_m2: float) -> bool:
