@@ -177,10 +177,8 @@ class _KnownVerdicts:
         after = {row.tobytes() for row in new._edges_ab}
         changed = [np.frombuffer(k, dtype=np.float64) for k in before.symmetric_difference(after)]
         ab = np.vstack(changed) if changed else np.zeros((0, 4))
-        pad = 1e-9
-        self.lo = np.minimum(ab[:, :2], ab[:, 2:]) - pad
-        self.hi = np.maximum(ab[:, :2], ab[:, 2:]) + pad
         self.P = new.nodes_m
+        self._grid = _BoxGrid(ab, new.nodes_m) if len(ab) else None
 
     def verdicts(self, i: np.ndarray, j: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         oi, oj = self.old_of[i], self.old_of[j]
@@ -188,7 +186,8 @@ class _KnownVerdicts:
         vis = np.zeros(len(i), dtype=bool)
         ok = np.flatnonzero(~fresh)
         if len(ok):
-            fresh[ok] = self._near_change(i[ok], j[ok])
+            if self._grid is not None:
+                fresh[ok] = self._grid.meets(self.P[i[ok]], self.P[j[ok]])
             ok = ok[~fresh[ok]]
             code = np.minimum(oi[ok], oj[ok]) * self.n_old + np.maximum(oi[ok], oj[ok])
             pos = np.searchsorted(self.visible_codes, code)
@@ -196,19 +195,42 @@ class _KnownVerdicts:
             vis[ok] = (self.visible_codes[pos] == code) if len(self.visible_codes) else False
         return vis, fresh
 
-    def _near_change(self, i: np.ndarray, j: np.ndarray) -> np.ndarray:
-        """bool per pair: the box of its segment meets the box of a changed edge."""
-        out = np.zeros(len(i), dtype=bool)
-        if len(self.lo) == 0:
-            return out
-        lo = np.minimum(self.P[i], self.P[j])
-        hi = np.maximum(self.P[i], self.P[j])
-        step = max(1, _PAIR_BLOCK // len(self.lo))
-        for s in range(0, len(i), step):
-            a, b = lo[s:s + step, None, :], hi[s:s + step, None, :]
-            meet = ((a <= self.hi[None]) & (b >= self.lo[None])).all(axis=2)
-            out[s:s + step] = meet.any(axis=1)
-        return out
+
+class _BoxGrid:
+    """Cells of a coarse grid that the box of some changed edge touches, with a summed-area
+    table: ``meets(p, q)`` is True when the box of segment p-q holds such a cell, a superset of
+    the segments whose box meets a changed edge's box (so never a verdict kept wrongly)."""
+
+    def __init__(self, ab: np.ndarray, nodes: np.ndarray, cell_m: float = 0.5) -> None:
+        lo_e = np.minimum(ab[:, :2], ab[:, 2:])
+        hi_e = np.maximum(ab[:, :2], ab[:, 2:])
+        pts = np.vstack([lo_e, hi_e, nodes]) if len(nodes) else np.vstack([lo_e, hi_e])
+        self.cell_m = cell_m
+        self.origin = pts.min(axis=0) - cell_m
+        top = pts.max(axis=0) + cell_m
+        self.shape = (int(np.ceil((top[1] - self.origin[1]) / cell_m)) + 2,
+                      int(np.ceil((top[0] - self.origin[0]) / cell_m)) + 2)
+        c0, c1 = self._cells(lo_e - 1e-9), self._cells(hi_e + 1e-9)
+        diff = np.zeros((self.shape[0] + 1, self.shape[1] + 1), dtype=np.int64)
+        np.add.at(diff, (c0[:, 1], c0[:, 0]), 1)
+        np.add.at(diff, (c0[:, 1], c1[:, 0] + 1), -1)
+        np.add.at(diff, (c1[:, 1] + 1, c0[:, 0]), -1)
+        np.add.at(diff, (c1[:, 1] + 1, c1[:, 0] + 1), 1)
+        marked = (diff.cumsum(axis=0).cumsum(axis=1)[:-1, :-1] > 0).astype(np.int64)
+        self.sat = np.zeros((self.shape[0] + 1, self.shape[1] + 1), dtype=np.int64)
+        self.sat[1:, 1:] = marked.cumsum(axis=0).cumsum(axis=1)
+
+    def _cells(self, xy: np.ndarray) -> np.ndarray:
+        ij = np.floor((xy - self.origin) / self.cell_m).astype(np.int64)
+        ij[:, 0] = np.clip(ij[:, 0], 0, self.shape[1] - 1)
+        ij[:, 1] = np.clip(ij[:, 1], 0, self.shape[0] - 1)
+        return ij
+
+    def meets(self, p: np.ndarray, q: np.ndarray) -> np.ndarray:
+        c0, c1 = self._cells(np.minimum(p, q) - 1e-9), self._cells(np.maximum(p, q) + 1e-9)
+        S = self.sat
+        n = S[c1[:, 1] + 1, c1[:, 0] + 1] - S[c0[:, 1], c1[:, 0] + 1] - S[c1[:, 1] + 1, c0[:, 0]] + S[c0[:, 1], c0[:, 0]]
+        return n > 0
 
 
 def _adjacency(n: int, edges_ij: np.ndarray, P: np.ndarray) -> list[list[tuple[int, float]]]:
