@@ -82,3 +82,33 @@ def test_grid_baseline_finishes_a_generated_indoor_world(tmp_path):
     grid = res.runs[1].result
     assert grid.finished and grid.coverage >= 0.9, (grid.stop_reason, grid.coverage)
     assert grid.reachable_frontiers_left == [], grid.reachable_frontiers_left
+
+
+def test_replans_that_reuse_unchanged_work_make_the_same_run_as_replanning_from_scratch(tmp_path):
+    """``PolygonStrategy(reuse=True)`` (the default: snapshot steps whose inputs are equal, the
+    last visibility graph) against ``reuse=False`` (everything rebuilt at every replan) on a
+    small generated indoor world: the same plans, the same track to the last bit, the same
+    verdicts; and the reuse did happen (the last graph tested fewer pairs than a fresh one)."""
+    from dataclasses import replace
+
+    from eapd.explore import PolygonStrategy, run_exploration
+    from eapd.planning import VisibilityPlanner
+
+    path = write_world(TUNING_SEEDS["indoor"][0], tmp_path / "small.yaml", kind="indoor",
+                       rooms_per_side=(2, 2), people=0)
+    cfg = replace(ExploreConfig(), max_time_s=45.0)
+    robot = SimRobot.load(path)
+    truth = robot.truth(cfg.map.robot_radius)
+    runs = {}
+    for reuse in (False, True):
+        strategy = PolygonStrategy(cfg, robot.bounds(), reuse=reuse)
+        runs[reuse] = (run_exploration(strategy, robot.sensor, robot.contact, robot.start_xyyaw, truth, cfg),
+                       strategy)
+    (old, _), (new, strategy) = runs[False], runs[True]
+    assert new.n_plans == old.n_plans >= 10
+    assert np.array_equal(new.track_xyyaw, old.track_xyyaw)
+    assert (new.path_length_m, new.coverage, new.stop_reason) == (old.path_length_m, old.coverage, old.stop_reason)
+    assert new.dropped_frontiers == old.dropped_frontiers
+    assert new.reachable_frontiers_left == old.reachable_frontiers_left
+    graph = strategy._last.last("planner")
+    assert graph.n_tested < VisibilityPlanner(graph.cspace).n_tested

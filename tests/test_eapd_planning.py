@@ -122,3 +122,46 @@ def test_index_finds_every_crossing_whatever_the_cell_size(cell_m):
     expected = ~brute_cross & brute_mid
     assert expected.sum() > 100 and (~expected).sum() > 100
     assert np.array_equal(idx.segments_clear(p, q), expected)
+
+
+@pytest.mark.parametrize("name", list(WORLDS))
+def test_graph_built_from_the_last_one_is_the_graph_built_afresh(name):
+    """Replans build the visibility graph from the last one (only pairs near a changed C-space
+    edge are tested again): the same nodes and edges as a fresh build, at every step of a map
+    growing scan by scan, and fewer segment tests once the map has settled."""
+    walls, poses = WORLDS[name]
+    m, last, saved = PolygonMap(), None, []
+    for p in poses:
+        m.add_scan(cast_scan(walls, p, n_beams=720), np.array(p, dtype=float))
+        cs = m.snapshot().cspace()
+        fresh = VisibilityPlanner(cs)
+        reused = VisibilityPlanner(cs, previous=last) if last is not None else fresh
+        assert np.array_equal(reused.nodes_m, fresh.nodes_m)
+        assert np.array_equal(reused.edges_ij, fresh.edges_ij)
+        saved.append(fresh.n_tested - reused.n_tested)
+        last = reused
+    again = VisibilityPlanner(last.cspace, previous=last)  # nothing changed: nothing to test
+    assert np.array_equal(again.edges_ij, last.edges_ij) and again.n_tested == 0
+    if last.n_edges > 50:
+        assert sum(saved) > 0
+
+
+def _square(x0, y0, x1, y1, hole=False):
+    ring = np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]], dtype=float)
+    return ring[::-1] if hole else ring
+
+
+def test_reused_graph_sees_an_obstacle_that_appears_or_vanishes_between_unchanged_nodes():
+    """A box appearing between two pillars (a person standing there) blocks pairs whose nodes
+    did not change; when it goes they see each other again. Kept verdicts near the box would
+    keep the wrong edges."""
+    hall = [_square(0, 0, 10, 10), _square(2, 4, 3, 6, hole=True), _square(7, 4, 8, 6, hole=True)]
+    box = _square(4.8, 4.5, 5.2, 5.5, hole=True)
+    empty, blocked = Region.from_oriented_rings(hall), Region.from_oriented_rings(hall + [box])
+    a = VisibilityPlanner(empty)
+    b = VisibilityPlanner(blocked, previous=a)
+    assert np.array_equal(b.edges_ij, VisibilityPlanner(blocked).edges_ij)
+    assert not b.sees([3.0, 5.0], [7.0, 5.0]) and a.sees([3.0, 5.0], [7.0, 5.0])
+    c = VisibilityPlanner(empty, previous=b)
+    assert np.array_equal(c.edges_ij, a.edges_ij)
+    assert 0 < c.n_tested < a.n_tested
