@@ -36,6 +36,7 @@ class MapSnapshot:
     _cspace: list = field(default_factory=list, repr=False, compare=False)
     _interior: list = field(default_factory=list, repr=False, compare=False)
     _short: list = field(default_factory=list, repr=False, compare=False)
+    _simplify: object = field(default=None, repr=False, compare=False)  # the C-space's ring simplifier
 
     def cspace(self) -> Region:
         """Free space offset inward by ``robot_radius`` minus obstacles grown by it (cached).
@@ -52,7 +53,7 @@ class MapSnapshot:
             inner = self.interior_obstacles()
             if not inner.is_empty():  # bands are poly_epsilon wide already
                 c = c.difference(inner.offset(r - cfg.poly_epsilon, round_joins=False))
-            c = simplify_rings(c.rings_m(), tol, simplify_ring).offset(-tol, round_joins=False)
+            c = _simplified(c.rings_m(), tol, self._simplify).offset(-tol, round_joins=False)
             pieces = [p for p in c.components() if p.area_m2() >= cfg.min_cspace_area_m2]
             self._cspace.append(union_regions(pieces) if pieces else Region.empty())
         return self._cspace[0]
@@ -94,6 +95,39 @@ class MapSnapshot:
             self._short.append([p for p in pieces
                                 if 0 < polyline_length_m(p) < self.config.min_frontier_length_m])
         return self._short[0]
+
+
+class RingSimplifier:
+    """``simplify_ring`` that remembers its results from one snapshot to the next, keyed by the
+    ring's coordinates: most rings of a map (holes round furniture and trees, pieces the robot
+    left) are the same from one replan to the next, and Douglas-Peucker on a ring depends on
+    nothing else. ``next_call`` forgets the rings the last call did not see."""
+
+    def __init__(self) -> None:
+        self._last: dict = {}
+        self._now: dict = {}
+
+    def __call__(self, ring: np.ndarray, tol_m: float) -> np.ndarray:
+        key = (ring.tobytes(), tol_m)
+        out = self._now.get(key)
+        if out is None:
+            out = self._last.get(key)
+            if out is None:
+                out = simplify_ring(ring, tol_m)
+            self._now[key] = out
+        return out
+
+    def next_call(self) -> None:
+        self._last, self._now = self._now, {}
+
+
+def _simplified(rings: list, tol_m: float, simplifier: RingSimplifier | None) -> Region:
+    if simplifier is None:
+        return simplify_rings(rings, tol_m, simplify_ring)
+    try:
+        return simplify_rings(rings, tol_m, simplifier)
+    finally:
+        simplifier.next_call()
 
 
 class LastResults:
@@ -146,6 +180,7 @@ class PolygonMap:
                  merge: Literal["tiles", "tree", "naive"] = "tree", reuse: bool = True) -> None:
         self.config = config or MapConfig()
         self._last = LastResults(reuse)  # snapshot steps whose inputs did not change
+        self._rings = (RingSimplifier(), RingSimplifier()) if reuse else (None, None)  # free, C-space
         self._merge = merge
         b, tile = self.config.batch_scans, 2.0 * self.config.map_laser_range
         make = {"tiles": lambda: TiledUnion(tile, b), "tree": lambda: MergeTree(b)}.get(merge)
@@ -193,6 +228,7 @@ class PolygonMap:
             raise ValueError(f"only merge='tree' maps can be copied, this one is {self._merge!r}")
         twin = PolygonMap(self.config, merge="tree")
         twin._last = self._last.copy()
+        twin._rings = (RingSimplifier(), RingSimplifier()) if self._last.enabled else (None, None)
         twin._free, twin._obst = self._free.copy(), self._obst.copy()
         twin._walls = self._walls.copy() if self._walls is not None else None
         twin._snapshot, twin.n_scans = self._snapshot, self.n_scans
@@ -231,13 +267,15 @@ class PolygonMap:
         if self._snapshot is None:
             free, obst = self.free_with_walls(), self.raw_obstacles()
             snap = self._last.get("snapshot", (free, obst),
-                                  lambda: build_snapshot(free, obst, self.config, self.n_scans))
+                                  lambda: build_snapshot(free, obst, self.config, self.n_scans, *self._rings))
             # the same map as the last one: the same snapshot (and its C-space, computed once)
             self._snapshot = snap if snap.n_scans == self.n_scans else replace(snap, n_scans=self.n_scans)
         return self._snapshot
 
 
-def build_snapshot(free_raw: Region, obst_raw: Region, cfg: MapConfig, n_scans: int) -> MapSnapshot:
+def build_snapshot(free_raw: Region, obst_raw: Region, cfg: MapConfig, n_scans: int,
+                   simplify_free: RingSimplifier | None = None,
+                   simplify_cspace: RingSimplifier | None = None) -> MapSnapshot:
     """The published map. Holes smaller than ``min_hole_area_m2`` go; free pieces that small
     stay: on FR079 362 of the 487 pieces are such slivers beside wall cuts (0.1 m2 in all, a
     tenth of the vertices), but dropping them takes wall recall from 0.963 to 0.954, since the
@@ -246,8 +284,8 @@ def build_snapshot(free_raw: Region, obst_raw: Region, cfg: MapConfig, n_scans: 
     obstacles = obst_raw
     if cfg.clean_map and not obstacles.is_empty():
         obstacles = obstacles.difference(free_raw.offset(-2 * eps, round_joins=False))
-    free = simplify_rings([r for r in free_raw.rings_m() if not _is_tiny_hole(r, cfg.min_hole_area_m2)],
-                          0.5 * eps, simplify_ring)
+    free = _simplified([r for r in free_raw.rings_m() if not _is_tiny_hole(r, cfg.min_hole_area_m2)],
+                       0.5 * eps, simplify_free)
     boundary = free.boundary_polylines_m()
     near_obst = obstacles  # bands of poly_epsilon around every obstacle polyline
     obstacle_lines = [p for p in clip_polylines_inside(boundary, near_obst) if polyline_length_m(p) > 0]
@@ -256,7 +294,8 @@ def build_snapshot(free_raw: Region, obst_raw: Region, cfg: MapConfig, n_scans: 
     short = [p for p in pieces if 0 < polyline_length_m(p) < cfg.min_frontier_length_m]
     return MapSnapshot(config=cfg, free=free, obstacles=obstacles,
                        obstacle_lines_m=tuple(join_polylines(obstacle_lines)),
-                       frontier_lines_m=tuple(frontiers), n_scans=n_scans, _short=[short])
+                       frontier_lines_m=tuple(frontiers), n_scans=n_scans, _short=[short],
+                       _simplify=simplify_cspace)
 
 
 def frontier_pieces(free: Region, obstacles: Region, boundary: list | None = None) -> list[np.ndarray]:
