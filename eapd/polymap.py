@@ -242,7 +242,16 @@ class PolygonMap:
         """The walls still believed (``eapd.walls``): their cells, narrowed to a strip of
         ``poly_epsilon / 2`` around the obstacle edges in them, so the cut is continuous along a
         wall but moves the free boundary by a quarter of ``poly_epsilon`` at most, not a whole
-        cell. Empty when ``keep_walls`` is off."""
+        cell. Empty when ``keep_walls`` is off.
+
+        The strip is the most expensive step of a snapshot (the raw obstacles have edges of about
+        a centimetre, and their inward mitred offset crosses itself everywhere); it is reused
+        only when the raw obstacles are equal to the last ones. Offsetting only the changed
+        pieces is not the same map: per component, and per group of components whose boxes
+        lie more than 5 offsets apart, the union of the pieces' offsets differed from the whole
+        offset at vertex level in 58 of 123 snapshots of indoor_outdoor tuning world 1, and
+        Clipper's booleans depend on the order of their input paths, so even the same strip in
+        another order moves the map's vertices downstream."""
         if self._walls is None:
             return Region.empty()
         cells = self._walls.wall_region()
