@@ -18,7 +18,7 @@ Measured (2 cores shared with three other sessions, load average 4.6-5.0; 400 s 
 four runs the same in coverage, path, plans and track): EAPD compute old / new
 indoor_outdoor 1 24.28 / 19.10 s (1.27x), indoor_outdoor 2 16.21 / 15.66 s (1.04x), indoor 11
 13.61 / 13.65 s (1.00x), open_space 21 21.86 / 19.03 s (1.15x); indoor_outdoor 1 over 1000 s
-simulated: 90.5 / 79.3 s (1.14x). What is left is mostly the wall strip's offset (30 % of EAPD's
+simulated: 87.7 / 76.6 s (1.14x, load 4.4-5.1). What is left is mostly the wall strip's offset (30 % of EAPD's
 compute over 1000 s on indoor_outdoor 1), which cannot be made incremental without changing the
 map: see ``PolygonMap.walls``.
 """
