@@ -7,8 +7,8 @@ the free-space boundary, and (on demand) the C-space.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
-from typing import Literal
+from dataclasses import dataclass, field, replace
+from typing import Callable, Literal
 
 import numpy as np
 
@@ -35,6 +35,8 @@ class MapSnapshot:
     n_scans: int
     _cspace: list = field(default_factory=list, repr=False, compare=False)
     _interior: list = field(default_factory=list, repr=False, compare=False)
+    _short: list = field(default_factory=list, repr=False, compare=False)
+    _simplify: object = field(default=None, repr=False, compare=False)  # the C-space's ring simplifier
 
     def cspace(self) -> Region:
         """Free space offset inward by ``robot_radius`` minus obstacles grown by it (cached).
@@ -51,7 +53,7 @@ class MapSnapshot:
             inner = self.interior_obstacles()
             if not inner.is_empty():  # bands are poly_epsilon wide already
                 c = c.difference(inner.offset(r - cfg.poly_epsilon, round_joins=False))
-            c = simplify_rings(c.rings_m(), tol, simplify_ring).offset(-tol, round_joins=False)
+            c = _simplified(c.rings_m(), tol, self._simplify).offset(-tol, round_joins=False)
             pieces = [p for p in c.components() if p.area_m2() >= cfg.min_cspace_area_m2]
             self._cspace.append(union_regions(pieces) if pieces else Region.empty())
         return self._cspace[0]
@@ -85,6 +87,88 @@ class MapSnapshot:
     def frontier_length_m(self) -> float:
         return sum(polyline_length_m(f) for f in self.frontier_lines_m)
 
+    def short_frontier_lines(self) -> list[np.ndarray]:
+        """Frontier pieces the map left out for being shorter than ``min_frontier_length_m``
+        (cached: every replan's frontier verdicts list them)."""
+        if not self._short:
+            pieces = frontier_pieces(self.free, self.obstacles)
+            self._short.append([p for p in pieces
+                                if 0 < polyline_length_m(p) < self.config.min_frontier_length_m])
+        return self._short[0]
+
+
+class RingSimplifier:
+    """``simplify_ring`` that remembers its results from one snapshot to the next, keyed by the
+    ring's coordinates: most rings of a map (holes round furniture and trees, pieces the robot
+    left) are the same from one replan to the next, and Douglas-Peucker on a ring depends on
+    nothing else. ``next_call`` forgets the rings the last call did not see."""
+
+    def __init__(self) -> None:
+        self._last: dict = {}
+        self._now: dict = {}
+
+    def __call__(self, ring: np.ndarray, tol_m: float) -> np.ndarray:
+        key = (ring.tobytes(), tol_m)
+        out = self._now.get(key)
+        if out is None:
+            out = self._last.get(key)
+            if out is None:
+                out = simplify_ring(ring, tol_m)
+            self._now[key] = out
+        return out
+
+    def next_call(self) -> None:
+        self._last, self._now = self._now, {}
+
+
+def _simplified(rings: list, tol_m: float, simplifier: RingSimplifier | None) -> Region:
+    if simplifier is None:
+        return simplify_rings(rings, tol_m, simplify_ring)
+    try:
+        return simplify_rings(rings, tol_m, simplifier)
+    finally:
+        simplifier.next_call()
+
+
+class LastResults:
+    """The last result of each named computation and the inputs it came from: a call with the
+    same inputs (equal regions: they are values) returns it instead of computing it again.
+
+    Why: between two replans of an exploration run the robot often drives through space it
+    has seen, its scans add nothing to the obstacle union (or nothing to the wall cells), and
+    the map snapshot recomputed the same offsets and booleans every time (issue 16 profile:
+    the wall strip's offset was 17 % of EAPD's compute). Exact by construction: a hit returns
+    what the same call on the same inputs returned before. ``enabled=False`` computes every
+    time (the benchmark's baseline)."""
+
+    def __init__(self, enabled: bool = True) -> None:
+        self.enabled = enabled
+        self._slots: dict[str, tuple[tuple, object]] = {}
+        self.hits = self.misses = 0
+
+    def get(self, name: str, inputs: tuple, compute: Callable[[], object]):
+        if not self.enabled:
+            return compute()
+        last = self._slots.get(name)
+        if last is not None and len(last[0]) == len(inputs) and all(
+                a is b or a == b for a, b in zip(last[0], inputs)):
+            self.hits += 1
+            return last[1]
+        self.misses += 1
+        value = compute()
+        self._slots[name] = (inputs, value)
+        return value
+
+    def last(self, name: str):
+        """The last result computed for ``name`` (None before the first, or when disabled)."""
+        hit = self._slots.get(name)
+        return hit[1] if hit is not None else None
+
+    def copy(self) -> "LastResults":
+        twin = LastResults(self.enabled)
+        twin._slots = dict(self._slots)  # inputs and results are immutable values
+        return twin
+
 
 class PolygonMap:
     """Incremental polygon map. ``merge='tree'`` (batches + a binary merge tree, the default:
@@ -93,8 +177,10 @@ class PolygonMap:
     into the whole map: the baseline)."""
 
     def __init__(self, config: MapConfig | None = None, *,
-                 merge: Literal["tiles", "tree", "naive"] = "tree") -> None:
+                 merge: Literal["tiles", "tree", "naive"] = "tree", reuse: bool = True) -> None:
         self.config = config or MapConfig()
+        self._last = LastResults(reuse)  # snapshot steps whose inputs did not change
+        self._rings = (RingSimplifier(), RingSimplifier()) if reuse else (None, None)  # free, C-space
         self._merge = merge
         b, tile = self.config.batch_scans, 2.0 * self.config.map_laser_range
         make = {"tiles": lambda: TiledUnion(tile, b), "tree": lambda: MergeTree(b)}.get(merge)
@@ -141,6 +227,8 @@ class PolygonMap:
         if self._merge != "tree":
             raise ValueError(f"only merge='tree' maps can be copied, this one is {self._merge!r}")
         twin = PolygonMap(self.config, merge="tree")
+        twin._last = self._last.copy()
+        twin._rings = (RingSimplifier(), RingSimplifier()) if self._last.enabled else (None, None)
         twin._free, twin._obst = self._free.copy(), self._obst.copy()
         twin._walls = self._walls.copy() if self._walls is not None else None
         twin._snapshot, twin.n_scans = self._snapshot, self.n_scans
@@ -154,32 +242,49 @@ class PolygonMap:
         """The walls still believed (``eapd.walls``): their cells, narrowed to a strip of
         ``poly_epsilon / 2`` around the obstacle edges in them, so the cut is continuous along a
         wall but moves the free boundary by a quarter of ``poly_epsilon`` at most, not a whole
-        cell. Empty when ``keep_walls`` is off."""
+        cell. Empty when ``keep_walls`` is off.
+
+        The strip is the most expensive step of a snapshot (the raw obstacles have edges of about
+        a centimetre, and their inward mitred offset crosses itself everywhere); it is reused
+        only when the raw obstacles are equal to the last ones. Offsetting only the changed
+        pieces is not the same map: per component, and per group of components whose boxes
+        lie more than 5 offsets apart, the union of the pieces' offsets differed from the whole
+        offset at vertex level in 58 of 123 snapshots of indoor_outdoor tuning world 1, and
+        Clipper's booleans depend on the order of their input paths, so even the same strip in
+        another order moves the map's vertices downstream."""
         if self._walls is None:
             return Region.empty()
         cells = self._walls.wall_region()
         if cells.is_empty():
             return cells
-        strip = self.raw_obstacles().offset(-0.75 * self.config.poly_epsilon, round_joins=False)
-        return cells.intersection(strip)
+        obst, d = self.raw_obstacles(), -0.75 * self.config.poly_epsilon
+        strip = self._last.get("strip", (obst,), lambda: obst.offset(d, round_joins=False))
+        return self._last.get("walls", (cells, strip), lambda: cells.intersection(strip))
 
     def free_with_walls(self) -> Region:
         """The scans' union with the believed walls cut out: what the map publishes."""
         free = self.raw_free()
         walls = self.walls()
-        return free.difference(walls) if not walls.is_empty() else free
+        if walls.is_empty():
+            return free
+        return self._last.get("free", (free, walls), lambda: free.difference(walls))
 
     def raw_obstacles(self) -> Region:
         return self._obst.result() if self._obst is not None else self._naive_obst
 
     def snapshot(self) -> MapSnapshot:
         if self._snapshot is None:
-            self._snapshot = build_snapshot(self.free_with_walls(), self.raw_obstacles(),
-                                            self.config, self.n_scans)
+            free, obst = self.free_with_walls(), self.raw_obstacles()
+            snap = self._last.get("snapshot", (free, obst),
+                                  lambda: build_snapshot(free, obst, self.config, self.n_scans, *self._rings))
+            # the same map as the last one: the same snapshot (and its C-space, computed once)
+            self._snapshot = snap if snap.n_scans == self.n_scans else replace(snap, n_scans=self.n_scans)
         return self._snapshot
 
 
-def build_snapshot(free_raw: Region, obst_raw: Region, cfg: MapConfig, n_scans: int) -> MapSnapshot:
+def build_snapshot(free_raw: Region, obst_raw: Region, cfg: MapConfig, n_scans: int,
+                   simplify_free: RingSimplifier | None = None,
+                   simplify_cspace: RingSimplifier | None = None) -> MapSnapshot:
     """The published map. Holes smaller than ``min_hole_area_m2`` go; free pieces that small
     stay: on FR079 362 of the 487 pieces are such slivers beside wall cuts (0.1 m2 in all, a
     tenth of the vertices), but dropping them takes wall recall from 0.963 to 0.954, since the
@@ -188,16 +293,24 @@ def build_snapshot(free_raw: Region, obst_raw: Region, cfg: MapConfig, n_scans: 
     obstacles = obst_raw
     if cfg.clean_map and not obstacles.is_empty():
         obstacles = obstacles.difference(free_raw.offset(-2 * eps, round_joins=False))
-    free = simplify_rings([r for r in free_raw.rings_m() if not _is_tiny_hole(r, cfg.min_hole_area_m2)],
-                          0.5 * eps, simplify_ring)
+    free = _simplified([r for r in free_raw.rings_m() if not _is_tiny_hole(r, cfg.min_hole_area_m2)],
+                       0.5 * eps, simplify_free)
     boundary = free.boundary_polylines_m()
     near_obst = obstacles  # bands of poly_epsilon around every obstacle polyline
     obstacle_lines = [p for p in clip_polylines_inside(boundary, near_obst) if polyline_length_m(p) > 0]
-    frontier_pieces = join_polylines(clip_polylines_outside(boundary, near_obst))
-    frontiers = [p for p in frontier_pieces if polyline_length_m(p) >= cfg.min_frontier_length_m]
+    pieces = frontier_pieces(free, near_obst, boundary)
+    frontiers = [p for p in pieces if polyline_length_m(p) >= cfg.min_frontier_length_m]
+    short = [p for p in pieces if 0 < polyline_length_m(p) < cfg.min_frontier_length_m]
     return MapSnapshot(config=cfg, free=free, obstacles=obstacles,
                        obstacle_lines_m=tuple(join_polylines(obstacle_lines)),
-                       frontier_lines_m=tuple(frontiers), n_scans=n_scans)
+                       frontier_lines_m=tuple(frontiers), n_scans=n_scans, _short=[short],
+                       _simplify=simplify_cspace)
+
+
+def frontier_pieces(free: Region, obstacles: Region, boundary: list | None = None) -> list[np.ndarray]:
+    """The pieces of the free boundary outside the obstacle bands, chained."""
+    boundary = free.boundary_polylines_m() if boundary is None else boundary
+    return join_polylines(clip_polylines_outside(boundary, obstacles))
 
 
 def _is_tiny_hole(ring: np.ndarray, min_area_m2: float) -> bool:
