@@ -88,7 +88,8 @@ def margins(trace: dict, t_s: float, cfg: DetectorConfig = DetectorConfig()) -> 
         parts.append(f"gap w {b['width_m']:.2f} [{gc.width_min_m:g},{gc.width_max_m:g}] before "
                      f"{b['wide_before_m']:.2f} after {b['wide_after_m']:.2f} (>= "
                      f"{b['width_m'] + gc.wide_margin_m:.2f}) walls {min(b['wall_cover']):.1f} (>= "
-                     f"{gc.wall_cover:g}){' FAILS ' + ','.join(b['fails']) if b['fails'] else ''}")
+                     f"{gc.wall_cover:g}) jamb reach {min(b.get('jamb_reach_m', (np.inf,))):.2f} (>= "
+                     f"{gc.jamb_reach_m:g}){' FAILS ' + ','.join(b['fails']) if b['fails'] else ''}")
     else:
         parts.append(f"no narrowest point of {gc.pass_min_m:g}-{2 * gc.width_max_m:g} m on the path")
     c = near(trace["crossings"], t_s, 2.0)

@@ -1,6 +1,7 @@
 """Environment detector on synthetic scans ray-cast here from wall segments (fast tests)."""
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -484,3 +485,43 @@ def test_front_laser_between_a_wall_and_a_cabinet_row_is_no_doorway():
     assert judged  # the narrow place was judged ...
     assert all("through_wall" in g["fails"] for g in judged)  # ... and is no doorway: no wall end
     assert passages(events) == []
+
+
+def test_jamb_reach_of_a_wall_end_a_corner_a_leaf_and_a_chair():
+    from mapmgr.perception.gapcheck import jamb_reach
+    line = lambda x0, y0, x1, y1, n=60: np.column_stack((np.linspace(x0, x1, n), np.linspace(y0, y1, n)))
+    jamb = np.array([0.0, 0.0])
+    # the end of a wall running on along the door line, and of one turning a corner at the jamb
+    assert jamb_reach(line(0, 0, -3, 0), jamb, 1.0) == pytest.approx(1.0)
+    assert jamb_reach(np.vstack((line(0, 0, 0, 0.2), line(0, 0.2, -2, 0.2))), jamb, 1.0) == pytest.approx(1.0)
+    # an open leaf hinged at the jamb of a wall whose points are 0.09 m apart (grazing view)
+    leaf = np.vstack((line(0, 0, 0, 0.85, 20), line(0, 0, -2.0, 0, 23)))
+    assert jamb_reach(leaf, jamb, 1.0) == pytest.approx(1.0)
+    # a chair standing free (a 0.5 m blob): its side reaches no farther than the chair
+    chair = np.vstack([line(0, y, 0.5, y, 11) for y in np.linspace(0, 0.5, 6)])
+    assert 0.4 < jamb_reach(chair, jamb, 1.0) < 0.8
+    # ... nor does it join the next chair 0.35 m away, or a wall 0.3 m behind it
+    assert jamb_reach(np.vstack((chair, chair + [0.85, 0.0], line(-2, 0.8, 2, 0.8))), jamb, 1.0) < 0.8
+    assert jamb_reach(np.zeros((0, 2)), jamb, 1.0) == 0.0
+
+
+def _box(x0, y0, x1, y1):
+    return [(x0, y0, x1, y0), (x1, y0, x1, y1), (x1, y1, x0, y1), (x0, y1, x0, y0)]
+
+
+def test_front_laser_between_a_wall_end_and_a_row_of_chairs_is_no_passage():
+    """The door wall of ``corridor_with_room`` ends at the door's west jamb; east of it stand
+    0.45 m chairs 0.35 m apart along the wall's line. The robot drives into the room between
+    the wall's end and the first chair: width, walls on both sides (the chairs' fronts, with
+    gaps too narrow to count as a way around), wider before and after, no wall running through
+    a jamb; only the chair's side is no wall's end (``jamb_reach``). Without the rule this is
+    a passage; the same drive through the real door still is one."""
+    room = corridor_with_room(0.8)
+    chairs = [s for x in np.arange(0.4, 2.6, 0.8) for s in _box(x, 1.0, x + 0.45, 1.45)]
+    walls = [s for s in room if s != (0.4, 1, 6, 1)] + [(3, 1, 6, 1)] + chairs
+    assert len(passages(drive_front(EnvironmentDetector(), room, into_the_room(0.35), 24.0))) == 1
+    det = EnvironmentDetector(trace=True)
+    assert passages(drive_front(det, walls, into_the_room(0.35), 24.0)) == []
+    assert any("jamb_reach" in g["fails"] for g in det.trace["gaps"])
+    off = DetectorConfig(gap=dataclasses.replace(DetectorConfig().gap, jamb_reach_m=0.0))
+    assert len(passages(drive_front(EnvironmentDetector(off), walls, into_the_room(0.35), 24.0))) == 1

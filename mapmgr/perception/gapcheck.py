@@ -17,7 +17,9 @@ corridor or a niche stays narrow), where points continue beyond both jambs (``wa
 ``wall_m`` along the door line, one side may be a leaf or wall at a right angle: a door sits in
 a wall), where no straight wall runs THROUGH a jamb along the path on both sides of the door
 line (``through_wall``: a jamb is a wall's end; the space between a wall along the path and a
-chair or cabinet beside it is no doorway) and where no way around the gap was seen
+chair or cabinet beside it is no doorway), where each jamb is the end of something larger than
+free-standing furniture (``jamb_reach``: the points joined to it reach ``jamb_reach_m``; the
+space between a wall's end and a chair is no doorway) and where no way around the gap was seen
 (``separation``: furniture in a room has one).
 The jambs are the mean points of the two sides' nearest reveals there (``GapEvidence``).
 
@@ -29,6 +31,7 @@ from __future__ import annotations
 from collections import deque
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 
 from mapmgr.perception.separation import separates
@@ -60,6 +63,12 @@ class GapConfig:
     # chosen while looking at FR079's false passages, not fitted to its figures
     reveal_m: float = ranged(0.3, ge=0.0)  # a reveal or frame reaches at most this far from the door line
     through_m: float = ranged(1.0, ge=0.0)  # ... and a wall running through is looked for up to this far
+    # a jamb is the end of a WALL, a structure larger than any piece of furniture that can stand
+    # free (a chair, a stool, a bin, a person: at most about 0.7 m across): the scan points
+    # joined to each jamb (0.1 m cells, 8-neighbours) reach at least this far from it
+    # (``jamb_reach``; 0 turns it off). A physical size, chosen before measuring FR079
+    # (see bench/bench_doors.py for what was looked at)
+    jamb_reach_m: float = ranged(1.0, ge=0.0)
     separation_radius_m: float = ranged(3.0, ge=0.0)  # no way around the gap seen within this (0: not checked)
     separation_width_frac: float = ranged(0.5, ge=0.0)  # a way around must be this much of the gap's width wide
 
@@ -256,19 +265,22 @@ class GapFinder:
         after = [s.width_m for s in near if s.s_m >= smp.s_m + 0.2]
         wb, wa = max(before, default=0.0), max(after, default=0.0)
         cover = wall_coverage(pts, smp.jambs, c.wall_m, c.wall_band_m)
+        reach = tuple(jamb_reach(pts, j, c.jamb_reach_m) if c.jamb_reach_m > 0 else np.inf
+                      for j in smp.jambs)
         fails = [name for name, ok in (
             ("width", c.width_min_m <= w <= c.width_max_m),
             ("wide_before", wb >= w + c.wide_margin_m), ("wide_after", wa >= w + c.wide_margin_m),
             ("walls", min(cover) >= c.wall_cover),
             ("through_wall", c.through_m <= c.reveal_m or not through_wall(
-                pts, smp.jambs, c.reveal_m, c.through_m, c.wall_band_m, c.wall_cover))) if not ok]
+                pts, smp.jambs, c.reveal_m, c.through_m, c.wall_band_m, c.wall_cover)),
+            ("jamb_reach", min(reach) >= c.jamb_reach_m)) if not ok]
         if not fails and c.separation_radius_m > 0 and not separates(
                 *history.memory(), smp.jambs, c.separation_radius_m,
                 clearance_m=max(0.2, c.separation_width_frac * w)):
             fails.append("way_around")
         if self.trace is not None:
             self.trace.append({"t_ns": smp.t_ns, "width_m": w, "wide_before_m": wb, "wide_after_m": wa,
-                               "wall_cover": cover, "fails": fails})
+                               "wall_cover": cover, "jamb_reach_m": reach, "fails": fails})
         if fails:
             return None
         return GapEvidence(smp.t_ns, smp.jambs.copy(), w, wb, wa, cover)
@@ -320,6 +332,43 @@ def wall_coverage(pts: np.ndarray, jambs: np.ndarray, wall_m: float, band_m: flo
     best_a = (collinear[0], max(collinear[1], perp[1]))
     best_b = (max(collinear[0], perp[0]), collinear[1])
     return best_a if min(best_a) >= min(best_b) else best_b
+
+
+def jamb_reach(pts: np.ndarray, jamb: np.ndarray, window_m: float, cell_m: float = 0.1) -> float:
+    """How far the structure a jamb belongs to reaches from it: the largest distance from
+    ``jamb`` to a ``cell_m`` cell holding a point and joined to the jamb's cells (those within
+    1.5 cells of it) through such cells (8-neighbours), looked for up to ``window_m`` away
+    (so ``window_m`` at most).
+
+    A door's jamb is the end of a wall: the wall it sits in, or the side wall meeting it, goes
+    on for metres, and an open leaf is hinged to it. A chair, a stool, a waste bin or a person
+    standing free in a room is a blob of at most about 0.7 m: between a wall's end and a chair
+    beside it, the gap check's width, walls and margins may all look like a doorway's, but the
+    chair's side reaches no farther than the chair. Cells of 0.1 m joined as 8-neighbours join
+    points up to 0.1 m apart along a cell row (0.14 m diagonally): a wall's points seen with
+    0.5 deg beams up to 70 deg off its normal at 3.5 m (``near_m``), 80 deg at 2 m; not the
+    0.3 m between a chair's legs, nor a chair a hand's width from a desk or a wall. (Joining
+    points up to 0.2 m apart was measured too, on FR079, and joined chairs to the furniture
+    beside them: precision 0.81 instead of 0.96; see bench/bench_doors.py.)"""
+    q = np.asarray(pts, dtype=np.float64).reshape(-1, 2)
+    q = q[np.abs(q - jamb).max(axis=1) <= window_m + cell_m]
+    if not len(q):
+        return 0.0
+    half = int(np.ceil((window_m + cell_m) / cell_m)) + 1
+    n = 2 * half + 1
+    origin = np.asarray(jamb, dtype=np.float64) - (half + 0.5) * cell_m
+    ij = np.floor((q - origin) / cell_m).astype(int)
+    ok = (ij >= 0).all(axis=1) & (ij < n).all(axis=1)
+    ij = ij[ok]
+    grid = np.zeros((n, n), np.uint8)
+    grid[ij[:, 1], ij[:, 0]] = 1
+    _, labels = cv2.connectedComponents(grid, connectivity=8)
+    centres = origin + (np.indices((n, n))[::-1].transpose(1, 2, 0) + 0.5) * cell_m  # [row, col, xy]
+    d = np.hypot(centres[..., 0] - jamb[0], centres[..., 1] - jamb[1])
+    own = np.unique(labels[(d <= 1.5 * cell_m) & (labels > 0)])
+    if not len(own):
+        return 0.0
+    return float(min(d[np.isin(labels, own)].max(), window_m))
 
 
 def through_wall(pts: np.ndarray, jambs: np.ndarray, reveal_m: float, through_m: float, band_m: float,
