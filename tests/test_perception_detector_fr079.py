@@ -42,8 +42,9 @@ def test_fr079_crossing_times_and_door_positions_meet_the_aims(fr079):
 @pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason="issue 11's aim (precision and recall >= 0.9) is not met: "
                    "measured precision 0.957 (22 hits, 1 false passage: environment+gap in a room), "
-                   "recall 0.846 (22 of 26 clear crossings; 2 of the 4 misses are doors whose jamb's "
-                   "wall was seen for under jamb_reach_m = 1 m), median time error 0.09 s; "
+                   "recall 0.846 (22 of 26 clear crossings: at all 4 misses a jamb's wall was seen "
+                   "for under jamb_reach_m = 1 m, 2 of them hits before that rule), median time "
+                   "error 0.09 s; "
                    "see bench/bench_doors.py --only fr079 --pictures DIR")
 def test_fr079_precision_and_recall_meet_the_aims(fr079):
     _, s = _score(fr079)
