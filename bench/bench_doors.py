@@ -30,11 +30,14 @@ What was looked at, honestly: the pictures and margins of FR079's false passages
 larger than any free-standing chair) was chosen before FR079 was measured with it (precision
 0.697 -> 0.957, recall 0.885 -> 0.846); a variant joining scan points up to 0.2 m apart (instead
 of 0.1 m cells) was then measured once (0.808 / 0.808: chairs joined to the desks and walls
-beside them) and dropped, a choice between two variants made on these labels.
+beside them) and dropped, a choice between two variants made on these labels. The rule is OFF by
+default (``GapConfig.jamb_reach_m`` = 0): it misses office-floor doors (open leaves hiding their
+wall, walls seen for under 1 m); ``--jamb-reach-m 1`` measures it.
 """
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 import tempfile
 import time
@@ -58,9 +61,9 @@ FR079_LOG = DATA / "freiburg-079-corrected.log.gz"
 FR079_DOORS = DATA / "freiburg-079.doors.yaml"
 
 
-def run_fr079() -> dict:
+def run_fr079(cfg: DetectorConfig = DetectorConfig()) -> dict:
     """``mapmgr detect`` on FR079, scored; the detector's trace for the margins."""
-    det = EnvironmentDetector(trace=True)
+    det = EnvironmentDetector(cfg, trace=True)
     t0 = time.process_time()
     with open_log([str(FR079_LOG)]) as log:
         res = detect_log(log, choice_cfgs=[], detector=det)
@@ -110,11 +113,11 @@ def margins(trace: dict, t_s: float, cfg: DetectorConfig = DetectorConfig()) -> 
     return "; ".join(parts)
 
 
-def report_fr079(pictures: Path | None = None) -> None:
+def report_fr079(pictures: Path | None = None, cfg: DetectorConfig = DetectorConfig()) -> None:
     if not FR079_LOG.is_file():
         print(f"FR079: {FR079_LOG} absent, skipped")
         return
-    r = run_fr079()
+    r = run_fr079(cfg)
     if pictures is not None:
         draw_fr079(r, pictures)
     s, labels, trace = r["score"], r["labels"], r["trace"]
@@ -145,11 +148,11 @@ def report_fr079(pictures: Path | None = None) -> None:
               f"{keep_h / max(keep_h + keep_f, 1):.3f})")
     for h in s.hits:
         print(f"  hit   {h.crossing.t_s:8.2f} {h.crossing.door}  dt {h.time_error_s:+.2f} s  "
-              f"pos {h.position_error_m:.2f} m  | {margins(trace, h.crossing.t_s)}")
+              f"pos {h.position_error_m:.2f} m  | {margins(trace, h.crossing.t_s, cfg)}")
     for d in s.false_alarms:
-        print(f"  false {d.t_s:8.2f}  at ({d.xy_m[0]:.2f}, {d.xy_m[1]:.2f})  | {margins(trace, d.t_s)}")
+        print(f"  false {d.t_s:8.2f}  at ({d.xy_m[0]:.2f}, {d.xy_m[1]:.2f})  | {margins(trace, d.t_s, cfg)}")
     for c in s.missed:
-        print(f"  miss  {c.t_s:8.2f} {c.door}  | {margins(trace, c.t_s)}")
+        print(f"  miss  {c.t_s:8.2f} {c.door}  | {margins(trace, c.t_s, cfg)}")
 
 
 def draw_fr079(r: dict, out_dir: Path, half_m: float = 2.5) -> None:
@@ -285,9 +288,14 @@ def main() -> None:
     ap.add_argument("--pictures", type=Path, help="FR079: write a crop per false passage and miss here")
     ap.add_argument("--set", choices=("both", "tuning", "evaluation"), default="both",
                     help="generated worlds: which set (while changing the detector, run tuning only)")
+    ap.add_argument("--jamb-reach-m", type=float, default=None,
+                    help="FR079: the gap check's jamb_reach_m (off by default; 1 = the rule as designed)")
     a = ap.parse_args()
     if a.only in (None, "fr079"):
-        report_fr079(a.pictures)
+        cfg = DetectorConfig()
+        if a.jamb_reach_m is not None:
+            cfg = dataclasses.replace(cfg, gap=dataclasses.replace(cfg.gap, jamb_reach_m=a.jamb_reach_m))
+        report_fr079(a.pictures, cfg)
     for kind in ("sim", "office", "generated"):
         if a.only in (None, kind):
             report_sim(kind, a.set)

@@ -519,9 +519,10 @@ def test_front_laser_between_a_wall_end_and_a_row_of_chairs_is_no_passage():
     room = corridor_with_room(0.8)
     chairs = [s for x in np.arange(0.4, 2.6, 0.8) for s in _box(x, 1.0, x + 0.45, 1.45)]
     walls = [s for s in room if s != (0.4, 1, 6, 1)] + [(3, 1, 6, 1)] + chairs
-    assert len(passages(drive_front(EnvironmentDetector(), room, into_the_room(0.35), 24.0))) == 1
-    det = EnvironmentDetector(trace=True)
+    on = DetectorConfig(gap=dataclasses.replace(DetectorConfig().gap, jamb_reach_m=1.0))
+    assert len(passages(drive_front(EnvironmentDetector(on), room, into_the_room(0.35), 24.0))) == 1
+    det = EnvironmentDetector(on, trace=True)
     assert passages(drive_front(det, walls, into_the_room(0.35), 24.0)) == []
     assert any("jamb_reach" in g["fails"] for g in det.trace["gaps"])
-    off = DetectorConfig(gap=dataclasses.replace(DetectorConfig().gap, jamb_reach_m=0.0))
-    assert len(passages(drive_front(EnvironmentDetector(off), walls, into_the_room(0.35), 24.0))) == 1
+    # the rule is off by default (see GapConfig.jamb_reach_m): then this is a passage
+    assert len(passages(drive_front(EnvironmentDetector(), walls, into_the_room(0.35), 24.0))) == 1

@@ -66,9 +66,12 @@ class GapConfig:
     # a jamb is the end of a WALL, a structure larger than any piece of furniture that can stand
     # free (a chair, a stool, a bin, a person: at most about 0.7 m across): the scan points
     # joined to each jamb (0.1 m cells, 8-neighbours) reach at least this far from it
-    # (``jamb_reach``; 0 turns it off). A physical size, chosen before measuring FR079
-    # (see bench/bench_doors.py for what was looked at)
-    jamb_reach_m: float = ranged(1.0, ge=0.0)
+    # (``jamb_reach``; 0 turns it off). OFF by default: at 1 m (a physical size, chosen before
+    # measuring FR079) it takes FR079 from precision 0.697 / recall 0.885 to 0.957 / 0.846, but
+    # it misses office-floor doors (tests/test_perception_detector_office.py: tuned recall 0.886
+    # < 0.9; office seed 1: 8 of 26 crossings) whose jamb is an open leaf hiding its wall, or
+    # whose walls were seen for under 1 m within near_m (reach 0.70-0.94 m)
+    jamb_reach_m: float = ranged(0.0, ge=0.0)
     separation_radius_m: float = ranged(3.0, ge=0.0)  # no way around the gap seen within this (0: not checked)
     separation_width_frac: float = ranged(0.5, ge=0.0)  # a way around must be this much of the gap's width wide
 
