@@ -19,7 +19,7 @@ a wall), where no straight wall runs THROUGH a jamb along the path on both sides
 line (``through_wall``: a jamb is a wall's end; the space between a wall along the path and a
 chair or cabinet beside it is no doorway), where each jamb is the end of something larger than
 free-standing furniture (``jamb_reach``: the points joined to it reach ``jamb_reach_m``; the
-space between a wall's end and a chair is no doorway) and where no way around the gap was seen
+space between a wall's end and a chair is no doorway; off by default, see ``GapConfig``) and where no way around the gap was seen
 (``separation``: furniture in a room has one).
 The jambs are the mean points of the two sides' nearest reveals there (``GapEvidence``).
 
