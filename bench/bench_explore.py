@@ -2,16 +2,36 @@
 
     .venv/bin/python bench/bench_explore.py                      # evaluation set + hand-written worlds
     .venv/bin/python bench/bench_explore.py --set tuning         # the worlds parameters may be tuned on
-    .venv/bin/python bench/bench_explore.py --kinds indoor --workers 2 --json out.json
+    .venv/bin/python bench/bench_explore.py --kinds indoor --json out.json
     .venv/bin/python bench/bench_explore.py --set tuning --kinds indoor_outdoor --seeds 1 --no-hand-written
+    .venv/bin/python bench/bench_explore.py --kinds indoor_outdoor --no-hand-written --workers 1 --json io.json [--resume]
 
 Every world is explored from its route's start by both strategies with the same config
-(``ExploreConfig`` defaults). Coverage is the share of the free space a robot of
+(``ExploreConfig`` defaults but the time limit below). Coverage is the share of the free space a robot of
 ``robot_radius`` can reach through open doors (``SimRobot.truth``). Per world and strategy the
 table gives coverage, why the run stopped, path length to 95 % coverage and in all, compute
 (CPU seconds of the strategy's own work: mapping, planning, coverage bookkeeping) and the map's
 size in bytes; then the means per world kind. Figures of the evaluation set are the ones to
 report; nobody tunes on it (``readers.sim.worldsets``).
+
+Time limit (``--max-time-s``, simulated seconds). The default, ``area``, gives each world
+
+    max(ExploreConfig.max_time_s, 8 * A / (speed_mps * 2 * map_laser_range))
+
+with A the reachable area: a robot sweeping a swath of twice the mapping range at its speed
+needs at least A / (v * 2R) to see A (4900 m2 at 0.5 m/s and R = 5 m: 980 s); exploration
+drives back through what it has seen, turns on the spot and crosses doors, so the limit is 8
+times that (7840 s for 4900 m2). Why: at the config's 1800 s an indoor_outdoor world
+(4000-4900 m2) cannot be covered at all (TUNING world 1: 64.8 % at 1800 s), so "time limit"
+was the reason for stopping while frontiers were reachable, which says nothing about the
+explorer. Worlds whose bound is below 1800 s (indoor, open_space) keep the config's 1800 s,
+so their figures are comparable with earlier runs. A number instead of ``area`` fixes the
+limit for every world. The limit used is in each result (``max_time_s``).
+
+Results go to ``--json`` as each (world, strategy) run finishes (the file is rewritten each
+time), so a run that is cut off keeps what it had; ``--resume`` reads that file and runs only
+the (world, strategy) pairs it lacks. ``cpu_s`` in the file is the whole run's process time
+(simulated sensor included); ``compute_s`` the strategy's own work, as in the table.
 """
 from __future__ import annotations
 
@@ -22,26 +42,50 @@ import tempfile
 import time
 from collections import Counter
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import replace
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from eapd.config import ExploreConfig  # noqa: E402
-from eapd.explore_world import explore_world  # noqa: E402
+from eapd.explore import PolygonStrategy, run_exploration  # noqa: E402
+from eapd.explore_world import RUN_NAMES, StrategyRun  # noqa: E402
+from eapd.grid_explore import GridStrategy  # noqa: E402
+from eapd.sim_world import SimRobot  # noqa: E402
 from readers.sim.generate import KINDS, write_world  # noqa: E402
 from readers.sim.worldsets import EVALUATION_SEEDS, TUNING_SEEDS, members  # noqa: E402
 
 _RUN_ORDER = ("indoor", "open_space", "indoor_outdoor")
 HAND_WRITTEN = {"corridor (sample_logs)": REPO / "sample_logs" / "corridor.yaml",
                 "campus (sample_logs)": REPO / "sample_logs" / "campus.yaml"}
+AREA_MARGIN = 8.0  # the area-scaled time limit: this many times the ideal sweep (module doc)
 
 
-def run_one(job: tuple[str, str, str]) -> dict:
-    kind, name, path = job
-    r = explore_world(path, ExploreConfig(), baseline=True, clock=time.process_time).to_dict()
-    r.update(kind=kind, name=name)
-    return r
+def time_limit_s(area_m2: float, cfg: ExploreConfig, fixed: float | None = None) -> float:
+    """The simulated-time limit of one world: ``fixed`` when given, else the area-scaled one."""
+    if fixed is not None:
+        return fixed
+    sweep_s = area_m2 / (cfg.speed_mps * 2.0 * cfg.map.map_laser_range)
+    return max(cfg.max_time_s, round(AREA_MARGIN * sweep_s, -1))
+
+
+def run_one(job: tuple[str, str, str, str, float | None]) -> dict:
+    """One strategy on one world, as explore_world runs it (same robot, truth, config)."""
+    kind, name, path, strategy_name, fixed = job
+    c0 = time.process_time()
+    robot = SimRobot.load(path)
+    cfg = ExploreConfig()
+    truth = robot.truth(cfg.map.robot_radius)
+    area = truth.area_m2()
+    cfg = replace(cfg, max_time_s=time_limit_s(area, cfg, fixed))
+    strategy = (PolygonStrategy(cfg, robot.bounds()) if strategy_name == "eapd"
+                else GridStrategy(cfg, robot.grid_geometry(cfg.grid_resolution_m)))
+    res = run_exploration(strategy, robot.sensor, robot.contact, robot.start_xyyaw, truth, cfg,
+                          clock=time.process_time)
+    out = StrategyRun(strategy_name, res, None).to_dict()
+    out.update(max_time_s=cfg.max_time_s, cpu_s=round(time.process_time() - c0, 1))
+    return {"kind": kind, "name": name, "world": path, "truth_area_m2": round(area, 3), strategy_name: out}
 
 
 def _bytes(mem: dict) -> int:
@@ -49,6 +93,8 @@ def _bytes(mem: dict) -> int:
 
 
 def row(r: dict, s: str) -> str:
+    if s not in r:
+        return f"{'(not run)':<59}"
     x = r[s]
     p95 = "-" if x["path_to_95pct_m"] is None else f"{x['path_to_95pct_m']:.0f}"
     stop = "finished" if x["finished"] else x["stop_reason"][:18]
@@ -63,22 +109,39 @@ def print_table(results: list[dict]) -> None:
         print(f"{r['name'][:28]:28s} {r['truth_area_m2']:8.0f} | {row(r, 'eapd'):<59} | {row(r, 'grid')}")
     print("\nmeans per kind (to 95 %: mean over the runs that reached it, with their count)")
     for kind in [k for k in (*KINDS, "hand-written") if any(r["kind"] == k for r in results)]:
-        rs = [r for r in results if r["kind"] == kind]
-        line = f"{kind:16s} n={len(rs)}"
-        for s in ("eapd", "grid"):
-            cov = sum(r[s]["coverage"] for r in rs) / len(rs)
-            p = [r[s]["path_to_95pct_m"] for r in rs if r[s]["path_to_95pct_m"] is not None]
+        line = f"{kind:16s}"
+        for s in RUN_NAMES:
+            rs = [r[s] for r in results if r["kind"] == kind and s in r]
+            if not rs:
+                continue
+            cov = sum(x["coverage"] for x in rs) / len(rs)
+            p = [x["path_to_95pct_m"] for x in rs if x["path_to_95pct_m"] is not None]
             p95 = f"{sum(p) / len(p):.0f} m ({len(p)})" if p else "- (0)"
-            cpu = sum(r[s]["compute_s"] for r in rs) / len(rs)
-            b = sum(_bytes(r[s]["memory"]) for r in rs) / len(rs)
-            fin = sum(r[s]["finished"] for r in rs)
-            line += f" | {s}: coverage {cov:.1%}, to 95 % {p95}, cpu {cpu:.0f} s, {b:,.0f} B, finished {fin}"
+            path = sum(x["path_length_m"] for x in rs) / len(rs)
+            cpu = sum(x["compute_s"] for x in rs) / len(rs)
+            b = sum(_bytes(x["memory"]) for x in rs) / len(rs)
+            fin = sum(x["finished"] for x in rs)
+            line += (f" | {s} n={len(rs)}: coverage {cov:.1%}, to 95 % {p95}, path {path:.0f} m, "
+                     f"cpu {cpu:.0f} s, {b:,.0f} B, finished {fin}")
         print(line)
-    left = Counter(d["reason"] for r in results for d in r["eapd"]["dropped_frontiers"])
-    print(f"\nEAPD frontiers left at the end, by reason: {dict(left)}")
-    for s in ("eapd", "grid"):  # re-tested from the start against the final map: should be none
-        bad = [r["name"] for r in results if r[s].get("reachable_frontiers_left")]
+    for s in RUN_NAMES:
+        left = Counter(d.get("reason", "?") for r in results if s in r for d in r[s]["dropped_frontiers"])
+        print(f"\n{s}: frontiers left at the end, by reason: {dict(left)}")
+    for s in RUN_NAMES:  # re-tested from the start against the final map: should be none
+        bad = [r["name"] for r in results if s in r and r[s].get("reachable_frontiers_left")]
         print(f"{s}: runs ending with frontiers still reachable from the start: {len(bad)} {bad}")
+
+
+def _max_time(text: str) -> float | None:
+    if text == "area":
+        return None
+    try:
+        v = float(text)
+    except ValueError:
+        v = -1.0
+    if not v > 0:
+        raise argparse.ArgumentTypeError(f"{text!r}: give seconds > 0 or 'area'")
+    return v
 
 
 def main() -> None:
@@ -87,9 +150,18 @@ def main() -> None:
     ap.add_argument("--kinds", nargs="*", default=list(KINDS))
     ap.add_argument("--no-hand-written", action="store_true")
     ap.add_argument("--seeds", nargs="*", type=int, help="only these seeds of the set (default: all)")
-    ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--json", type=Path)
+    ap.add_argument("--strategies", nargs="*", choices=RUN_NAMES, default=list(RUN_NAMES))
+    ap.add_argument("--max-time-s", type=_max_time, default=None, metavar="SECONDS|area",
+                    help="simulated-time limit per run (default 'area': scaled by the reachable area)")
+    ap.add_argument("--workers", type=int, default=1)
+    ap.add_argument("--json", type=Path, help="results, rewritten as each (world, strategy) finishes")
+    ap.add_argument("--resume", action="store_true", help="keep --json's results and run only what it lacks")
     args = ap.parse_args()
+    unknown_kinds = sorted(set(args.kinds) - set(KINDS))
+    if unknown_kinds:
+        ap.exit(2, f"bench_explore.py: error: --kinds {unknown_kinds} are not world kinds; choose from {list(KINDS)}\n")
+    if args.resume and not args.json:
+        ap.exit(2, "bench_explore.py: error: --resume needs --json FILE (the results to keep)\n")
     seeds = EVALUATION_SEEDS if args.set == "evaluation" else TUNING_SEEDS
     if args.seeds:
         unknown = sorted(set(args.seeds) - {s for k in args.kinds for s in seeds.get(k, ())})
@@ -97,24 +169,37 @@ def main() -> None:
             ap.exit(2, f"bench_explore.py: error: --seeds {unknown} are not {args.set} seeds of "
                        f"{args.kinds}; see readers/sim/worldsets.py\n")
         seeds = {k: tuple(s for s in v if s in args.seeds) for k, v in seeds.items()}
+    by_name: dict[str, dict] = {}
+    if args.resume and args.json.exists():
+        try:
+            by_name = {r["name"]: r for r in json.loads(args.json.read_text())}
+        except (ValueError, KeyError, TypeError) as e:
+            ap.exit(2, f"bench_explore.py: error: --json {args.json} is not this bench's results ({e}); "
+                       f"drop --resume to start over\n")
     with tempfile.TemporaryDirectory() as d:
-        jobs = [] if args.no_hand_written else [("hand-written", n, str(p)) for n, p in HAND_WRITTEN.items()]
+        worlds = [] if args.no_hand_written else [("hand-written", n, str(p)) for n, p in HAND_WRITTEN.items()]
         by_size = sorted(members(seeds), key=lambda m: _RUN_ORDER.index(m[0]))  # quick ones first
-        jobs += [(kind, f"{kind} {seed}", str(write_world(seed, Path(d) / f"{kind}_{seed}.yaml", kind=kind)))
-                 for kind, seed in by_size if kind in args.kinds]
+        worlds += [(kind, f"{kind} {seed}", str(write_world(seed, Path(d) / f"{kind}_{seed}.yaml", kind=kind)))
+                   for kind, seed in by_size if kind in args.kinds]
+        jobs = [(*w, s, args.max_time_s) for w in worlds for s in args.strategies
+                if s not in by_name.get(w[1], {})]
         t0 = time.perf_counter()
-        results = []
-        with ProcessPoolExecutor(args.workers) as pool:  # rows printed as worlds finish
+        with ProcessPoolExecutor(args.workers) as pool:  # rows printed as runs finish
             futures = [pool.submit(run_one, job) for job in jobs]
             for f in as_completed(futures):
-                results.append(f.result())
-                r = results[-1]
-                print(f"done {r['name']}: eapd {row(r, 'eapd')} | grid {row(r, 'grid')}", flush=True)
+                r = f.result()
+                (s,) = set(r) & set(RUN_NAMES)
+                merged = by_name.setdefault(r["name"], {k: v for k, v in r.items() if k != s})
+                merged[s] = r[s]
+                print(f"done {r['name']} {s} (limit {r[s]['max_time_s']:.0f} s, cpu {r[s]['cpu_s']:.0f} s): "
+                      f"{row(r, s)}", flush=True)
                 if args.json:
-                    args.json.write_text(json.dumps(results, indent=1))
-    order = {job[1]: k for k, job in enumerate(jobs)}
-    results.sort(key=lambda r: order[r["name"]])
-    print(f"\n{args.set} set, {len(results)} worlds, {time.perf_counter() - t0:.0f} s wall\n")
+                    tmp = args.json.with_suffix(args.json.suffix + ".tmp")
+                    tmp.write_text(json.dumps(list(by_name.values()), indent=1))
+                    tmp.replace(args.json)  # a run cut off mid-write still leaves the last whole file
+    order = {w[1]: k for k, w in enumerate(worlds)}
+    results = sorted((r for r in by_name.values() if r["name"] in order), key=lambda r: order[r["name"]])
+    print(f"\n{args.set} set, {len(results)} worlds, {len(jobs)} runs now, {time.perf_counter() - t0:.0f} s wall\n")
     print_table(results)
 
 
