@@ -11,14 +11,21 @@ What explore_lite (m-explore) and move_base do, kept so that the comparison with
 * frontier cost ``potential_scale * distance - gain_scale * size`` (explore_lite's defaults 3
   and 1; the distance is the BFS path length in 8-connected steps, which explore_lite
   approximates by the straight line); the goal is the cluster cell nearest its centroid;
-* the global planner is A* (navfn's ``allow_unknown``: unknown cells are traversable), and a
-  goal is blacklisted when no path reaches it or when the robot makes no progress towards it
-  for ``progress_timeout_s`` (explore_lite's 30 s);
+* costmap_2d's inflation layer around the lethal cells (``inflation_radius`` 0.55 m,
+  ``cost_scaling_factor`` 10: cost 252 * exp(-10 (d - robot_radius)) at a distance d from an
+  occupied cell), which navfn turns into a traversal cost per cell of 50 + 0.8 * cost (neutral
+  50); so a path keeps to the middle of a door or corridor where there is room, instead of
+  grazing a jamb at exactly ``robot_radius``;
+* the global planner is A* over those costs (navfn's ``allow_unknown``: unknown cells are
+  traversable at navfn's cost for them, 253, five times a free cell's), and a goal is
+  blacklisted when no path reaches it or when the robot makes no progress towards it for
+  ``progress_timeout_s`` (explore_lite's 30 s);
 * the goal is kept across replans while it stays the best (explore_lite does not resend it).
 """
 from __future__ import annotations
 
 import heapq
+import math
 from collections import deque
 
 import numpy as np
@@ -35,6 +42,9 @@ _NB8 = [(-1, -1, 1.4142135623730951), (-1, 0, 1.0), (-1, 1, 1.4142135623730951),
 _BUMP_LOG_ODDS = 10.0  # far beyond the occupied threshold, so later free beams do not clear it
 POTENTIAL_SCALE = 3.0  # explore_lite's defaults
 GAIN_SCALE = 1.0
+INFLATION_RADIUS_M = 0.55  # costmap_2d's inflation layer defaults
+COST_SCALING_FACTOR = 10.0
+_NAVFN_NEUTRAL, _NAVFN_FACTOR, _NAVFN_UNKNOWN = 50.0, 0.8, 253.0  # navfn's setCostmap
 
 
 class GridStrategy:
@@ -49,7 +59,9 @@ class GridStrategy:
         self._truth_mask = None
         self._goal = None  # [goal_xy, best distance so far, seconds since it improved]
         self._costmap = None
+        self._cost = None  # navfn's traversal cost per costmap cell, made with it
         self._left: list = []
+        self._small: list = []  # centres of the clusters the last frontier search found too small
 
     def integrate(self, scan, pose_xyyaw) -> None:
         self.grid.integrate_scan(scan, np.asarray(pose_xyyaw), self.cfg.map.map_laser_range)
@@ -84,16 +96,15 @@ class GridStrategy:
         unk = ~occ & ~free
         res = self.grid.geometry.resolution_m * f
         r_cells = int(np.ceil(self.cfg.map.robot_radius / res))
-        lethal = np.zeros_like(occ)
-        yy, xx = np.mgrid[-r_cells:r_cells + 1, -r_cells:r_cells + 1]
-        for dy, dx in zip(*np.nonzero(np.hypot(yy, xx) * res <= self.cfg.map.robot_radius)):
-            lethal |= _shift(occ, dy - r_cells, dx - r_cells)
+        d_m = _obstacle_distance(occ, max(INFLATION_RADIUS_M, self.cfg.map.robot_radius) / res) * res
+        lethal = d_m <= self.cfg.map.robot_radius
         if robot_xy is not None:
             r, c = self._cell(robot_xy, res)
             y0, x0 = max(r - r_cells, 0), max(c - r_cells, 0)
             yy, xx = np.mgrid[y0:min(r + r_cells + 1, rows // f), x0:min(c + r_cells + 1, cols // f)]
             near = np.hypot(yy - r, xx - c) * res <= self.cfg.map.robot_radius
             lethal[yy[near], xx[near]] &= occ[yy[near], xx[near]]
+        self._cost = _navfn_cost(d_m, unk, lethal, self.cfg.map.robot_radius)
         return lethal, free & ~lethal, unk & ~lethal, res
 
     def _cell(self, xy, res) -> tuple[int, int]:
@@ -118,9 +129,10 @@ class GridStrategy:
         near_unknown[:, :-1] |= unknown[:, 1:]
         cells = np.isfinite(dist) & near_unknown
         min_cells = max(1, int(self.cfg.map.min_frontier_length_m / res))
-        out = []
+        out, self._small = [], []
         for c in _clusters(cells):
             if len(c) < min_cells:
+                self._small.append(self._xy(c, res).mean(axis=0))
                 continue
             xy = self._xy(c, res)
             k = int(np.argmin(np.hypot(*(xy - xy.mean(axis=0)).T)))
@@ -133,9 +145,11 @@ class GridStrategy:
         self._progress(robot_xy, exclude_xy)
         bad = np.asarray(exclude_xy, dtype=float).reshape(-1, 2)
         found = self.frontiers(robot_xy)
-        cands = [(c, g) for c, g, _ in found if not (len(bad) and np.hypot(*(bad - g).T).min() < 0.5)]
-        self._left = [{"x_m": round(float(g[0]), 2), "y_m": round(float(g[1]), 2), "reason": "failed before"}
-                      for c, g, _ in found]
+        failed = [bool(len(bad)) and float(np.hypot(*(bad - g).T).min()) < 0.5 for _, g, _ in found]
+        cands = [(c, g) for (c, g, _), f in zip(found, failed) if not f]
+        # what is left and why, as EAPD's verdicts: the goal-able clusters are not "dropped"
+        self._left = [_left(g, "too small") for g in self._small] + \
+            [_left(g, "failed before") for (_, g, _), f in zip(found, failed) if f]
         if not cands:
             self._goal = None
             raise ExplorationFinished("no reachable frontier cluster left on the grid")
@@ -168,11 +182,12 @@ class GridStrategy:
 
     # ---- global planner -------------------------------------------------------------------
     def _astar(self, start_xy, goal_xy) -> np.ndarray:
-        lethal, _, _, res = self._costmap  # made by frontiers() in this plan()
-        lethal = lethal.copy()
+        _, _, _, res = self._costmap  # made by frontiers() in this plan(), with self._cost
+        cost = self._cost.copy()
         s, g = self._cell(start_xy, res), self._cell(goal_xy, res)
-        lethal[s] = False  # the robot's own cell
-        cells = _astar_cells(lethal, s, g)
+        if 0 <= s[0] < cost.shape[0] and 0 <= s[1] < cost.shape[1] and not np.isfinite(cost[s]):
+            cost[s] = 1.0  # the robot's own cell
+        cells = _astar_cells(cost, s, g)
         pts = self._xy(cells, res)
         return np.vstack([start_xy, pts[1:]]) if len(pts) > 1 else np.vstack([start_xy, pts])
 
@@ -197,11 +212,40 @@ class GridStrategy:
         return {"cells": n, "float32_bytes": 4 * n, "int8_bytes": n}
 
 
-def _shift(a: np.ndarray, dy: int, dx: int) -> np.ndarray:
-    out = np.zeros_like(a)
-    H, W = a.shape
-    out[max(dy, 0):H + min(dy, 0), max(dx, 0):W + min(dx, 0)] = a[max(-dy, 0):H - max(dy, 0), max(-dx, 0):W - max(dx, 0)]
-    return out
+def _left(xy, reason: str) -> dict:
+    return {"x_m": round(float(xy[0]), 2), "y_m": round(float(xy[1]), 2), "reason": reason}
+
+
+def _obstacle_distance(occ: np.ndarray, max_cells: float) -> np.ndarray:
+    """Distance in cells from every cell's centre to the nearest True cell's centre, inf
+    farther than ``max_cells``: each True cell stamps the offsets of a disc, nearest first."""
+    H, W = occ.shape
+    d = np.full(occ.shape, np.inf)
+    r, c = np.nonzero(occ)
+    k = int(np.floor(max_cells))
+    yy, xx = np.mgrid[-k:k + 1, -k:k + 1]
+    h = np.hypot(yy, xx)
+    keep = h <= max_cells + 1e-9
+    order = np.argsort(h[keep], kind="stable")
+    flat = d.reshape(-1)
+    for dy, dx, hv in zip(yy[keep][order], xx[keep][order], h[keep][order]):
+        rr, cc = r + dy, c + dx
+        ok = (rr >= 0) & (rr < H) & (cc >= 0) & (cc < W)
+        idx = rr[ok] * W + cc[ok]
+        flat[idx] = np.minimum(flat[idx], hv)
+    return d
+
+
+def _navfn_cost(d_m: np.ndarray, unknown: np.ndarray, lethal: np.ndarray, radius_m: float) -> np.ndarray:
+    """Traversal cost per cell relative to a free cell (navfn's neutral cost): the inflation
+    layer's exponential decay beyond ``radius_m``, unknown cells at navfn's cost for them,
+    inf where lethal."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        inflated = 252.0 * np.exp(-COST_SCALING_FACTOR * (d_m - radius_m))
+    inflated = np.where(d_m <= INFLATION_RADIUS_M, inflated, 0.0)
+    cost = np.minimum(_NAVFN_NEUTRAL + _NAVFN_FACTOR * inflated, 253.0) / _NAVFN_NEUTRAL
+    cost = np.where(unknown, np.maximum(cost, _NAVFN_UNKNOWN / _NAVFN_NEUTRAL), cost)
+    return np.where(lethal, np.inf, cost)
 
 
 def _bfs(passable: np.ndarray, s) -> np.ndarray:
@@ -274,16 +318,23 @@ def _clusters(mask: np.ndarray) -> list[np.ndarray]:
     return out
 
 
-def _astar_cells(lethal: np.ndarray, s, g) -> list:
-    H, W = lethal.shape
+def _astar_cells(cost: np.ndarray, s, g) -> list:
+    """Cheapest 8-connected cell path from s to g: a step costs its length times the cost of
+    the cell it enters (inf: lethal). The heuristic, the straight line at the least cost (1),
+    never overestimates."""
+    H, W = cost.shape
     if not (0 <= s[0] < H and 0 <= s[1] < W):
         raise NoPathError("start outside the grid")
-    if lethal[g]:
+    if not (0 <= g[0] < H and 0 <= g[1] < W) or not np.isfinite(cost[g]):
         raise NoPathError("grid goal is inside the inflated obstacles")
-    h = lambda c: np.hypot(c[0] - g[0], c[1] - g[1])  # noqa: E731
+    cl = cost.reshape(-1).tolist()
+    g0, g1 = g
+    hyp = math.hypot
+    h = lambda c: hyp(c[0] - g0, c[1] - g1)  # noqa: E731
     dist = {s: 0.0}
     prev = {}
     heap = [(h(s), 0.0, s)]
+    inf = float("inf")
     while heap:
         _, d, c = heapq.heappop(heap)
         if c == g:
@@ -292,13 +343,18 @@ def _astar_cells(lethal: np.ndarray, s, g) -> list:
                 c = prev[c]
                 path.append(c)
             return path[::-1]
-        if d > dist.get(c, np.inf):
+        if d > dist.get(c, inf):
             continue
+        r0, c0 = c
         for dr, dc, w in _NB8:
-            n = (c[0] + dr, c[1] + dc)
-            if 0 <= n[0] < H and 0 <= n[1] < W and not lethal[n]:
-                nd = d + w
-                if nd < dist.get(n, np.inf):
+            rr, cc = r0 + dr, c0 + dc
+            if 0 <= rr < H and 0 <= cc < W:
+                k = cl[rr * W + cc]
+                if k == inf:
+                    continue
+                n = (rr, cc)
+                nd = d + w * k
+                if nd < dist.get(n, inf):
                     dist[n] = nd
                     prev[n] = c
                     heapq.heappush(heap, (nd + h(n), nd, n))

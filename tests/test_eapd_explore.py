@@ -237,3 +237,36 @@ def test_grid_wavefront_on_the_ring_box_gives_the_step_counts_of_a_plain_bfs():
             passable[:, W // 2:] = False
         s = (int(rng.integers(-1, H + 1)), int(rng.integers(-1, W + 1)))
         assert np.array_equal(_bfs(passable, s), _bfs_by_queue(passable, s)), (H, W, s)
+
+
+def _door_grid(cfg: ExploreConfig) -> GridStrategy:
+    """A 10 x 10 m room seen everywhere, split at y = 5 by a wall with a 1 m door (x 4.5-5.5)."""
+    g = GridStrategy(cfg, GridGeometry.covering(np.array([0.0, 0.0]), np.array([10.0, 10.0]), 0.05))
+    g.grid.observed[:] = True
+    g.grid.log_odds[:] = -2.0
+    xs, ys = g.grid.geometry.centres_x(), g.grid.geometry.centres_y()
+    row = int(np.argmin(np.abs(ys - 5.0)))
+    g.grid.log_odds[row, (xs < 4.5) | (xs > 5.5)] = 2.0
+    return g
+
+
+def test_grid_baseline_paths_keep_off_a_door_jamb_as_move_base_inflation_does():
+    # the A* took the shortest way at exactly the lethal distance, round a jamb's end at about
+    # robot_radius: the bumper (body_radius_m) stopped the robot at jambs whose end the laser
+    # had not mapped yet, and the goal was blacklisted while the robot bumped on (TUNING indoor 12:
+    # two rooms never entered, the run "finished" with their frontiers reachable)
+    cfg = ExploreConfig()
+    g = _door_grid(cfg)
+    start, goal = np.array([1.0, 4.2]), np.array([9.0, 8.0])
+    g._costmap = g.costmap(start)
+    path = g._astar(start, goal)
+    jamb = np.array([4.5, 5.0])
+    a, b = path[:-1], path[1:]
+    t = np.clip(((jamb - a) * (b - a)).sum(1) / np.maximum(((b - a) ** 2).sum(1), 1e-12), 0, 1)
+    clearance = float(np.hypot(*(a + t[:, None] * (b - a) - jamb).T).min())
+    assert clearance > cfg.map.robot_radius + 0.15, clearance  # 0.5 m is the door's middle
+    lethal = g._costmap[0]
+    rows, cols = g.grid.geometry.cell_of(path)
+    f = g.plan_factor
+    assert not lethal[rows[1:] // f, cols[1:] // f].any()  # still only through free cells
+    assert np.hypot(*(path[-1] - goal)) < 0.1
