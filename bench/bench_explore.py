@@ -94,19 +94,26 @@ def _bytes(mem: dict) -> int:
 
 def row(r: dict, s: str) -> str:
     if s not in r:
-        return f"{'(not run)':<59}"
+        return f"{'(not run)':<70}"
     x = r[s]
     p95 = "-" if x["path_to_95pct_m"] is None else f"{x['path_to_95pct_m']:.0f}"
     stop = "finished" if x["finished"] else x["stop_reason"][:18]
+    left = Counter(d.get("reason", "?") for d in x["dropped_frontiers"])
+    left_s = ",".join(f"{n}{_SHORT.get(k, k[:4])}" for k, n in sorted(left.items())) or "0"
     return (f"{x['coverage']:6.1%} {p95:>6} {x['path_length_m']:6.0f} {x['compute_s']:7.1f} "
-            f"{_bytes(x['memory']):>9,} {stop:<18}")
+            f"{_bytes(x['memory']):>9,} {stop:<18} {left_s:>6} {len(x['reachable_frontiers_left']):>3}")
+
+
+_SHORT = {"too small": "s", "failed before": "f", "unreachable in C-space": "u", "beyond the world": "b"}
 
 
 def print_table(results: list[dict]) -> None:
-    head = "coverage to95m  pathm  cpu_s     bytes stop"
-    print(f"{'world':28s} {'area_m2':>8} | EAPD {head:<54} | grid {head}")
+    head = "coverage to95m  pathm  cpu_s     bytes stop                 left rch"
+    print(f"{'world':20s} {'area_m2':>7} | EAPD {head:<65} | grid {head}")
     for r in results:
-        print(f"{r['name'][:28]:28s} {r['truth_area_m2']:8.0f} | {row(r, 'eapd'):<59} | {row(r, 'grid')}")
+        print(f"{r['name'][:20]:20s} {r['truth_area_m2']:7.0f} | {row(r, 'eapd'):<70} | {row(r, 'grid')}")
+    print("(left: frontiers left at the end by reason, s too small, f failed before, u unreachable in "
+          "C-space, b beyond the world; rch: frontiers still reachable from the start on the final map)")
     print("\nmeans per kind (to 95 %: mean over the runs that reached it, with their count)")
     for kind in [k for k in (*KINDS, "hand-written") if any(r["kind"] == k for r in results)]:
         line = f"{kind:16s}"
