@@ -84,7 +84,12 @@ def run_one(job: tuple[str, str, str, str, float | None]) -> dict:
     res = run_exploration(strategy, robot.sensor, robot.contact, robot.start_xyyaw, truth, cfg,
                           clock=time.process_time)
     out = StrategyRun(strategy_name, res, None).to_dict()
-    out.update(max_time_s=cfg.max_time_s, cpu_s=round(time.process_time() - c0, 1))
+    log, next_t = [], 0.0  # (time s, path m, coverage) about once a simulated minute
+    for t, path_m, cov in res.coverage_log:
+        if t >= next_t or (t, path_m, cov) == res.coverage_log[-1]:
+            log.append((round(t, 1), round(path_m, 1), round(cov, 4)))
+            next_t = t + 60.0
+    out.update(max_time_s=cfg.max_time_s, cpu_s=round(time.process_time() - c0, 1), coverage_log=log)
     return {"kind": kind, "name": name, "world": path, "truth_area_m2": round(area, 3), strategy_name: out}
 
 
