@@ -77,8 +77,17 @@ def test_eapd_explores_a_tuning_world_of_each_kind_to_95_percent_and_finishes(tm
 
 @pytest.mark.slow
 def test_grid_baseline_finishes_a_generated_indoor_world(tmp_path):
-    path = write_world(TUNING_SEEDS["indoor"][0], tmp_path / "indoor.yaml", kind="indoor")
-    res = explore_world(path, ExploreConfig(), baseline=True)
-    grid = res.runs[1].result
-    assert grid.finished and grid.coverage >= 0.9, (grid.stop_reason, grid.coverage)
+    # TUNING indoor 12: before the baseline's A* weighed costmap_2d's inflation, it grazed a
+    # jamb, bumped on there until both goals of a room were blacklisted and "finished" at
+    # 96.4 % with their frontiers reachable. The grid alone (EAPD runs in the test above).
+    import time
+    from eapd.explore import run_exploration
+    from eapd.grid_explore import GridStrategy
+    path = write_world(TUNING_SEEDS["indoor"][1], tmp_path / "indoor.yaml", kind="indoor")
+    cfg = ExploreConfig()
+    robot = SimRobot.load(path)
+    truth = robot.truth(cfg.map.robot_radius)
+    grid = run_exploration(GridStrategy(cfg, robot.grid_geometry(cfg.grid_resolution_m)), robot.sensor,
+                           robot.contact, robot.start_xyyaw, truth, cfg, clock=time.process_time)
+    assert grid.finished and grid.coverage >= 0.95, (grid.stop_reason, grid.coverage)
     assert grid.reachable_frontiers_left == [], grid.reachable_frontiers_left
