@@ -320,8 +320,9 @@ def _clusters(mask: np.ndarray) -> list[np.ndarray]:
 
 def _astar_cells(cost: np.ndarray, s, g) -> list:
     """Cheapest 8-connected cell path from s to g: a step costs its length times the cost of
-    the cell it enters (inf: lethal). The heuristic, the straight line at the least cost (1),
-    never overestimates."""
+    the cell it enters (inf: lethal). The heuristic, the octile distance at the least cost
+    (1), never overestimates; it is tighter than the straight line, so far fewer cells are
+    expanded on long paths."""
     H, W = cost.shape
     if not (0 <= s[0] < H and 0 <= s[1] < W):
         raise NoPathError("start outside the grid")
@@ -329,14 +330,21 @@ def _astar_cells(cost: np.ndarray, s, g) -> list:
         raise NoPathError("grid goal is inside the inflated obstacles")
     cl = cost.reshape(-1).tolist()
     g0, g1 = g
-    hyp = math.hypot
-    h = lambda c: hyp(c[0] - g0, c[1] - g1)  # noqa: E731
+    diag = math.sqrt(2.0) - 1.0
+
+    def h(c):  # the octile distance: the shortest 8-connected path at cost 1 a cell
+        a, b = abs(c[0] - g0), abs(c[1] - g1)
+        return max(a, b) + diag * min(a, b)
     dist = {s: 0.0}
     prev = {}
-    heap = [(h(s), 0.0, s)]
+    # ties of f go to the deeper cell: on open ground every cell of the parallelogram between
+    # start and goal lies on an optimal 8-connected path (same f), and any other order
+    # expanded all of them (190k cells for a 60 m path)
+    heap = [(round(h(s), 6), -0.0, s)]
     inf = float("inf")
     while heap:
         _, d, c = heapq.heappop(heap)
+        d = -d
         if c == g:
             path = [c]
             while c in prev:
@@ -357,5 +365,5 @@ def _astar_cells(cost: np.ndarray, s, g) -> list:
                 if nd < dist.get(n, inf):
                     dist[n] = nd
                     prev[n] = c
-                    heapq.heappush(heap, (nd + h(n), nd, n))
+                    heapq.heappush(heap, (round(nd + h(n), 6), -nd, n))  # f rounded: float noise is no tie-break
     raise NoPathError("no grid path to the frontier (inflated obstacles close every way)")
