@@ -270,3 +270,48 @@ def test_grid_baseline_paths_keep_off_a_door_jamb_as_move_base_inflation_does():
     f = g.plan_factor
     assert not lethal[rows[1:] // f, cols[1:] // f].any()  # still only through free cells
     assert np.hypot(*(path[-1] - goal)) < 0.1
+
+
+def _dijkstra_cost(cost: np.ndarray, s, g) -> float:
+    """The cheapest 8-connected path cost by plain Dijkstra: the reference for the A*."""
+    import heapq
+    H, W = cost.shape
+    best = {s: 0.0}
+    heap = [(0.0, s)]
+    while heap:
+        d, c = heapq.heappop(heap)
+        if c == g:
+            return d
+        if d > best[c]:
+            continue
+        for dr in (-1, 0, 1):
+            for dc in (-1, 0, 1):
+                n = (c[0] + dr, c[1] + dc)
+                if (dr or dc) and 0 <= n[0] < H and 0 <= n[1] < W and np.isfinite(cost[n]):
+                    nd = d + np.hypot(dr, dc) * cost[n]
+                    if nd < best.get(n, np.inf):
+                        best[n] = nd
+                        heapq.heappush(heap, (nd, n))
+    return np.inf
+
+
+def test_grid_astar_finds_the_cheapest_path_over_inflation_and_unknown_costs():
+    from eapd.errors import NoPathError
+    from eapd.grid_explore import _astar_cells
+    rng = np.random.default_rng(7)
+    for _ in range(60):
+        H, W = (int(v) for v in rng.integers(2, 25, 2))
+        cost = rng.choice([1.0, 1.0, 1.0, 1.5, 5.06, np.inf], size=(H, W))
+        s = (int(rng.integers(H)), int(rng.integers(W)))
+        g = (int(rng.integers(H)), int(rng.integers(W)))
+        cost[s] = 1.0
+        want = _dijkstra_cost(cost, s, g)
+        try:
+            path = _astar_cells(cost, s, g)
+        except NoPathError:
+            assert not np.isfinite(want)
+            continue
+        steps = np.diff(np.array(path), axis=0)
+        assert path[0] == s and path[-1] == g and np.abs(steps).max(initial=0) <= 1
+        got = sum(np.hypot(*st) * cost[c] for st, c in zip(steps, path[1:]))
+        assert abs(got - want) < 1e-5, (got, want)  # f is rounded to 1e-6 for its ties
