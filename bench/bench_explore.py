@@ -32,6 +32,16 @@ Results go to ``--json`` as each (world, strategy) run finishes (the file is rew
 time), so a run that is cut off keeps what it had; ``--resume`` reads that file and runs only
 the (world, strategy) pairs it lacks. ``cpu_s`` in the file is the whole run's process time
 (simulated sensor included); ``compute_s`` the strategy's own work, as in the table.
+
+Measured (2026-12-17, load 4-5 on 2 cores, nice 10): EVALUATION indoor_outdoor 1001 (4734 m2),
+EAPD: time limit 7570 s at 89.0 %, 3770 m driven, 1014 CPU-s compute, two frontiers still a
+goal from the start whose midpoints lie 22 m and 46 m beyond the yards' open edges: EAPD's
+map had grown out of the world through them (``eapd.frontiers._judge`` drops a frontier as
+"beyond the world" only when it lies wholly outside the bounds, and ``frontier_goals`` puts a
+goal anywhere on it). Grid baseline: finished at 5978 s, 99.7 %, 95 % after 1803 m, 2458 m in
+all, 1150 CPU-s compute (its per-plan BFS wavefront over a 90 x 85 m grid takes about 0.3 s, a
+plan every 2 simulated s); its two blacklisted clusters left lie outside the world too, at the
+grid's 6 m margin beyond the open edges.
 """
 from __future__ import annotations
 
