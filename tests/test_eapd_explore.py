@@ -237,3 +237,81 @@ def test_grid_wavefront_on_the_ring_box_gives_the_step_counts_of_a_plain_bfs():
             passable[:, W // 2:] = False
         s = (int(rng.integers(-1, H + 1)), int(rng.integers(-1, W + 1)))
         assert np.array_equal(_bfs(passable, s), _bfs_by_queue(passable, s)), (H, W, s)
+
+
+def _door_grid(cfg: ExploreConfig) -> GridStrategy:
+    """A 10 x 10 m room seen everywhere, split at y = 5 by a wall with a 1 m door (x 4.5-5.5)."""
+    g = GridStrategy(cfg, GridGeometry.covering(np.array([0.0, 0.0]), np.array([10.0, 10.0]), 0.05))
+    g.grid.observed[:] = True
+    g.grid.log_odds[:] = -2.0
+    xs, ys = g.grid.geometry.centres_x(), g.grid.geometry.centres_y()
+    row = int(np.argmin(np.abs(ys - 5.0)))
+    g.grid.log_odds[row, (xs < 4.5) | (xs > 5.5)] = 2.0
+    return g
+
+
+def test_grid_baseline_paths_keep_off_a_door_jamb_as_move_base_inflation_does():
+    # the A* took the shortest way at exactly the lethal distance, round a jamb's end at about
+    # robot_radius: the bumper (body_radius_m) stopped the robot at jambs whose end the laser
+    # had not mapped yet, and the goal was blacklisted while the robot bumped on (TUNING indoor 12:
+    # two rooms never entered, the run "finished" with their frontiers reachable)
+    cfg = ExploreConfig()
+    g = _door_grid(cfg)
+    start, goal = np.array([1.0, 4.2]), np.array([9.0, 8.0])
+    g._costmap = g.costmap(start)
+    path = g._astar(start, goal)
+    jamb = np.array([4.5, 5.0])
+    a, b = path[:-1], path[1:]
+    t = np.clip(((jamb - a) * (b - a)).sum(1) / np.maximum(((b - a) ** 2).sum(1), 1e-12), 0, 1)
+    clearance = float(np.hypot(*(a + t[:, None] * (b - a) - jamb).T).min())
+    assert clearance > cfg.map.robot_radius + 0.15, clearance  # 0.5 m is the door's middle
+    lethal = g._costmap[0]
+    rows, cols = g.grid.geometry.cell_of(path)
+    f = g.plan_factor
+    assert not lethal[rows[1:] // f, cols[1:] // f].any()  # still only through free cells
+    assert np.hypot(*(path[-1] - goal)) < 0.1
+
+
+def _dijkstra_cost(cost: np.ndarray, s, g) -> float:
+    """The cheapest 8-connected path cost by plain Dijkstra: the reference for the A*."""
+    import heapq
+    H, W = cost.shape
+    best = {s: 0.0}
+    heap = [(0.0, s)]
+    while heap:
+        d, c = heapq.heappop(heap)
+        if c == g:
+            return d
+        if d > best[c]:
+            continue
+        for dr in (-1, 0, 1):
+            for dc in (-1, 0, 1):
+                n = (c[0] + dr, c[1] + dc)
+                if (dr or dc) and 0 <= n[0] < H and 0 <= n[1] < W and np.isfinite(cost[n]):
+                    nd = d + np.hypot(dr, dc) * cost[n]
+                    if nd < best.get(n, np.inf):
+                        best[n] = nd
+                        heapq.heappush(heap, (nd, n))
+    return np.inf
+
+
+def test_grid_astar_finds_the_cheapest_path_over_inflation_and_unknown_costs():
+    from eapd.errors import NoPathError
+    from eapd.grid_explore import _astar_cells
+    rng = np.random.default_rng(7)
+    for _ in range(60):
+        H, W = (int(v) for v in rng.integers(2, 25, 2))
+        cost = rng.choice([1.0, 1.0, 1.0, 1.5, 5.06, np.inf], size=(H, W))
+        s = (int(rng.integers(H)), int(rng.integers(W)))
+        g = (int(rng.integers(H)), int(rng.integers(W)))
+        cost[s] = 1.0
+        want = _dijkstra_cost(cost, s, g)
+        try:
+            path = _astar_cells(cost, s, g)
+        except NoPathError:
+            assert not np.isfinite(want)
+            continue
+        steps = np.diff(np.array(path), axis=0)
+        assert path[0] == s and path[-1] == g and np.abs(steps).max(initial=0) <= 1
+        got = sum(np.hypot(*st) * cost[c] for st, c in zip(steps, path[1:]))
+        assert abs(got - want) < 1e-5, (got, want)  # f is rounded to 1e-6 for its ties
