@@ -19,7 +19,7 @@ from typing import Sequence
 
 import numpy as np
 
-from eapd.clipper import Region
+from eapd.clipper import Region, clip_polylines_inside
 from eapd.config import PlannerConfig
 from eapd.errors import ExplorationFinished, PlanningError, StartNotFreeError
 from eapd.planning import Path, VisibilityPlanner
@@ -73,9 +73,13 @@ def nearest_on_edges(pts: np.ndarray, a: np.ndarray, b: np.ndarray):
 
 
 def frontier_goals(snapshot: MapSnapshot, cfg: PlannerConfig,
-                   cspace: Region | None = None) -> list[FrontierGoal]:
+                   cspace: Region | None = None, bounds: Region | None = None) -> list[FrontierGoal]:
     """A goal point in ``cspace`` (default: the whole C-space; pass the robot's piece of it
-    to ask what the robot can reach) for every frontier it comes close enough to."""
+    to ask what the robot can reach) for every frontier it comes close enough to. With
+    ``bounds`` (the area to explore) the goal is taken on the frontier's part inside it: beyond
+    a world's open edge free space never ends, so a frontier there runs along the edge and out,
+    and a goal on its outer part sent the robot 20-46 m out of the world, where exploring adds
+    nothing (measured on generated indoor_outdoor world 1001)."""
     cspace = snapshot.cspace() if cspace is None else cspace
     a, b = _edges(cspace)
     if len(a) == 0:
@@ -83,7 +87,10 @@ def frontier_goals(snapshot: MapSnapshot, cfg: PlannerConfig,
     reach_max = snapshot.config.robot_radius + cfg.frontier_reach_tolerance_m
     goals = []
     for i, line in enumerate(snapshot.frontier_lines_m):
-        samples = _resample(line, _SAMPLE_STEP_M)
+        parts = [line] if bounds is None else clip_polylines_inside([line], bounds)
+        if not parts:
+            continue
+        samples = np.vstack([_resample(p, _SAMPLE_STEP_M) for p in parts])
         near = _near_box(a, b, samples, reach_max)
         if not near.any():
             continue
@@ -161,7 +168,8 @@ def rank_frontiers(snapshot: MapSnapshot, robot_xy, cfg: PlannerConfig | None = 
     """Score every frontier from the robot's position; the best qualifying one is the goal.
 
     A frontier is dropped when it is shorter than ``min_frontier_length_m`` ("too small"),
-    lies wholly outside ``bounds`` (the area to explore; "beyond the world"), has its goal
+    lies wholly outside ``bounds`` (the area to explore; "beyond the world"; its goal is taken
+    on its part inside, see ``frontier_goals``), has its goal
     within ``exclude_radius_m`` of a goal that failed before, or cannot be reached through the
     robot's piece of the C-space ("unreachable in C-space"). ``blocked`` (virtual walls where
     the robot bumped, grown by ``robot_radius``) is kept out of the optimistic C-space too;
@@ -174,14 +182,15 @@ def rank_frontiers(snapshot: MapSnapshot, robot_xy, cfg: PlannerConfig | None = 
     piece = planner.component_of(start)
     own = planner.cspace.components()[piece] if piece is not None else planner.cspace
     reachable = _optimistic_piece(snapshot, start, blocked)
-    goals = {g.frontier_index: g for g in frontier_goals(snapshot, cfg, own)}
+    goals = {g.frontier_index: g for g in frontier_goals(snapshot, cfg, own, bounds)}
+    unbounded = goals if bounds is None else {g.frontier_index: g for g in frontier_goals(snapshot, cfg, own)}
     bad = np.asarray(exclude_xy, dtype=float).reshape(-1, 2)
     verdicts = [FrontierVerdict(_midpoint(l), polyline_length_m(l), "too small")
                 for l in short_frontier_lines(snapshot)]
     scored = []
     for i, line in enumerate(snapshot.frontier_lines_m):
         reason, g = _judge(snapshot, planner, line, goals.get(i), reachable, lengths, s, bad,
-                           exclude_radius_m, bounds)
+                           exclude_radius_m, bounds, unbounded.get(i))
         verdicts.append(FrontierVerdict(_midpoint(line), polyline_length_m(line), reason))
         if reason == "goal":
             gain = information_gain_m2(snapshot, g.goal_xy) if cfg.strategy == "information_gain" else 0.0
@@ -194,10 +203,13 @@ def rank_frontiers(snapshot: MapSnapshot, robot_xy, cfg: PlannerConfig | None = 
     return Selection(best, planner.plan(start, best.goal_xy), tuple(verdicts))
 
 
-def _judge(snapshot, planner, line, goal, reachable, lengths, start, bad, exclude_radius_m, bounds):
+def _judge(snapshot, planner, line, goal, reachable, lengths, start, bad, exclude_radius_m, bounds,
+           outside_goal=None):
     """(reason, goal with its path length) for one frontier long enough to be a goal."""
     if bounds is not None and not _touches(bounds, line, 0.0):
         return "beyond the world", None
+    if goal is None and outside_goal is not None:
+        return "beyond the world", None  # only its part outside the world comes near the C-space
     if goal is None or not _touches(reachable, line):
         return "unreachable in C-space", None  # no C-space point near it, or behind a narrow gap
     if len(bad) and np.hypot(*(bad - goal.goal_xy).T).min() < exclude_radius_m:

@@ -110,6 +110,25 @@ def test_nearest_strategy_picks_the_shortest_path_of_all_qualifying_frontiers():
     assert sorted(lengths)[1] > min(lengths) + 0.3  # the choice is not a tie
 
 
+def test_a_frontier_across_the_world_edge_gets_its_goal_inside_the_world():
+    """Beyond an open edge of the world free space never ends: a frontier that crosses the
+    edge must get its goal on its part inside (generated world 1001 sent the robot 46 m out),
+    and one wholly outside is "beyond the world"."""
+    from eapd.clipper import Region
+    from eapd.frontiers import rank_frontiers
+    snap = _map(_cross_walls(), [(0.5, 0.3, 0), (-2.5, 0.0, 0)])
+    right = [g for g in frontier_goals(snap, PlannerConfig()) if g.goal_xy[0] > 4]
+    assert len(right) == 1 and right[0].goal_xy[1] > 0.3  # unbounded: its goal in the upper half
+    world = Region.from_rings([np.array([[-20, -20], [20, -20], [20, 0.0], [-20, 0.0]], float)])
+    bounded = {g.frontier_index: g for g in frontier_goals(snap, PlannerConfig(), bounds=world)}
+    assert bounded[right[0].frontier_index].goal_xy[1] <= 0.0 + 0.05
+    assert all(g.goal_xy[1] <= 0.05 for g in bounded.values())
+    sel = rank_frontiers(snap, (0.2, -0.3), PlannerConfig(), bounds=world)
+    reasons = sorted((v.reason, v.midpoint_xy[1] > 3) for v in sel.verdicts)
+    assert reasons == [("beyond the world", True), ("goal", False), ("goal", False), ("goal", False)]
+    assert sel.goal.goal_xy[1] <= 0.05
+
+
 def test_information_gain_prefers_the_frontier_opening_onto_more_unknown_space():
     # a 6 x 5.4 room seen from inside; a pillar casts a small shadow near the robot (a near
     # frontier with little behind it) and a corridor leaves through the left wall
