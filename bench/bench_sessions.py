@@ -208,6 +208,21 @@ def foreign(tmp: Path) -> None:
           f"runner-up {d.get('runner_up_score') or 0:.2f}): {d.get('reason')}; cpu {time.process_time() - c0:.1f} s")
 
 
+def two_sessions(parts: list[Path], ws: Path, label: str):
+    """The first part replayed into ``ws``, then the second as a new session: (its result, the
+    line that says how the second session started)."""
+    c0 = time.process_time()
+    r1 = replay([parts[0]], ws)
+    print(f"\nreal: {label}; first half: {len(r1.maps)} maps, {r1.link_points} link points, "
+          f"cpu {time.process_time() - c0:.1f} s")
+    c0 = time.process_time()
+    r2 = replay([parts[1]], ws)
+    d = r2.relocalisation
+    return r2, (f"real: second half: {d['kind']} map {d.get('map_id')} score {d.get('score') or 0:.2f} runner-up "
+                f"{d.get('runner_up_score') or 0:.2f}, window {d.get('query', {}).get('window_s')} s, search "
+                f"{d.get('elapsed_s')} s; cpu {time.process_time() - c0:.1f} s")
+
+
 def real_fr079(tmp: Path, cut_s: float) -> None:
     """FR079's two halves as two sessions; the second's start against the corrected poses."""
     if not FR079.exists():
@@ -216,16 +231,8 @@ def real_fr079(tmp: Path, cut_s: float) -> None:
     truth = Truth(FR079, "/carmen/FLASER/laser_pose", np.zeros(3))  # the corrected laser poses
     parts = split_carmen(FR079, [cut_s], tmp / "fr079")
     ws = tmp / "fr079_ws"
-    c0 = time.process_time()
-    r1 = replay([parts[0]], ws)
-    print(f"\nreal: FR079 cut at {cut_s:g} s (logger time); first half: {len(r1.maps)} maps, "
-          f"{r1.link_points} link points, cpu {time.process_time() - c0:.1f} s")
-    c0 = time.process_time()
-    r2 = replay([parts[1]], ws)
+    r2, line = two_sessions(parts, ws, f"FR079 cut at {cut_s:g} s (logger time)")
     d = r2.relocalisation
-    line = (f"real: second half: {d['kind']} map {d.get('map_id')} score {d.get('score') or 0:.2f} runner-up "
-            f"{d.get('runner_up_score') or 0:.2f}, window {d.get('query', {}).get('window_s')} s, search "
-            f"{d.get('elapsed_s')} s; cpu {time.process_time() - c0:.1f} s")
     if d.get("pose") is not None and d.get("map_id") is not None:  # localised, or the refused best fit
         start_ns = d["query"]["first_stamp_ns"]
         tr, dmin = truth.in_map(ws / f"map_{d['map_id']}.db", start_ns, start_ns)  # the first half's keyframes
@@ -285,16 +292,9 @@ def real_csail(tmp: Path, cut_s: float, early_s: float = 10.0, baseline: bool = 
             with SlamDatabase.open(db_path) as db:
                 whole.append(db.load())
     ws = tmp / "csail_ws"
-    c0 = time.process_time()
-    r1 = replay([parts[0]], ws)
-    print(f"\nreal: CSAIL cut at {cut_s:g} s; first half: {len(r1.maps)} maps, {r1.link_points} link points, "
-          f"cpu {time.process_time() - c0:.1f} s")
-    c0 = time.process_time()
-    r2 = replay([parts[1]], ws)
+    r2, line = two_sessions(parts, ws, f"CSAIL cut at {cut_s:g} s")
+    print(line)
     d = r2.relocalisation
-    print(f"real: second half: {d['kind']} map {d.get('map_id')} score {d.get('score') or 0:.2f} runner-up "
-          f"{d.get('runner_up_score') or 0:.2f}, window {d.get('query', {}).get('window_s')} s; "
-          f"cpu {time.process_time() - c0:.1f} s")
     if d["kind"] != "Relocalised":
         print(f"real: reason: {d.get('reason')}")
         return

@@ -73,13 +73,14 @@ def nearest_on_edges(pts: np.ndarray, a: np.ndarray, b: np.ndarray):
 
 
 def frontier_goals(snapshot: MapSnapshot, cfg: PlannerConfig,
-                   cspace: Region | None = None, bounds: Region | None = None) -> list[FrontierGoal]:
+                   cspace: Region | None = None, bounds: Region | None = None,
+                   only: set[int] | None = None) -> list[FrontierGoal]:
     """A goal point in ``cspace`` (default: the whole C-space; pass the robot's piece of it
     to ask what the robot can reach) for every frontier it comes close enough to. With
     ``bounds`` (the area to explore) the goal is taken on the frontier's part inside it: beyond
     a world's open edge free space never ends, so a frontier there runs along the edge and out,
     and a goal on its outer part sent the robot 20-46 m out of the world, where exploring adds
-    nothing (measured on generated indoor_outdoor world 1001)."""
+    nothing (measured on generated indoor_outdoor world 1001). ``only``: these frontier indices."""
     cspace = snapshot.cspace() if cspace is None else cspace
     a, b = _edges(cspace)
     if len(a) == 0:
@@ -87,6 +88,8 @@ def frontier_goals(snapshot: MapSnapshot, cfg: PlannerConfig,
     reach_max = snapshot.config.robot_radius + cfg.frontier_reach_tolerance_m
     goals = []
     for i, line in enumerate(snapshot.frontier_lines_m):
+        if only is not None and i not in only:
+            continue
         parts = [line] if bounds is None else clip_polylines_inside([line], bounds)
         if not parts:
             continue
@@ -183,7 +186,10 @@ def rank_frontiers(snapshot: MapSnapshot, robot_xy, cfg: PlannerConfig | None = 
     own = planner.cspace.components()[piece] if piece is not None else planner.cspace
     reachable = _optimistic_piece(snapshot, start, blocked)
     goals = {g.frontier_index: g for g in frontier_goals(snapshot, cfg, own, bounds)}
-    unbounded = goals if bounds is None else {g.frontier_index: g for g in frontier_goals(snapshot, cfg, own)}
+    # the goal on the whole frontier, only where its part inside the world has none (the label)
+    missing = set(range(len(snapshot.frontier_lines_m))) - goals.keys()
+    unbounded = goals if bounds is None or not missing else \
+        {g.frontier_index: g for g in frontier_goals(snapshot, cfg, own, only=missing)}
     bad = np.asarray(exclude_xy, dtype=float).reshape(-1, 2)
     verdicts = [FrontierVerdict(_midpoint(l), polyline_length_m(l), "too small")
                 for l in short_frontier_lines(snapshot)]

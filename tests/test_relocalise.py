@@ -119,13 +119,18 @@ def test_a_symmetric_room_is_refused_not_guessed():
     assert "ambiguous" in loc.reason and loc.runner_up_score > 0.85 * loc.score
 
 
-def test_a_second_identical_map_makes_it_ambiguous():
+def _two_copies_of_the_l_room():
+    """Two maps holding the same room, and a query from inside it (with its true start pose)."""
     path = loop_path()
     stored = _stored_map(l_room(), path[::4])
-    maps = [build_index(0, stored), build_index(1, stored)]
     part = path[40:70]
     q = build_query(iter(_records(l_room(), part)), SlamConfig(), window_s=3.0, scan_topic="/scan",
                     odometry_type=type(make_odom(part[0], 0)), odometry_topic="/odom")
+    return [build_index(0, stored), build_index(1, stored)], q, part[0]
+
+
+def test_a_second_identical_map_makes_it_ambiguous():
+    maps, q, _ = _two_copies_of_the_l_room()
     loc = localise(q, maps, RelocaliseConfig(window_s=3.0))
     assert not loc.localised and loc.runner_up_map in (0, 1) and loc.runner_up_map != loc.map_id
 
@@ -136,18 +141,13 @@ def test_two_maps_of_one_place_agree_when_the_world_says_so(map1_origin, localis
     """Two maps holding the same room fit the query equally. Placed in the world where they put
     it at one pose (the same frame, or within the exclusion), they are one answer; placed 25 m
     apart or turned round, or with no chain to the world, they are two rival places."""
-    path = loop_path()
-    stored = _stored_map(l_room(), path[::4])
-    maps = [build_index(0, stored), build_index(1, stored)]
-    part = path[40:70]
-    q = build_query(iter(_records(l_room(), part)), SlamConfig(), window_s=3.0, scan_topic="/scan",
-                    odometry_type=type(make_odom(part[0], 0)), odometry_topic="/odom")
+    maps, q, truth = _two_copies_of_the_l_room()
     origins = {0: np.zeros(3), 1: None if map1_origin is None else np.array(map1_origin)}
     loc = localise(q, maps, RelocaliseConfig(window_s=3.0), origins)
     assert loc.localised is localised, loc.reason
     if localised:
         assert "fit the same world pose" in loc.reason
-        assert _pose_error(loc.pose, part[0])[0] < 0.05
+        assert _pose_error(loc.pose, truth)[0] < 0.05
     else:
         assert "ambiguous" in loc.reason and loc.runner_up_map != loc.map_id
 

@@ -60,10 +60,15 @@ def workspace_origins(folder: str | Path) -> Origins | None:
         return None
     try:
         with Workspace.open(folder, writable=False) as ws:
-            return {m.map_id: None if m.origin is None else np.asarray(m.origin.mean, dtype=np.float64)
-                    for m in ws.maps()}
+            return origins_of(ws)
     except StoreError:
         return None
+
+
+def origins_of(ws) -> Origins:
+    """Each map's origin in the world of an open ``mapmgr.store.Workspace`` (None: unlinked)."""
+    return {m.map_id: None if m.origin is None else np.asarray(m.origin.mean, dtype=np.float64)
+            for m in ws.maps()}
 
 
 def locate_log(source, maps: str | Path, slam_cfg: SlamConfig, cfg: RelocaliseConfig = RelocaliseConfig(), *,

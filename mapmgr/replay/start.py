@@ -24,7 +24,7 @@ import numpy as np
 
 from mapmgr.config import EffectiveConfig
 from mapmgr.events import MenuChoice
-from mapmgr.relocalise.locate import LocaliseError, locate_log
+from mapmgr.relocalise.locate import LocaliseError, locate_log, origins_of
 from mapmgr.replay.mapping import LaserAt
 from mapmgr.replay.options import ReplayOptions
 from mapmgr.replay.topics import Topics
@@ -72,10 +72,8 @@ def decide_start(ws: Workspace, log, cfg: EffectiveConfig, topics: Topics, optio
     rc = cfg.sections["relocalise"]
     map_ids = None if options.on_map is None else [int(options.on_map)]
     try:
-        origins = {m.map_id: None if m.origin is None else np.asarray(m.origin.mean, dtype=np.float64)
-                   for m in ws.maps()}
         found = locate_log(log, ws.folder, profile_config(rc.query_profile), rc, scan_topic=topics.scan,
-                           map_ids=map_ids, origins=origins)
+                           map_ids=map_ids, origins=origins_of(ws))
     except LocaliseError as e:  # maps without a SLAM database yet, or no usable scan
         return _not_relocalised({"reason": str(e)})
     loc = found.localisation
