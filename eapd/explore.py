@@ -179,14 +179,21 @@ class PolygonStrategy:
 def _nearest_on_line(line: np.ndarray, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The point of a frontier line nearest to xy, and the unit normal there pointing into the
     unknown: frontier lines keep the free boundary's orientation (free space on the left), so
-    it is the right-hand normal of the segment."""
+    it is the right-hand normal of the segment. At a vertex (the nearest point of two
+    segments) it is their normals' mean: at the apex of a scan's unseen wedge one segment's
+    normal runs along the other segment, and a point past the frontier that way lies on the
+    free boundary, so the goal looked spent from the start."""
     a, b = line[:-1], line[1:]
     ab = b - a
     t = np.clip(((xy - a) * ab).sum(axis=1) / np.maximum((ab * ab).sum(axis=1), 1e-18), 0.0, 1.0)
     proj = a + t[:, None] * ab
-    k = int(np.argmin(np.hypot(*(proj - xy).T)))
-    d = ab[k]
-    return proj[k], np.array([d[1], -d[0]]) / max(float(np.hypot(*d)), 1e-12)
+    dist = np.hypot(*(proj - xy).T)
+    k = int(np.argmin(dist))
+    normals = np.column_stack([ab[:, 1], -ab[:, 0]]) / np.maximum(np.hypot(*ab.T), 1e-12)[:, None]
+    at = np.flatnonzero((dist <= dist[k] + 1e-9) & (np.hypot(*(proj - proj[k]).T) <= 1e-9))
+    n = normals[at].sum(axis=0)
+    norm = float(np.hypot(*n))
+    return proj[k], (n / norm if norm > 1e-6 else normals[k])
 
 
 @dataclass

@@ -41,19 +41,24 @@ class MapSnapshot:
     def cspace(self) -> Region:
         """Free space offset inward by ``robot_radius`` minus obstacles grown by it (cached).
 
-        Mitred joins (never closer to an obstacle than round ones, and far fewer vertices);
-        the result is simplified by ``poly_epsilon / 2`` and shrunk by as much again, so the
-        simplification never moves the boundary towards an obstacle by more than a rounding
-        error; pieces smaller than ``min_cspace_area_m2`` are dropped.
+        Round joins: the exact Minkowski offset, its arcs within the clipper's arc tolerance
+        (5 mm, inside the final shrink below). Mitred joins (Clipper's limit 4) reach up to
+        4 x ``robot_radius`` past a sharp vertex, and a wall's end seen as a thin spike is one:
+        a 0.95 m door's C-space closed behind the robot and cut it off from every frontier
+        (generated indoor_outdoor world 1003). After simplification the round offset ends up
+        with no more vertices than the mitred one did. The result is simplified by
+        ``poly_epsilon / 2`` and shrunk by as much again, so the simplification never moves the
+        boundary towards an obstacle by more than a rounding error; pieces smaller than
+        ``min_cspace_area_m2`` are dropped.
         """
         if not self._cspace:
             cfg = self.config
             r, tol = cfg.robot_radius, 0.5 * cfg.poly_epsilon
-            c = self.free.offset(-r, round_joins=False)
+            c = self.free.offset(-r)
             inner = self.interior_obstacles()
             if not inner.is_empty():  # bands are poly_epsilon wide already
-                c = c.difference(inner.offset(r - cfg.poly_epsilon, round_joins=False))
-            c = _simplified(c.rings_m(), tol, self._simplify).offset(-tol, round_joins=False)
+                c = c.difference(inner.offset(r - cfg.poly_epsilon))
+            c = _simplified(c.rings_m(), tol, self._simplify).offset(-tol)
             pieces = [p for p in c.components() if p.area_m2() >= cfg.min_cspace_area_m2]
             self._cspace.append(union_regions(pieces) if pieces else Region.empty())
         return self._cspace[0]
@@ -70,7 +75,7 @@ class MapSnapshot:
             grown = buffer_polylines(self.obstacle_lines_m, r)
             inner = self.interior_obstacles()
             if not inner.is_empty():
-                grown = grown.union(inner.offset(r - self.config.poly_epsilon, round_joins=False))
+                grown = grown.union(inner.offset(r - self.config.poly_epsilon))
             self._cspace.append(self.free.difference(grown))
         return self._cspace[1]
 

@@ -19,13 +19,25 @@ from readers.core.geometry import segments_cross
 from tests.support.eapd_world import box_walls, cast_scan, densify, l_room_walls, min_wall_distance, two_rooms_walls
 
 R = 0.2
+# A wall's end falls between two beams: the map sees it short by up to the beam spacing (0.5 deg
+# at up to 6 m here, 5 cm; 2.8 cm measured at the pillared hall's inner wall). Paths keep R from
+# the map's walls (within the 5 mm arc tolerance) and so R minus that from the true walls.
+WALL_END_SHORT_M = np.deg2rad(0.5) * 6.0
 
 
-def _cspace(walls, poses):
+def _snapshot(walls, poses):
     m = PolygonMap()
     for p in poses:
         m.add_scan(cast_scan(walls, p, n_beams=720), np.array(p, dtype=float))
-    return m.snapshot().cspace()
+    return m.snapshot()
+
+
+def _cspace(walls, poses):
+    return _snapshot(walls, poses).cspace()
+
+
+def _map_walls(snap) -> np.ndarray:
+    return np.array([[a, b] for line in snap.obstacle_lines_m for a, b in zip(line[:-1], line[1:])])
 
 
 def _pillared_hall():
@@ -51,7 +63,8 @@ def _free_points(cs: Region, n: int, seed: int) -> np.ndarray:
 @pytest.mark.parametrize("name", list(WORLDS))
 def test_same_graph_and_optimal_lengths_as_the_reference(name):
     walls, poses = WORLDS[name]
-    cs = _cspace(walls, poses)
+    snap = _snapshot(walls, poses)
+    cs, mapped = snap.cspace(), _map_walls(snap)
     ref, fast = VisibilityGraph(cs), VisibilityPlanner(cs)
     assert fast.n_nodes == ref.graph.number_of_nodes()
     assert fast.n_edges == ref.graph.number_of_edges()
@@ -67,7 +80,9 @@ def test_same_graph_and_optimal_lengths_as_the_reference(name):
         path = fast.plan(s, g)
         assert path.length_m == pytest.approx(expected, abs=1e-9)
         assert np.hypot(*np.diff(path.points_m, axis=0).T).sum() == pytest.approx(path.length_m)
-        assert min_wall_distance(walls, densify(path.points_m)).min() >= R - 0.01
+        dense = densify(path.points_m)
+        assert min_wall_distance(mapped, dense).min() >= R - 0.006
+        assert min_wall_distance(walls, dense).min() >= R - WALL_END_SHORT_M
         compared += 1
     assert compared >= 10
 
