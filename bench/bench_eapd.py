@@ -253,7 +253,7 @@ def bench_explore(max_time_s=600.0):
             robot = SimRobot.load(path)
             truth = robot.truth(cfg.map.robot_radius)  # the closet behind the slit is out of reach
             print(f"\n== exploration: {wname}, reachable free {truth.area_m2():.1f} m2 ==")
-            for strat in (PolygonStrategy(cfg, robot.bounds()), GridStrategy(cfg, robot.grid_geometry(cfg.grid_resolution_m))):
+            for strat in (PolygonStrategy(cfg, robot.bounds()), GridStrategy(cfg, robot.grid_geometry(cfg.grid_resolution_m), bounds=robot.bounds())):
                 r = run_exploration(strat, robot.sensor, robot.contact, robot.start_xyyaw, truth, cfg,
                                     clock=time.perf_counter)
                 p95 = "not reached" if r.path_to_95_m is None else f"{r.path_to_95_m:.1f} m"

@@ -90,7 +90,7 @@ def run_one(job: tuple[str, str, str, str, float | None]) -> dict:
     area = truth.area_m2()
     cfg = replace(cfg, max_time_s=time_limit_s(area, cfg, fixed))
     strategy = (PolygonStrategy(cfg, robot.bounds()) if strategy_name == "eapd"
-                else GridStrategy(cfg, robot.grid_geometry(cfg.grid_resolution_m)))
+                else GridStrategy(cfg, robot.grid_geometry(cfg.grid_resolution_m), bounds=robot.bounds()))
     res = run_exploration(strategy, robot.sensor, robot.contact, robot.start_xyyaw, truth, cfg,
                           clock=time.process_time)
     out = StrategyRun(strategy_name, res, None).to_dict()

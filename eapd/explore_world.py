@@ -82,7 +82,7 @@ def explore_world(world_path: str | Path, cfg: ExploreConfig | None = None, *, b
     truth = robot.truth(cfg.map.robot_radius)
     strategies = {"eapd": PolygonStrategy(cfg, robot.bounds())}
     if baseline:
-        strategies["grid"] = GridStrategy(cfg, robot.grid_geometry(cfg.grid_resolution_m))
+        strategies["grid"] = GridStrategy(cfg, robot.grid_geometry(cfg.grid_resolution_m), bounds=robot.bounds())
     runs = []
     for name, strategy in strategies.items():
         if on_start is not None:

@@ -20,7 +20,11 @@ What explore_lite (m-explore) and move_base do, kept so that the comparison with
   traversable at navfn's cost for them, 253, five times a free cell's), and a goal is
   blacklisted when no path reaches it or when the robot makes no progress towards it for
   ``progress_timeout_s`` (explore_lite's 30 s);
-* the goal is kept across replans while it stays the best (explore_lite does not resend it).
+* the goal is kept across replans while it stays the best (explore_lite does not resend it);
+* ``bounds``, the area to explore, as EAPD gets it: a cluster's cells outside it are left out
+  (its goal is taken on its part inside), and a cluster wholly outside is "beyond the world".
+  Without them the grid drove out through a yard's open edge to its 6 m margin, where free
+  space never ends (generated indoor_outdoor world 1001).
 """
 from __future__ import annotations
 
@@ -51,9 +55,10 @@ class GridStrategy:
     name = "grid-explore-lite"
 
     def __init__(self, cfg: ExploreConfig, geometry: GridGeometry, plan_factor: int = 2,
-                 progress_timeout_s: float = 30.0) -> None:
+                 progress_timeout_s: float = 30.0, bounds: Region | None = None) -> None:
         self.cfg = cfg
         self.grid = OccupancyGrid(geometry)
+        self._inside = None if bounds is None else _coarse_any(rasterize_region(bounds, geometry), plan_factor)
         self.plan_factor = plan_factor
         self.progress_timeout_s = progress_timeout_s
         self._truth_mask = None
@@ -62,6 +67,7 @@ class GridStrategy:
         self._cost = None  # navfn's traversal cost per costmap cell, made with it
         self._left: list = []
         self._small: list = []  # centres of the clusters the last frontier search found too small
+        self._beyond: list = []  # centres of the clusters it found wholly outside ``bounds``
 
     def integrate(self, scan, pose_xyyaw) -> None:
         self.grid.integrate_scan(scan, np.asarray(pose_xyyaw), self.cfg.map.map_laser_range)
@@ -88,8 +94,7 @@ class GridStrategy:
         f = self.plan_factor
         occ, free = self.grid.occupied_mask(), self.grid.free_mask()
         rows, cols = occ.shape
-        crop = lambda m: m[: rows - rows % f, : cols - cols % f].reshape(rows // f, f, cols // f, f)  # noqa: E731
-        occ, free = crop(occ).any(axis=(1, 3)), crop(free).all(axis=(1, 3))
+        occ, free = _coarse_any(occ, f), ~_coarse_any(~free, f)
         # a cell part free, part unknown is unknown: were it neither, such cells would line every
         # free/unknown boundary that is not axis-aligned, and no free cell would touch an
         # unknown one there (the frontier search would miss whole rooms seen through a door)
@@ -129,11 +134,17 @@ class GridStrategy:
         near_unknown[:, :-1] |= unknown[:, 1:]
         cells = np.isfinite(dist) & near_unknown
         min_cells = max(1, int(self.cfg.map.min_frontier_length_m / res))
-        out, self._small = [], []
+        out, self._small, self._beyond = [], [], []
         for c in _clusters(cells):
             if len(c) < min_cells:
                 self._small.append(self._xy(c, res).mean(axis=0))
                 continue
+            if self._inside is not None:
+                inside = self._inside[c[:, 0], c[:, 1]]
+                if not inside.any():
+                    self._beyond.append(self._xy(c, res).mean(axis=0))
+                    continue
+                c = c[inside]
             xy = self._xy(c, res)
             k = int(np.argmin(np.hypot(*(xy - xy.mean(axis=0)).T)))
             d_m = float(dist[c[:, 0], c[:, 1]].min()) * res
@@ -149,6 +160,7 @@ class GridStrategy:
         cands = [(c, g) for (c, g, _), f in zip(found, failed) if not f]
         # what is left and why, as EAPD's verdicts: the goal-able clusters are not "dropped"
         self._left = [_left(g, "too small") for g in self._small] + \
+            [_left(g, "beyond the world") for g in self._beyond] + \
             [_left(g, "failed before") for (_, g, _), f in zip(found, failed) if f]
         if not cands:
             self._goal = None
@@ -210,6 +222,13 @@ class GridStrategy:
     def memory_bytes(self) -> dict:
         n = self.grid.log_odds.size
         return {"cells": n, "float32_bytes": 4 * n, "int8_bytes": n}
+
+
+def _coarse_any(mask: np.ndarray, f: int) -> np.ndarray:
+    """A cell of the f-times coarser grid is True when any of its f x f cells is (the ragged
+    last rows and columns are dropped)."""
+    rows, cols = mask.shape
+    return mask[: rows - rows % f, : cols - cols % f].reshape(rows // f, f, cols // f, f).any(axis=(1, 3))
 
 
 def _left(xy, reason: str) -> dict:

@@ -75,6 +75,19 @@ def test_grid_baseline_runs_on_the_same_world():
     assert res.memory["cells"] == geo.shape[0] * geo.shape[1]
 
 
+def test_grid_baseline_with_bounds_leaves_the_clusters_outside_them_as_beyond_the_world():
+    # as EAPD gets them: the area to explore is the room; the hall behind its door is outside
+    cfg = ExploreConfig(max_time_s=300)
+    geo = GridGeometry.covering((-1, -1), (10, 9), 0.05)
+    room = Region.from_rings([np.array([[0, 0], [6, 0], [6, 5], [0, 5]], dtype=float)])
+    res = run_exploration(GridStrategy(cfg, geo, bounds=room), _sensor, _contact, START, TRUTH, cfg)
+    assert res.finished, res.stop_reason
+    assert res.track_xyyaw[:, 1].max() < 5.0  # never through the door
+    assert any(d["reason"] == "beyond the world" for d in res.dropped_frontiers), res.dropped_frontiers
+    # the room (30 of the 48 m2) and what the door shows of the hall; entering it gives > 0.8
+    assert 30 / 48 < res.coverage < 0.75
+
+
 SIM_WORLD = """name: tiny
 seed: 3
 start_time_s: 1700000000.0

@@ -87,7 +87,7 @@ def test_grid_baseline_finishes_a_generated_indoor_world(tmp_path):
     cfg = ExploreConfig()
     robot = SimRobot.load(path)
     truth = robot.truth(cfg.map.robot_radius)
-    grid = run_exploration(GridStrategy(cfg, robot.grid_geometry(cfg.grid_resolution_m)), robot.sensor,
+    grid = run_exploration(GridStrategy(cfg, robot.grid_geometry(cfg.grid_resolution_m), bounds=robot.bounds()), robot.sensor,
                            robot.contact, robot.start_xyyaw, truth, cfg, clock=time.process_time)
     assert grid.finished and grid.coverage >= 0.95, (grid.stop_reason, grid.coverage)
     assert grid.reachable_frontiers_left == [], grid.reachable_frontiers_left
