@@ -108,9 +108,16 @@ def scan_to_polygon(scan: LaserScan, T_map_laser: np.ndarray, cfg: MapConfig) ->
         near = opened == r
         if not near.all():
             o_obst = obst & near[:-1] & near[1:]
+            # an edge the raw ring has no step on stays straight when a beam of it is cut: the
+            # triangle between its two beams was seen free (a surface, or ranges within
+            # poly_epsilon), and a chord between points on those beams lies inside it; a step
+            # there (the cut edge is no longer an obstacle) made the ring step back to the
+            # nearer range and dropped what lay between the chord and the step: at a corner's
+            # tip cut by open_ranges, a triangle up to 12 cm deep of space the beams crossed
+            no_step = np.append(straight, closing or abs(r[-1] - r[0]) <= cfg.poly_epsilon)
             free_ring, free_edges = _ring(pts_l * (opened / r)[:, None], opened, o_obst, full,
                                           closing and bool(near[-1] and near[0]), cfg.poly_epsilon,
-                                          T_map_laser)
+                                          T_map_laser, no_step)
         else:
             free_ring, free_edges = ring_m, edges
     else:
@@ -126,10 +133,12 @@ def scan_to_polygon(scan: LaserScan, T_map_laser: np.ndarray, cfg: MapConfig) ->
                        n_invalid=n_invalid, n_frontier_beams=int((~h).sum()))
 
 
-def _ring(pts_l, r, obst, full: bool, closing: bool, min_jump_m: float, T_map_laser):
-    """The scan's ring in the world frame (step vertices at depth jumps, the laser origin
-    unless it is a full circle) and the obstacle label of each of its edges."""
-    pts_l, labels = _step_depth_jumps(pts_l, r, obst, full, closing, min_jump_m)
+def _ring(pts_l, r, obst, full: bool, closing: bool, min_jump_m: float, T_map_laser,
+          no_step: np.ndarray | None = None):
+    """The scan's ring in the world frame (step vertices at depth jumps, except on the edges
+    flagged in ``no_step``; the laser origin unless it is a full circle) and the obstacle label
+    of each of its edges."""
+    pts_l, labels = _step_depth_jumps(pts_l, r, obst, full, closing, min_jump_m, no_step)
     if full:
         ring_l, edges = pts_l, labels
     else:
@@ -240,19 +249,23 @@ def _may_cut(r: np.ndarray, W: int, min_cut_m: float) -> np.ndarray:
 
 
 def _step_depth_jumps(pts: np.ndarray, r: np.ndarray, obst: np.ndarray, full: bool, closing: bool,
-                      min_jump_m: float) -> tuple[np.ndarray, np.ndarray]:
+                      min_jump_m: float, no_step: np.ndarray | None = None
+                      ) -> tuple[np.ndarray, np.ndarray]:
     """Beam end points with a step vertex at every frontier edge joining ranges that differ by
     more than ``min_jump_m``: the step lies on the longer beam at the shorter range, so the
     free polygon holds what the beams crossed, not the unseen triangle behind the nearer
     return (that shadow swallowed walls, and one beam through a gap made a spike of free
     space). Returns the vertices and the label of the edge leaving each (obstacle or not);
-    the last label is the closing edge (last -> first) of a full circle, else unused."""
+    the last label is the closing edge (last -> first) of a full circle, else unused.
+    ``no_step[k]`` (one flag per edge, the closing one last): edge k gets no step vertex."""
     m = len(pts)
     nxt = np.r_[np.arange(1, m), 0]
     lab = np.concatenate([obst, [closing]])
     if not full:
         lab[-1] = False
     jump = ~lab & (np.abs(r - r[nxt]) > min_jump_m)
+    if no_step is not None:
+        jump &= ~no_step
     if not full:
         jump[-1] = False
     d = pts / r[:, None]

@@ -202,16 +202,14 @@ _pose = st.tuples(st.floats(0.3, 9.7), st.floats(0.3, 5.7), st.floats(-3.14, 3.1
 
 
 # derandomize: a clean clone (CI) has no example database, so random examples made CI's verdict a
-# draw; the defect a random run found (below) is kept as an explicit, strict xfail instead
+# draw; the cases random runs found are kept as explicit examples instead
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow], derandomize=True)
 @given(poses=st.lists(_pose, min_size=1, max_size=12),
        n_beams=st.sampled_from([90, 181, 360]), fov_deg=st.sampled_from([180, 270, 360]),
        dropout=st.floats(0.0, 0.3), seed=st.integers(0, 1000))
-@example(poses=[(8.0, 1.0, -0.5)], n_beams=90, fov_deg=180, dropout=0.0, seed=0).xfail(
-    raises=AssertionError,
-    reason="open defect found by a random run on 2026-12-17, present before that session's work too: one 180 deg "
-           "scan near the world's right wall leaves a 0.0007 m2 triangle of its free space (at x 9.92-9.95 m) "
-           "out of the map")
+@example(  # a corner's tip cut by open_ranges at the scan's last beam once stepped back to the
+    # previous beam's range and left a 0.0007 m2 triangle the beams crossed out of the map
+    poses=[(8.0, 1.0, -0.5)], n_beams=90, fov_deg=180, dropout=0.0, seed=0)
 @example(  # a case that once left two self-intersections in the merged map
     poses=[(6.350667304795217, 4.939954819045169, -1.6312903294709096),
            (6.749673113633656, 3.191213341593977, 0.0), (6.749673113633656, 3.191213341593977, 0.0),
