@@ -16,6 +16,9 @@ from readers.records import LaserScan
 from tests.support.eapd_world import box_walls, cast_scan, l_room_walls
 
 CFG = MapConfig()
+_room = box_walls(0, 0, 10, 6)
+_inner = box_walls(4, 2, 5, 3.5)
+_WORLD = np.concatenate([_room, _inner, l_room_walls() + np.array([12.0, 0.0])])
 
 
 def _scan(ranges, inc, amin=0.0, rmin=0.05, rmax=30.0) -> LaserScan:
@@ -65,6 +68,31 @@ def test_nan_and_inf_beams_are_handled_and_the_polygon_stays_valid():
     assert len(far) == 40  # the inf beams reach map_laser_range
     assert not sp.is_obstacle_edge[[k for k in range(len(sp.is_obstacle_edge))
                                     if np.hypot(*sp.ring_m[k]) > 4.9]].any()
+
+
+def test_each_scan_polygon_holds_the_free_space_its_beams_crossed():
+    # the raw ring is what the beams crossed; the free polygon may differ from it by poly_epsilon
+    # (simplification, open_ranges' cuts of parts narrower than that), never by more. A corner's
+    # tip cut at a beam whose edge to its neighbour had no step once got a step vertex there and
+    # lost a triangle up to 12 cm deep (the first pose; about 4 % of the random ones here)
+    rng = np.random.default_rng(7)
+    poses = [(8.0, 1.0, -0.5)]
+    while len(poses) < 300:
+        p = (rng.uniform(0.3, 9.7), rng.uniform(0.3, 5.7), rng.uniform(-3.14, 3.14))
+        if not (3.8 < p[0] < 5.2 and 1.8 < p[1] < 3.7):
+            poses.append(p)
+    eps, worst = CFG.poly_epsilon, []
+    for k, p in enumerate(poses):
+        n_beams, fov = [(90, 180), (181, 270), (360, 360), (90, 270), (181, 180), (90, 360)][k % 6]
+        s = cast_scan(_WORLD, p, n_beams=n_beams, fov_rad=np.deg2rad(fov))
+        r = s.ranges_m.copy()
+        if k % 2:
+            r[rng.random(len(r)) < 0.15] = np.nan
+        sp = scan_to_polygon(_scan(r, s.angle_increment_rad, s.angle_min_rad), np.array(p), CFG)
+        if sp.ring_m.shape[0] >= 3:
+            missing = Region.from_rings([sp.ring_m]).offset(-eps).difference(sp.free)
+            worst.append(missing.offset(-1e-3, round_joins=False).area_m2())  # 0.1 mm slivers go
+    assert len(worst) >= 290 and max(worst) < 1e-9
 
 
 def test_all_invalid_scan_adds_nothing():
@@ -194,9 +222,6 @@ def test_douglas_peucker_keeps_every_dropped_vertex_within_tolerance():
     assert d.max() <= 0.05 + 1e-12 and len(s) < len(pts)
 
 
-_room = box_walls(0, 0, 10, 6)
-_inner = box_walls(4, 2, 5, 3.5)
-_WORLD = np.concatenate([_room, _inner, l_room_walls() + np.array([12.0, 0.0])])
 _pose = st.tuples(st.floats(0.3, 9.7), st.floats(0.3, 5.7), st.floats(-3.14, 3.14)).filter(
     lambda p: not (3.8 < p[0] < 5.2 and 1.8 < p[1] < 3.7))
 
