@@ -161,7 +161,9 @@ def open_ranges(r: np.ndarray, idx: np.ndarray, step_rad: float, min_width_m: fl
     The width at rho is the angle between the run's outer beams times rho, plus, where the
     ring runs on from an outer beam to its neighbour as a straight edge (``straight[k]``: edge
     k -> k+1 has no step vertex, a surface), the part of that edge still beyond rho: so the tip
-    of a room's corner seen with coarse beams keeps all but its last centimetres, while a beam
+    of a room's corner, or a notch of a few beams between slanted surfaces, seen with coarse
+    beams keeps all but its last centimetres (rho between a run's nearest range and its
+    neighbours' is tried too, where those edges widen it), while a beam
     or two through a gap (step vertices on both sides) make a ray of zero to a few centimetres
     that goes. Such rays, out of a window or between chair legs, are free space no grid of the
     map's resolution calls free and no robot can use; unioned over the poses that saw through
@@ -213,24 +215,34 @@ def open_ranges(r: np.ndarray, idx: np.ndarray, step_rad: float, min_width_m: fl
     fits = S[:, None] + np.arange(1, W + 1)[None, :] <= m
     ok = fits & (width >= min_width_m)
     ok[:, W - 1] = fits[:, W - 1]
-    # every beam of a window that is wide enough reaches at least the window's nearest range:
+    # a window too narrow at its nearest range F may be wide enough a little nearer, where the
+    # straight edges falling away from its outer beams add their part beyond rho: a corner's tip
+    # (one beam), a notch of two or three beams between slanted surfaces. Cut where the width
+    # F * (span + gl (r_s - rho) + gr (r_e - rho)) reaches min_width_m (gl, gr: an edge's
+    # angle per metre of its drop), if that is above the neighbours the edges fall to; F for
+    # rho over-counts the width by rho / F, so the cut is never deeper than the opening's.
+    # Cutting such a notch to its floor instead dropped free space a 10 cm disk fits in (ACES:
+    # 0.1 m deep notches of 1 deg beams at 2.5 m)
+    rs, re = r[S][:, None], r[last]
+    rp, dp = r_prev[S][:, None], d_prev[S][:, None]
+    rn, dn = r_next[last], d_next[last]
+    gl = np.where((dp > 0) & (rp < F), dp / np.where(rs > rp, rs - rp, 1.0), 0.0)
+    gr = np.where((dn > 0) & (rn < F), dn / np.where(re > rn, re - rn, 1.0), 0.0)
+    g = gl + gr
+    with np.errstate(invalid="ignore"):  # F is inf past the end (masked by fits)
+        rho = (gl * rs + gr * re - (min_width_m / F - span)) / np.where(g > 0, g, 1.0)
+    floor_nb = np.maximum(np.where(gl > 0, rp, 0.0), np.where(gr > 0, rn, 0.0))
+    nearer = fits & ~ok & (g > 0) & (rho >= floor_nb)
+    # every beam of a window reaches at least the range the window is wide enough at:
     # M[i, j] = the best such range over the windows from S[i] of more than j beams, and beam
     # k is in the windows from s = k - j of more than j beams
-    M = np.maximum.accumulate(np.where(ok, F, 0.0)[:, ::-1], axis=1)[:, ::-1]
+    M = np.maximum.accumulate(np.where(ok, F, np.where(nearer, rho, 0.0))[:, ::-1], axis=1)[:, ::-1]
     M = np.vstack([M, np.zeros((1, W))])
     pos = np.full(m + W, len(S))  # row of each start in M (the zero row for none)
     pos[S] = np.arange(len(S))
     starts = cand[:, None] - np.arange(W)[None, :]
     best = M[pos[np.where(starts >= 0, starts, m)], np.arange(W)[None, :]].max(axis=1)
-    # a lone peak between two straight edges falling away (a corner's tip): cut where the two
-    # edges are min_width_m apart, depth ~ min_width / (r * sum(angle / drop)), if above both
-    rc, rp, rn, dp, dn = r[cand], r_prev[cand], r_next[cand], d_prev[cand], d_next[cand]
-    gl = np.where((dp > 0) & (rp < rc), dp / np.where(rc > rp, rc - rp, 1.0), 0.0)
-    gr = np.where((dn > 0) & (rn < rc), dn / np.where(rc > rn, rc - rn, 1.0), 0.0)
-    g = gl + gr
-    depth = min_width_m / (rc * np.where(g > 0, g, 1.0))
-    floor_nb = np.maximum(np.where(gl > 0, rp, 0.0), np.where(gr > 0, rn, 0.0))
-    best = np.where((g > 0) & (rc - depth >= floor_nb), np.maximum(best, rc - depth), best)
+    rc = r[cand]
     out = r.copy()
     out[cand] = np.where(rc - best <= max(min_cut_m, 1e-6), rc, np.minimum(best, rc))
     return out[pad:m - pad] if pad else out

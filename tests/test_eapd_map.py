@@ -95,6 +95,21 @@ def test_each_scan_polygon_holds_the_free_space_its_beams_crossed():
     assert len(worst) >= 290 and max(worst) < 1e-9
 
 
+def test_a_notch_wider_than_min_free_width_below_its_far_end_is_not_cut_to_its_floor():
+    # ACES: a wall at 2.51 m with two 1 deg beams reaching 2.61 m into a notch (straight,
+    # slanted edges on both sides). At 2.61 m the two beams are 4.6 cm apart, under
+    # min_free_width_m; 3 cm nearer the notch is 2.58 * (1 + 2 * 0.3) deg = 7.2 cm wide, so a
+    # 5 cm opening keeps it. It was cut to its floor (2.51 m)
+    r = np.full(181, 2.51)
+    r[90:92] = 2.61
+    inc = np.deg2rad(1.0)
+    sp = scan_to_polygon(_scan(r, inc, amin=-np.pi / 2), np.zeros(3), CFG)
+    mid = -np.pi / 2 + 90.5 * inc  # between the two deep beams
+    assert sp.free.contains_xy(2.58 * np.cos(mid), 2.58 * np.sin(mid))
+    missing = Region.from_rings([sp.ring_m]).offset(-CFG.poly_epsilon).difference(sp.free)
+    assert missing.offset(-1e-3, round_joins=False).area_m2() < 1e-9
+
+
 def test_all_invalid_scan_adds_nothing():
     m = PolygonMap()
     m.add_scan(_scan(np.full(90, np.nan), 0.01), np.zeros(3))
