@@ -16,6 +16,9 @@ from readers.records import LaserScan
 from tests.support.eapd_world import box_walls, cast_scan, l_room_walls
 
 CFG = MapConfig()
+_room = box_walls(0, 0, 10, 6)
+_inner = box_walls(4, 2, 5, 3.5)
+_WORLD = np.concatenate([_room, _inner, l_room_walls() + np.array([12.0, 0.0])])
 
 
 def _scan(ranges, inc, amin=0.0, rmin=0.05, rmax=30.0) -> LaserScan:
@@ -65,6 +68,46 @@ def test_nan_and_inf_beams_are_handled_and_the_polygon_stays_valid():
     assert len(far) == 40  # the inf beams reach map_laser_range
     assert not sp.is_obstacle_edge[[k for k in range(len(sp.is_obstacle_edge))
                                     if np.hypot(*sp.ring_m[k]) > 4.9]].any()
+
+
+def test_each_scan_polygon_holds_the_free_space_its_beams_crossed():
+    # the raw ring is what the beams crossed; the free polygon may differ from it by poly_epsilon
+    # (simplification, open_ranges' cuts of parts narrower than that), never by more. A corner's
+    # tip cut at a beam whose edge to its neighbour had no step once got a step vertex there and
+    # lost a triangle up to 12 cm deep (the first pose; about 4 % of the random ones here)
+    rng = np.random.default_rng(7)
+    poses = [(8.0, 1.0, -0.5)]
+    while len(poses) < 300:
+        p = (rng.uniform(0.3, 9.7), rng.uniform(0.3, 5.7), rng.uniform(-3.14, 3.14))
+        if not (3.8 < p[0] < 5.2 and 1.8 < p[1] < 3.7):
+            poses.append(p)
+    eps, worst = CFG.poly_epsilon, []
+    for k, p in enumerate(poses):
+        n_beams, fov = [(90, 180), (181, 270), (360, 360), (90, 270), (181, 180), (90, 360)][k % 6]
+        s = cast_scan(_WORLD, p, n_beams=n_beams, fov_rad=np.deg2rad(fov))
+        r = s.ranges_m.copy()
+        if k % 2:
+            r[rng.random(len(r)) < 0.15] = np.nan
+        sp = scan_to_polygon(_scan(r, s.angle_increment_rad, s.angle_min_rad), np.array(p), CFG)
+        if sp.ring_m.shape[0] >= 3:
+            missing = Region.from_rings([sp.ring_m]).offset(-eps).difference(sp.free)
+            worst.append(missing.offset(-1e-3, round_joins=False).area_m2())  # 0.1 mm slivers go
+    assert len(worst) >= 290 and max(worst) < 1e-9
+
+
+def test_a_notch_wider_than_min_free_width_below_its_far_end_is_not_cut_to_its_floor():
+    # ACES: a wall at 2.51 m with two 1 deg beams reaching 2.61 m into a notch (straight,
+    # slanted edges on both sides). At 2.61 m the two beams are 4.6 cm apart, under
+    # min_free_width_m; 3 cm nearer the notch is 2.58 * (1 + 2 * 0.3) deg = 7.2 cm wide, so a
+    # 5 cm opening keeps it. It was cut to its floor (2.51 m)
+    r = np.full(181, 2.51)
+    r[90:92] = 2.61
+    inc = np.deg2rad(1.0)
+    sp = scan_to_polygon(_scan(r, inc, amin=-np.pi / 2), np.zeros(3), CFG)
+    mid = -np.pi / 2 + 90.5 * inc  # between the two deep beams
+    assert sp.free.contains_xy(2.58 * np.cos(mid), 2.58 * np.sin(mid))
+    missing = Region.from_rings([sp.ring_m]).offset(-CFG.poly_epsilon).difference(sp.free)
+    assert missing.offset(-1e-3, round_joins=False).area_m2() < 1e-9
 
 
 def test_all_invalid_scan_adds_nothing():
@@ -194,24 +237,19 @@ def test_douglas_peucker_keeps_every_dropped_vertex_within_tolerance():
     assert d.max() <= 0.05 + 1e-12 and len(s) < len(pts)
 
 
-_room = box_walls(0, 0, 10, 6)
-_inner = box_walls(4, 2, 5, 3.5)
-_WORLD = np.concatenate([_room, _inner, l_room_walls() + np.array([12.0, 0.0])])
 _pose = st.tuples(st.floats(0.3, 9.7), st.floats(0.3, 5.7), st.floats(-3.14, 3.14)).filter(
     lambda p: not (3.8 < p[0] < 5.2 and 1.8 < p[1] < 3.7))
 
 
 # derandomize: a clean clone (CI) has no example database, so random examples made CI's verdict a
-# draw; the defect a random run found (below) is kept as an explicit, strict xfail instead
+# draw; the cases random runs found are kept as explicit examples instead
 @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow], derandomize=True)
 @given(poses=st.lists(_pose, min_size=1, max_size=12),
        n_beams=st.sampled_from([90, 181, 360]), fov_deg=st.sampled_from([180, 270, 360]),
        dropout=st.floats(0.0, 0.3), seed=st.integers(0, 1000))
-@example(poses=[(8.0, 1.0, -0.5)], n_beams=90, fov_deg=180, dropout=0.0, seed=0).xfail(
-    raises=AssertionError,
-    reason="open defect found by a random run on 2026-12-17, present before that session's work too: one 180 deg "
-           "scan near the world's right wall leaves a 0.0007 m2 triangle of its free space (at x 9.92-9.95 m) "
-           "out of the map")
+@example(  # a corner's tip cut by open_ranges at the scan's last beam once stepped back to the
+    # previous beam's range and left a 0.0007 m2 triangle the beams crossed out of the map
+    poses=[(8.0, 1.0, -0.5)], n_beams=90, fov_deg=180, dropout=0.0, seed=0)
 @example(  # a case that once left two self-intersections in the merged map
     poses=[(6.350667304795217, 4.939954819045169, -1.6312903294709096),
            (6.749673113633656, 3.191213341593977, 0.0), (6.749673113633656, 3.191213341593977, 0.0),
