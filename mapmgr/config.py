@@ -163,6 +163,8 @@ class RelocaliseConfig:
     refine_iterations: int = ranged(30, ge=0)
     max_points: int = ranged(600, ge=20)  # query points for the refinement
     search_points: int = ranged(250, ge=20)  # of which the global search uses this many
+    max_candidates: int = ranged(4, ge=2)  # ambiguous: up to this many close places are put to the stored places near them
+    confirm_by_places: bool = True  # ambiguous: the link points and candidates near each place may confirm one
     query_profile: Literal["indoor", "outdoor"] = "indoor"  # the SLAM profile that stitches the query
 
 

@@ -152,6 +152,54 @@ def test_two_maps_of_one_place_agree_when_the_world_says_so(map1_origin, localis
         assert "ambiguous" in loc.reason and loc.runner_up_map != loc.map_id
 
 
+def _place_says(confirms_in: dict[int, str]):
+    """A confirmer that answers by the candidate's map: ``{map id: "images" | "laser"}`` confirm
+    there by that sensor; a map absent gets a refuting image comparison, a map mapped to "-" no
+    stored place at all (unchecked)."""
+    from mapmgr.relocalise.confirm import PlaceEvidence, Verdict
+
+    def confirm(query, cands):
+        out = []
+        for c in cands:
+            by = confirms_in.get(c.map_id)
+            if by == "-":
+                out.append(Verdict())
+            elif by is None:
+                out.append(Verdict([PlaceEvidence("link_point:9", "images", 3.0, 15.0, 5)]))
+            else:
+                out.append(Verdict([PlaceEvidence("link_point:7", by, 40.0 if by == "images" else 0.95,
+                                                  15.0 if by == "images" else 0.72, 5)]))
+        return out
+    return confirm
+
+
+@pytest.mark.parametrize("says, expect", [({1: "images"}, 1), ({0: "images"}, 0), ({0: "images", 1: "images"}, None),
+                                          ({}, None), ({1: "laser"}, 1), ({1: "laser", 0: "-"}, None),
+                                          ({1: "images", 0: "-"}, 1)])
+def test_an_ambiguous_answer_is_decided_by_the_stored_places_near_each_candidate(says, expect):
+    """Two maps with no place in the world hold the same room: ambiguous. Put to the stored places
+    near each candidate, exactly one confirmed decides, even when it is the search's runner-up
+    (its own refined pose is the answer); two or none confirmed stay refused; a candidate only
+    the laser confirmed is taken only when every other one was checked and refuted."""
+    maps, q, truth = _two_copies_of_the_l_room()
+    loc = localise(q, maps, RelocaliseConfig(window_s=3.0), None, _place_says(says))
+    assert [c.map_id for c in loc.candidates] and {c.map_id for c in loc.candidates} == {0, 1}
+    if expect is None:
+        assert not loc.localised and "ambiguous" in loc.reason, loc.reason
+        return
+    assert loc.localised and loc.map_id == expect, loc.reason
+    assert "confirmed by link_point:7" in loc.reason and loc.confirmation["chosen"] is not None
+    assert _pose_error(loc.pose, truth)[0] < 0.05 and _pose_error(loc.pose, truth)[1] < 1.0
+
+
+def test_too_many_close_places_are_not_put_to_the_stored_places():
+    maps, q, _ = _two_copies_of_the_l_room()
+    called = []
+    loc = localise(q, maps + [build_index(2, _stored_map(l_room(), loop_path()[::4]))],
+                   RelocaliseConfig(window_s=3.0, max_candidates=2), None, lambda qq, c: called.append(c) or [])
+    assert not loc.localised and "more than 2 places fit" in loc.reason and not called
+
+
 # --- the campus sample log: its first minute mapped, later stretches localised in it ---------------
 
 @pytest.fixture(scope="module")

@@ -13,6 +13,15 @@ localised only when
 Otherwise the answer is "not localised" with both scores, so the caller can start a new map,
 or the user can give the pose. Nothing is forced onto a map.
 
+Ambiguous, confirmed by the stored places: when a ``confirm`` callback is given (``confirm.
+PlaceConfirmer``: the link points and candidates of the workspace, their images and laser
+views), an ambiguous answer lists every place scoring above ``max_ambiguity`` times the winner
+(``close_candidates``: each map's places, enumerated by branch and bound with the places found
+so far excluded, refined, and grouped when maps agree in the world), up to ``max_candidates``;
+the stored places near each candidate decide (``confirm.decide``): one candidate confirmed and
+no other, and the log is localised there (the reason names the place and its score); else it
+stays refused, with the evidence in ``confirmation``.
+
 One place, several maps: maps of one building overlap (a yard's map sees a room through its
 door; a corridor is in the maps on both sides of each door). When the maps' origins in the
 world are known (``origins``: the topological graph's, from the workspace), another map's best
@@ -58,9 +67,16 @@ class Localisation:
     refined_score: float
     per_map: list[MapScore] = field(default_factory=list)
     elapsed_s: float = 0.0
+    candidates: list["Candidate"] = field(default_factory=list)  # ambiguous: the places that fit nearly as well
+    confirmation: dict | None = None  # what the stored places near each candidate said
 
     def to_dict(self) -> dict:
-        return {"localised": self.localised, "reason": self.reason, "map_id": self.map_id,
+        extra = {}
+        if self.candidates:
+            extra["candidates"] = [c.to_dict() for c in self.candidates]
+        if self.confirmation is not None:
+            extra["confirmation"] = self.confirmation
+        return {**extra, "localised": self.localised, "reason": self.reason, "map_id": self.map_id,
                 "pose": None if self.pose is None else [round(v, 4) for v in self.pose],
                 "score": round(self.score, 4), "runner_up_score": round(self.runner_up_score, 4),
                 "runner_up_map": self.runner_up_map, "refined_score": round(self.refined_score, 4),
@@ -73,6 +89,29 @@ class Localisation:
 Origins = dict[int, np.ndarray | None]  # map id -> its frame in the world (x, y, yaw), None: unlinked
 
 
+@dataclass(frozen=True)
+class Candidate:
+    """A place the query fits nearly as well as the best: its map, the query frame's refined pose
+    there, and the other maps that put it at the same world pose (``members`` lists them all)."""
+
+    map_id: int
+    pose: tuple[float, float, float]
+    score: float  # coarse search score
+    refined_score: float
+    agree: tuple[tuple[int, tuple[float, float, float]], ...] = ()
+
+    @property
+    def members(self) -> list[tuple[int, tuple[float, float, float]]]:
+        return [(self.map_id, self.pose), *self.agree]
+
+    def to_dict(self) -> dict:
+        return {"map_id": self.map_id, "pose": [round(v, 4) for v in self.pose], "score": round(self.score, 4),
+                "agree": [m for m, _ in self.agree]}
+
+
+Confirm = Callable[[Query, list[Candidate]], list]  # -> a confirm.Verdict per candidate
+
+
 def same_place(origins: Origins | None, map_a: int, pose_a, map_b: int, pose_b, cfg: RelocaliseConfig) -> bool:
     """Whether two fits in two maps put the query at one world pose (both origins known)."""
     if not origins or map_a == map_b or origins.get(map_a) is None or origins.get(map_b) is None:
@@ -83,8 +122,51 @@ def same_place(origins: Origins | None, map_a: int, pose_a, map_b: int, pose_b, 
     return float(np.hypot(a[0] - b[0], a[1] - b[1])) <= cfg.exclusion_m and d_yaw <= np.deg2rad(cfg.exclusion_yaw_deg)
 
 
+def close_candidates(pts: np.ndarray, pts_all: np.ndarray, hits: dict[int, Hit], by_id: dict[int, MapIndex],
+                     best_score: float, origins: Origins | None, cfg: RelocaliseConfig) -> list[Candidate] | None:
+    """Every place scoring above ``max_ambiguity`` x ``best_score`` in any map, refined, one per
+    place (maps that agree in the world grouped), best first; None when more than
+    ``max_candidates`` places fit (too ambiguous to ask the stored places)."""
+    thr = cfg.max_ambiguity * best_score
+    radius, yaw = cfg.exclusion_m, np.deg2rad(cfg.exclusion_yaw_deg)
+    found: list[tuple[float, int, np.ndarray, float]] = []  # (score, map, refined pose, refined score)
+    for k, h in hits.items():
+        if h.score <= thr:
+            continue
+        mine = [h]
+        while len(mine) <= cfg.max_candidates:
+            nxt = runner_up(by_id[k].pyramid, pts, mine, min_score=thr, radius_m=radius, yaw_rad=yaw,
+                            yaw_step_rad=yaw_step_for(pts, by_id[k].pyramid.resolution_m))
+            if nxt is None:
+                break
+            mine.append(nxt)
+        refined: list[tuple[float, int, np.ndarray, float]] = []
+        for m in mine:
+            f = refine(by_id[k].fine, pts_all, m.pose, cfg.refine_iterations)
+            p = np.asarray(f.pose, dtype=np.float64)
+            # two lattice peaks of one basin refine to one pose: one place
+            if any(np.hypot(*(p[:2] - q[:2])) < radius and abs(np.angle(np.exp(1j * (p[2] - q[2])))) < yaw
+                   for _, _, q, _ in refined):
+                continue
+            refined.append((m.score, k, p, float(f.score)))
+        found += refined
+    found.sort(key=lambda c: -c[0])
+    groups: list[list[tuple[float, int, np.ndarray, float]]] = []
+    for c in found:
+        g = next((g for g in groups if any(same_place(origins, m[1], m[2], c[1], c[2], cfg) for m in g)), None)
+        if g is None:
+            groups.append([c])
+        elif all(m[1] != c[1] for m in g):
+            g.append(c)
+    if len(groups) > cfg.max_candidates:
+        return None
+    tup = lambda p: tuple(float(v) for v in p)  # noqa: E731
+    return [Candidate(g[0][1], tup(g[0][2]), g[0][0], g[0][3], tuple((m[1], tup(m[2])) for m in g[1:]))
+            for g in groups]
+
+
 def localise(query: Query, indexes: list[MapIndex], cfg: RelocaliseConfig = RelocaliseConfig(),
-             origins: Origins | None = None) -> Localisation:
+             origins: Origins | None = None, confirm: Confirm | None = None) -> Localisation:
     t0 = time.perf_counter()
     pts_all = query.pts_xy
     pts = pts_all if len(pts_all) <= cfg.search_points else \
@@ -133,9 +215,12 @@ def localise(query: Query, indexes: list[MapIndex], cfg: RelocaliseConfig = Relo
                             per_map, elapsed)
     if ratio > cfg.max_ambiguity:
         where = "elsewhere in the same map" if ru_map == best_id else f"in map {ru_map}"
-        return Localisation(False, f"ambiguous: map {best_id} scores {best.score:.2f} but a place {where} "
-                            f"scores {ru_score:.2f} (ratio {ratio:.2f} > max_ambiguity {cfg.max_ambiguity:.2f})",
-                            best_id, pose, best.score, ru_score, ru_map, fine.score, per_map, elapsed)
+        reason = (f"ambiguous: map {best_id} scores {best.score:.2f} but a place {where} scores {ru_score:.2f} "
+                  f"(ratio {ratio:.2f} > max_ambiguity {cfg.max_ambiguity:.2f})")
+        refused = Localisation(False, reason, best_id, pose, best.score, ru_score, ru_map, fine.score, per_map, elapsed)
+        if confirm is None:
+            return refused
+        return _confirmed(refused, query, pts, pts_all, hits, by_id, origins, cfg, confirm, t0)
     ru_text = f"runner-up {ru_score:.2f} (ratio {ratio:.2f})" if ru_score > 0 else f"no other place above {ru_floor:.2f}"
     if agree:
         ru_text += f"; map(s) {', '.join(str(k) for k in agree)} fit the same world pose"
@@ -143,9 +228,36 @@ def localise(query: Query, indexes: list[MapIndex], cfg: RelocaliseConfig = Relo
                         per_map, elapsed)
 
 
+def _confirmed(refused: Localisation, query: Query, pts, pts_all, hits, by_id, origins, cfg: RelocaliseConfig,
+               confirm: Confirm, t0: float) -> Localisation:
+    """An ambiguous answer put to the stored places near each close candidate (module docstring)."""
+    from mapmgr.relocalise.confirm import decide
+    cands = close_candidates(pts, pts_all, hits, by_id, refused.score, origins, cfg)
+    if cands is None:
+        return dataclasses.replace(refused, reason=refused.reason + f"; more than {cfg.max_candidates} places fit",
+                                   elapsed_s=time.perf_counter() - t0)
+    verdicts = confirm(query, cands)
+    chosen, why = decide(verdicts)
+    conf = {"decision": why, "chosen": chosen,
+            "verdicts": [[e.to_dict() for e in v.evidence] for v in verdicts]}
+    elapsed = time.perf_counter() - t0
+    if chosen is None:
+        return dataclasses.replace(refused, reason=f"{refused.reason}; {why}", candidates=cands, confirmation=conf,
+                                   elapsed_s=elapsed)
+    c = cands[chosen]
+    if c.score < cfg.min_score:
+        return dataclasses.replace(refused, reason=f"{refused.reason}; the confirmed place scores {c.score:.2f}, "
+                                   f"below min_score", candidates=cands, confirmation=conf, elapsed_s=elapsed)
+    others = [o for j, o in enumerate(cands) if j != chosen]
+    ru = max(others, key=lambda o: o.score)
+    return Localisation(True, f"map {c.map_id}: score {c.score:.2f}; {len(cands)} places fit nearly as well "
+                        f"(runner-up {ru.score:.2f} in map {ru.map_id}): {why}", c.map_id, c.pose, c.score, ru.score,
+                        ru.map_id, c.refined_score, refused.per_map, elapsed, cands, conf)
+
+
 def localise_growing(query_of: Callable[[float], Query | None], indexes: list[MapIndex],
                      cfg: RelocaliseConfig = RelocaliseConfig(),
-                     origins: Origins | None = None) -> tuple[Localisation | None, Query | None, float]:
+                     origins: Origins | None = None, confirm: Confirm | None = None) -> tuple[Localisation | None, Query | None, float]:
     """``localise`` on the query of ``window_s`` seconds, retried with twice the window while the
     answer is ambiguous or weak, up to ``max_window_s`` (more of the log sees more of the
     building: a corridor's doors look alike from one place, not along 20 m of it). Stops early
@@ -156,7 +268,7 @@ def localise_growing(query_of: Callable[[float], Query | None], indexes: list[Ma
         query = query_of(window)
         if query is None or len(query.pts_xy) < 20:
             return (shorter[-1], query, window / 2) if shorter else (None, query, window)
-        loc = localise(query, indexes, dataclasses.replace(cfg, window_s=window), origins)
+        loc = localise(query, indexes, dataclasses.replace(cfg, window_s=window), origins, confirm)
         for earlier in shorter:
             if loc.localised:
                 loc = confirmed_by_shorter(loc, earlier, window, cfg, origins)
@@ -177,12 +289,17 @@ def confirmed_by_shorter(loc: Localisation, shorter: Localisation, window_s: flo
     shorter best in another map at the same world pose agrees (``same_place``)."""
     if shorter.pose is None:
         return loc
-    if same_place(origins, loc.map_id, loc.pose, shorter.map_id, shorter.pose, cfg):
-        return loc
+    # the shorter window's best fit, or one of the places it found nearly as good (ambiguous)
+    fits = [(shorter.map_id, shorter.pose)] + [mp for c in shorter.candidates for mp in c.members]
+    for map_id, pose in fits:
+        if same_place(origins, loc.map_id, loc.pose, map_id, pose, cfg):
+            return loc
+        d_m = float(np.hypot(loc.pose[0] - pose[0], loc.pose[1] - pose[1]))
+        d_yaw = abs(float(np.angle(np.exp(1j * (loc.pose[2] - pose[2])))))
+        if map_id == loc.map_id and d_m <= cfg.exclusion_m and d_yaw <= np.deg2rad(cfg.exclusion_yaw_deg):
+            return loc
     d_m = float(np.hypot(loc.pose[0] - shorter.pose[0], loc.pose[1] - shorter.pose[1]))
     d_yaw = abs(float(np.angle(np.exp(1j * (loc.pose[2] - shorter.pose[2])))))
-    if shorter.map_id == loc.map_id and d_m <= cfg.exclusion_m and d_yaw <= np.deg2rad(cfg.exclusion_yaw_deg):
-        return loc
     x, y, _ = shorter.pose
     return dataclasses.replace(loc, localised=False, reason=(
         f"inconsistent: the {window_s:g} s query fits map {loc.map_id} ({loc.reason}) but the "

@@ -73,10 +73,14 @@ def origins_of(ws) -> Origins:
 
 def locate_log(source, maps: str | Path, slam_cfg: SlamConfig, cfg: RelocaliseConfig = RelocaliseConfig(), *,
                start_s: float = 0.0, scan_topic: str | None = None, map_ids: list[int] | None = None,
-               index_settings: IndexSettings = IndexSettings(), origins: Origins | None = None) -> LocateResult:
+               index_settings: IndexSettings = IndexSettings(), origins: Origins | None = None,
+               matcher_cfg=None, replay_cfg=None) -> LocateResult:
     """``source``: an open log (``readers.open.open_log``); ``maps``: a workspace folder (its
     ``map_<id>.db``) or one map database. ``origins``: the maps' frames in the world (None: read
-    from the workspace when ``maps`` is one), so that maps fitting one world pose agree."""
+    from the workspace when ``maps`` is one), so that maps fitting one world pose agree. An
+    ambiguous answer is put to the workspace's stored places (``confirm``; with
+    ``cfg.confirm_by_places``; ``matcher_cfg``, ``replay_cfg``: the image matcher's and the
+    laser place check's settings, None: their defaults)."""
     indexes = load_indexes(maps, map_ids, index_settings)
     if origins is None:
         origins = workspace_origins(maps)
@@ -99,7 +103,14 @@ def locate_log(source, maps: str | Path, slam_cfg: SlamConfig, cfg: RelocaliseCo
         return build_query(after_start(), slam_cfg, window_s=window_s, scan_topic=topic, odometry_type=odo_type,
                            odometry_topic=odo_topic, max_points=cfg.max_points)
 
-    loc, query, window = localise_growing(query_of, indexes, cfg, origins)
+    confirmer = None
+    if cfg.confirm_by_places and Path(maps).is_dir():
+        from mapmgr.config import ReplayConfig
+        from mapmgr.perception.feature_matcher import FeatureMatchingConfig
+        from mapmgr.relocalise.confirm import PlaceConfirmer, camera_topics, log_images
+        confirmer = PlaceConfirmer(maps, log_images(source, *camera_topics(source)),
+                                   matcher_cfg or FeatureMatchingConfig(), replay_cfg or ReplayConfig())
+    loc, query, window = localise_growing(query_of, indexes, cfg, origins, confirmer)
     if loc is None:
         raise LocaliseError(f"the log has no usable scans on {topic} after {start_s:g} s; pass --start "
                             "earlier or --scan-topic")

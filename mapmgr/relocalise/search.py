@@ -122,14 +122,17 @@ class _Query:
 
 
 class _Excluded:
-    """Leaves within ``radius_m`` and ``yaw_rad`` of a pose do not count (the runner-up search)."""
+    """Leaves within ``radius_m`` and ``yaw_rad`` of a pose (or of any of several, (K, 3)) do not
+    count (the runner-up search; the enumeration of close places)."""
 
     def __init__(self, pose: np.ndarray, radius_m: float, yaw_rad: float) -> None:
-        self.pose, self.radius_m, self.yaw_rad = pose, radius_m, yaw_rad
+        self.poses = np.atleast_2d(np.asarray(pose, dtype=np.float64))
+        self.radius_m, self.yaw_rad = radius_m, yaw_rad
 
     def __call__(self, pose: np.ndarray) -> bool:
-        d_yaw = abs((pose[2] - self.pose[2] + np.pi) % (2 * np.pi) - np.pi)
-        return bool(np.hypot(*(pose[:2] - self.pose[:2])) < self.radius_m and d_yaw < self.yaw_rad)
+        d_yaw = np.abs((pose[2] - self.poses[:, 2] + np.pi) % (2 * np.pi) - np.pi)
+        near = np.hypot(pose[0] - self.poses[:, 0], pose[1] - self.poses[:, 1]) < self.radius_m
+        return bool(np.any(near & (d_yaw < self.yaw_rad)))
 
 
 def _top_candidates(q: _Query) -> np.ndarray:
@@ -231,9 +234,10 @@ def global_search(pyr: Pyramid, pts_xy: np.ndarray, *, min_score: float, yaw_ste
     return Hit(q.pose(leaf), score)
 
 
-def runner_up(pyr: Pyramid, pts_xy: np.ndarray, best: Hit, *, min_score: float, radius_m: float,
+def runner_up(pyr: Pyramid, pts_xy: np.ndarray, best: Hit | list[Hit], *, min_score: float, radius_m: float,
               yaw_rad: float, yaw_step_rad: float | None = None) -> Hit | None:
-    """The best pose at least ``radius_m`` or ``yaw_rad`` away from ``best`` scoring above
-    ``min_score``, or None."""
+    """The best pose at least ``radius_m`` or ``yaw_rad`` away from ``best`` (from each of a list
+    of hits) scoring above ``min_score``, or None."""
+    hits = best if isinstance(best, list) else [best]
     return global_search(pyr, pts_xy, min_score=min_score, yaw_step_rad=yaw_step_rad,
-                         excluded=_Excluded(best.pose, radius_m, yaw_rad))
+                         excluded=_Excluded(np.array([h.pose for h in hits]), radius_m, yaw_rad))

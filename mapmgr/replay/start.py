@@ -73,7 +73,8 @@ def decide_start(ws: Workspace, log, cfg: EffectiveConfig, topics: Topics, optio
     map_ids = None if options.on_map is None else [int(options.on_map)]
     try:
         found = locate_log(log, ws.folder, profile_config(rc.query_profile), rc, scan_topic=topics.scan,
-                           map_ids=map_ids, origins=origins_of(ws))
+                           map_ids=map_ids, origins=origins_of(ws), matcher_cfg=cfg.sections["feature_matching"],
+                           replay_cfg=cfg.sections["replay"])
     except LocaliseError as e:  # maps without a SLAM database yet, or no usable scan
         return _not_relocalised({"reason": str(e)})
     loc = found.localisation
