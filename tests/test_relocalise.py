@@ -192,6 +192,20 @@ def test_an_ambiguous_answer_is_decided_by_the_stored_places_near_each_candidate
     assert _pose_error(loc.pose, truth)[0] < 0.05 and _pose_error(loc.pose, truth)[1] < 1.0
 
 
+def test_of_maps_that_agree_the_one_whose_trajectory_passes_the_start_is_continued():
+    """A yard's map that saw the start through a door (keyframes 6 m off) against the map the
+    robot is in (a keyframe 0.3 m off): the second is continued, whichever scored higher."""
+    from types import SimpleNamespace
+    from mapmgr.relocalise.localise import home_map
+    by_id = {0: SimpleNamespace(keyframes_xy=np.array([[6.0, 0.0], [7.0, 1.0]])),
+             1: SimpleNamespace(keyframes_xy=np.array([[-4.0, 4.0], [0.3, 0.0]])),
+             2: SimpleNamespace(keyframes_xy=None)}
+    assert home_map([(0, (0.0, 0.0, 0.0)), (1, (0.0, 0.0, 0.0))], by_id) == 1
+    assert home_map([(1, (6.5, 0.5, 0.0)), (0, (6.5, 0.5, 0.0))], by_id) == 1  # map 0 is nearer there
+    assert home_map([(2, (0.0, 0.0, 0.0)), (1, (0.0, 0.0, 0.0))], by_id) == 1
+    assert home_map([(2, (0.0, 0.0, 0.0))], by_id) == 0
+
+
 def test_too_many_close_places_are_not_put_to_the_stored_places():
     maps, q, _ = _two_copies_of_the_l_room()
     called = []

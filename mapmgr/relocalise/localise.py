@@ -22,6 +22,12 @@ the stored places near each candidate decide (``confirm.decide``): one candidate
 no other, and the log is localised there (the reason names the place and its score); else it
 stays refused, with the evidence in ``confirmation``.
 
+Which of the maps that agree is continued: the one whose stored trajectory passes nearest the
+start (``home_map``): a yard's map that saw the start through a door is not where the robot is
+(measured: the campus cut at 84.5 s, in the north yard before its door into the hall, was placed
+in the hall's map, and the hall's door was then mapped as a new map instead of the known
+candidate).
+
 One place, several maps: maps of one building overlap (a yard's map sees a room through its
 door; a corridor is in the maps on both sides of each door). When the maps' origins in the
 world are known (``origins``: the topological graph's, from the workspace), another map's best
@@ -120,6 +126,18 @@ def same_place(origins: Origins | None, map_a: int, pose_a, map_b: int, pose_b, 
     b = se2_compose(np.asarray(origins[map_b], dtype=np.float64), np.asarray(pose_b, dtype=np.float64))
     d_yaw = abs(float(np.angle(np.exp(1j * (a[2] - b[2])))))
     return float(np.hypot(a[0] - b[0], a[1] - b[1])) <= cfg.exclusion_m and d_yaw <= np.deg2rad(cfg.exclusion_yaw_deg)
+
+
+def home_map(members: list[tuple[int, tuple[float, float, float]]], by_id: dict[int, MapIndex]) -> int:
+    """Of the maps that put the query at one world pose, [(map id, pose there)], the index of the
+    one whose stored keyframes pass nearest the query's start (the first on a tie or without)."""
+    def dist(m: int, pose) -> float:
+        kf = by_id[m].keyframes_xy if m in by_id else None
+        if kf is None or not len(kf):
+            return float("inf")
+        return float(np.min(np.hypot(kf[:, 0] - pose[0], kf[:, 1] - pose[1])))
+    d = [dist(m, p) for m, p in members]
+    return int(np.argmin(d)) if np.isfinite(min(d)) else 0
 
 
 def close_candidates(pts: np.ndarray, pts_all: np.ndarray, hits: dict[int, Hit], by_id: dict[int, MapIndex],
@@ -222,10 +240,18 @@ def localise(query: Query, indexes: list[MapIndex], cfg: RelocaliseConfig = Relo
             return refused
         return _confirmed(refused, query, pts, pts_all, hits, by_id, origins, cfg, confirm, t0)
     ru_text = f"runner-up {ru_score:.2f} (ratio {ratio:.2f})" if ru_score > 0 else f"no other place above {ru_floor:.2f}"
+    map_id, fine_score = best_id, fine.score
     if agree:
         ru_text += f"; map(s) {', '.join(str(k) for k in agree)} fit the same world pose"
-    return Localisation(True, f"map {best_id}: score {best.score:.2f}, {ru_text}", best_id, pose, best.score, ru_score, ru_map, fine.score,
-                        per_map, elapsed)
+        members = [(best_id, pose)] + [(k, tuple(float(v) for v in hits[k].pose)) for k in agree]
+        home = home_map(members, by_id)
+        if home:
+            map_id = members[home][0]
+            f = refine(by_id[map_id].fine, pts_all, hits[map_id].pose, cfg.refine_iterations)
+            pose, fine_score = tuple(float(v) for v in f.pose), f.score
+            ru_text += f"; map {map_id} continued (its trajectory passes nearest the start)"
+    return Localisation(True, f"map {best_id}: score {best.score:.2f}, {ru_text}", map_id, pose, best.score, ru_score,
+                        ru_map, fine_score, per_map, time.perf_counter() - t0)
 
 
 def _confirmed(refused: Localisation, query: Query, pts, pts_all, hits, by_id, origins, cfg: RelocaliseConfig,
@@ -249,10 +275,13 @@ def _confirmed(refused: Localisation, query: Query, pts, pts_all, hits, by_id, o
         return dataclasses.replace(refused, reason=f"{refused.reason}; the confirmed place scores {c.score:.2f}, "
                                    f"below min_score", candidates=cands, confirmation=conf, elapsed_s=elapsed)
     others = [o for j, o in enumerate(cands) if j != chosen]
-    ru = max(others, key=lambda o: o.score)
-    return Localisation(True, f"map {c.map_id}: score {c.score:.2f}; {len(cands)} places fit nearly as well "
-                        f"(runner-up {ru.score:.2f} in map {ru.map_id}): {why}", c.map_id, c.pose, c.score, ru.score,
-                        ru.map_id, c.refined_score, refused.per_map, elapsed, cands, conf)
+    ru = max(others, key=lambda o: o.score) if others else None
+    map_id, pose = c.members[home_map(c.members, by_id)]
+    home = f"; map {map_id} continued (its trajectory passes nearest the start)" if map_id != c.map_id else ""
+    ru_text = f"runner-up {ru.score:.2f} in map {ru.map_id}" if ru is not None else "no other"
+    return Localisation(True, f"map {c.map_id}: score {c.score:.2f}; {len(cands)} place(s) fit nearly as well "
+                        f"({ru_text}): {why}{home}", map_id, pose, c.score, 0.0 if ru is None else ru.score,
+                        None if ru is None else ru.map_id, c.refined_score, refused.per_map, elapsed, cands, conf)
 
 
 def localise_growing(query_of: Callable[[float], Query | None], indexes: list[MapIndex],

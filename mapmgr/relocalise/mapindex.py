@@ -42,6 +42,7 @@ class MapIndex:
     pyramid: Pyramid
     fine: LikelihoodField
     extent_m: tuple[float, float]  # width, height of the mapped area
+    keyframes_xy: np.ndarray | None = None  # the stored scans' laser positions (the trajectory that made the map)
 
     @property
     def n_cells(self) -> int:
@@ -91,7 +92,7 @@ def build_index(map_id: int, stored: StoredMap, settings: IndexSettings = IndexS
     score = np.where(L >= settings.wall_likelihood, L, np.where(free, -settings.free_penalty, 0.0)).astype(np.float32)
     pyr = Pyramid(score, coarse.origin_xy, coarse.resolution_m, settings.levels, origin_allowed=free)
     return MapIndex(map_id, stored.config.profile, len(stored.scans), pyr, fine,
-                    (float(hi[0] - lo[0]), float(hi[1] - lo[1])))
+                    (float(hi[0] - lo[0]), float(hi[1] - lo[1])), np.asarray(stored.poses, dtype=np.float64)[:, :2])
 
 
 def load_indexes(folder: str | Path, map_ids: list[int] | None = None,
