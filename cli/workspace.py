@@ -50,6 +50,8 @@ def session_text(row: dict) -> str:
         where = f"relocalised in map {row['map_id']} at ({x:.2f}, {y:.2f}, {yaw:.2f}) ({how})"
     elif row["start"] == "not_relocalised":
         where = f"not relocalised ({row['reason']})"
+    elif row["start"] == "passage_carried":
+        where = f"continues the log before it through its last door ({row['reason']})"
     elif row["start"] == "on_map":
         where = f"on map {row['map_id']} (--on-map)"
     else:

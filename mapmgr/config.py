@@ -144,6 +144,8 @@ class ReplayConfig:
     # is the same door seen again (at full sensor rates the detector fires at every approach): not stored
     place_check: Literal["auto", "laser"] = "auto"  # auto: images when there is a front camera, else
     # the laser; laser: the laser even with cameras
+    carry_passage_max_gap_s: float = ranged(0.5, ge=0.0)  # a log beginning this soon after the last run's end,
+    # which ended in a door passage, continues that passage (replay/passage.py)
     checkpoint_every_s: float = ranged(20.0, gt=0.0)  # log time between two stored replay states
     # (what --resume starts from; a shorter period costs more writes, a longer one more replay)
 

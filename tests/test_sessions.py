@@ -255,6 +255,65 @@ def test_campus_cut_in_the_north_yard_is_not_placed_in_the_south_yard(sample_log
     assert r.relocalisation["kind"] == "NotRelocalised" or r.relocalisation["map_id"] != 1
 
 
+@pytest.mark.slow
+def test_a_log_cut_inside_a_door_passage_is_continued_by_the_next(sample_logs, whole_tour, tmp_path):
+    """Cut at 20 s, 1.1 s after the hall's south door (crossed at 18.9 s): the first log ends with
+    the link point begun and the yard's configuration still being measured. The next log begins
+    0.05 s later and takes the passage up: the yard becomes a new outdoor map with the link point
+    into it, so the maps and link points are the whole tour's (before: localised in the hall's
+    map, which the yard was then mapped into: profiles i i o o)."""
+    parts = split_mcap(sample_logs / "campus.mcap", [20.0], tmp_path / "parts")
+    ws = tmp_path / "ws"
+    replay([parts[0]], ws)
+    with Workspace.open(ws, writable=False) as w:
+        assert w.meta("open_passage") and len(w.link_points()) == 0
+    r2 = replay([parts[1]], ws)
+    assert r2.relocalisation["kind"] == "PassageCarried", r2.relocalisation
+    whole_lps, whole_profiles = whole_tour
+    with Workspace.open(ws, writable=False) as w:
+        lps = [(lp.map_a, lp.map_b, lp.global_pose) for lp in w.link_points()]
+        profiles = [m.profile for m in w.maps()]
+        starts = [s.start for s in w.sessions()]
+        assert not w.meta("open_passage")  # the second log ended outside a passage: cleared
+    assert profiles == whole_profiles and len(lps) == len(whole_lps)
+    for wa, wb, wg in whole_lps:
+        gaps = [np.hypot(*(g.mean[:2] - wg[:2])) for a, b, g in lps if g is not None and {a, b} == {wa, wb}]
+        assert gaps and min(gaps) < 0.3, (wa, wb, wg, gaps)
+    assert starts == ["new_workspace", "passage_carried"]
+
+
+def test_an_open_passage_is_taken_up_only_by_a_log_that_begins_right_after(tmp_path):
+    """The stored passage round-trips, and only a log beginning within carry_passage_max_gap_s of
+    the first log's end takes it up (a log of another day is localised as any other)."""
+    from types import SimpleNamespace
+    from mapmgr.replay.passage import OpenPassage
+    from mapmgr.replay.start import _continued_passage
+    from readers.records import JpegImage
+    import cv2
+    px = np.full((8, 8, 3), 90, np.uint8)
+    jpeg = cv2.imencode(".jpg", px)[1].tobytes()
+    p = OpenPassage(0, np.array([1.0, 2.0, 0.5]), np.eye(3) * 0.01, 18_900_000_000, 18_900_000_123, 19_950_000_000,
+                    np.array([[18_800_000_000, 1.0, 2.0, 0.5], [19_900_000_000, 1.3, 2.1, 0.5]]),
+                    (("rear", JpegImage("/rear", 17_000_000_000, 17_000_000_001, "cam", px, "bgr8", jpeg=jpeg)),),
+                    np.array([[0.5, 1.0], [2.0, -1.0]]))
+    q = OpenPassage.from_json(p.to_json())
+    assert q.map_a == 0 and np.allclose(q.pose_a, p.pose_a) and np.allclose(q.odometry, p.odometry)
+    assert q.images[0][0] == "rear" and q.images[0][1].jpeg == jpeg and q.images[0][1].pixels.shape == (8, 8, 3)
+    assert np.allclose(q.laser_view, p.laser_view) and q.crossing_stamp_ns == p.crossing_stamp_ns
+    ws = SimpleNamespace(meta=lambda key: p.to_json() if key == "open_passage" else None)
+    topics = SimpleNamespace(wanted=lambda: ["/scan"])
+    cfg = load_config()
+
+    def log_from(t_ns):
+        return SimpleNamespace(iter_records=lambda topics: iter([SimpleNamespace(log_time_ns=t_ns)]))
+    start = _continued_passage(ws, log_from(p.end_log_ns + 50_000_000), cfg, topics)
+    assert start is not None and start.event_kind == "PassageCarried" and start.carried.map_a == 0
+    assert start.map_id is None  # a new map (the link point begun leads into it)
+    assert _continued_passage(ws, log_from(p.end_log_ns + 3_600_000_000_000), cfg, topics) is None
+    assert _continued_passage(ws, log_from(p.end_log_ns - 5_000_000_000), cfg, topics) is None
+    assert _continued_passage(SimpleNamespace(meta=lambda key: ""), log_from(p.end_log_ns), cfg, topics) is None
+
+
 # --- a chain of maps with no place in the world joins at a known candidate (fast) -------------
 
 def test_an_unlinked_chain_recognising_a_known_candidate_gets_its_place_in_the_world(tmp_path):

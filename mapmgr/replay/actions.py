@@ -26,7 +26,9 @@ from mapmgr.config import EffectiveConfig
 from mapmgr.events import DoorPassed, Event, MenuChoice, PlaceNotRecognised, PlaceRecognised
 from mapmgr.replay.choice import ConfigChoice
 from mapmgr.replay.journal import Journal, SkippedTx
+from mapmgr.replay import passage
 from mapmgr.replay.mapping import LaserAt, Mapping, PoseAt
+from mapmgr.replay.passage import OpenPassage
 from mapmgr.replay.places import PlaceMemory, parse_place_key, place_key
 from mapmgr.replay.recognition import PlaceRecognition
 from mapmgr.replay.sensors import Recent
@@ -83,9 +85,12 @@ class _LinkBegun:
 
 
 class Actions:
+    _carried_view: np.ndarray | None = None  # (a checkpoint of an older run has none: unpickled, it reads this)
+
     def __init__(self, cfg: EffectiveConfig, ws: Workspace, journal: Journal, topo: Topology, ids: Ids,
                  mapping: Mapping, choice: ConfigChoice, tracking: Tracking, recognition: PlaceRecognition,
-                 memory: PlaceMemory, recent: Recent, times: StageTimes, *, start_at: LaserAt | None = None) -> None:
+                 memory: PlaceMemory, recent: Recent, times: StageTimes, *, start_at: LaserAt | None = None,
+                 carried: OpenPassage | None = None) -> None:
         self.mm, self.rc = cfg.map_manager, cfg.sections["replay"]
         self.ws, self.journal, self.topo, self.ids = ws, journal, topo, ids
         self.mapping, self.choice, self.tracking = mapping, choice, tracking
@@ -97,6 +102,9 @@ class Actions:
         self._crossing_ns: int | None = None  # the last door crossing (CHECK_PLACE)
         self._promoted_now = False  # PROMOTE_CANDIDATE closed a loop: OPTIMIZE_GRAPH runs
         self.workspace_reads = 0  # maps of earlier runs loaded (a checkpoint follows: ``checkpoint``)
+        self._carried_view = None  # the laser view of a passage carried over from the log before
+        if carried is not None:
+            self._carry(carried)
         A = Action
         self._handlers = {
             A.OPEN_WORKSPACE: self._open_workspace, A.CHOOSE_CONFIG: self._choose_config,
@@ -175,7 +183,39 @@ class Actions:
         tx.delete_link_point(int(step.trigger.lp_id))
 
     def _finish(self, step, tx, scan) -> None:
-        pass
+        """The log ends: an open door passage (the link point begun, the new map not yet started)
+        is stored for the log that continues this one (``passage``); any other end clears it."""
+        open_passage = self._open_passage(step.log_time_ns)
+        if open_passage is not None:
+            tx.set_meta(passage.KEY, open_passage.to_json())
+        elif self.ws.meta(passage.KEY):
+            tx.set_meta(passage.KEY, "")
+
+    def _open_passage(self, end_log_ns: int) -> OpenPassage | None:
+        begun = self._link_begun
+        if begun is None or self._crossing_ns is None:
+            return None
+        t_at = self._crossing_stamp(None, begun.at.stamp_ns)
+        pose_a = self.mapping.dead_reckon(begun.at, t_at)
+        odo = self.mapping.odometry
+        keep = odo.stamps_ns >= t_at - 500_000_000
+        rows = np.column_stack((odo.stamps_ns[keep].astype(np.float64), odo.rows[keep])) if len(odo) else np.zeros((0, 4))
+        front, rear = self._link_point_images()
+        images = tuple((side, im) for side, im in (("front", front), ("rear", rear)) if im is not None)
+        view = self.recognition.local.around(begun.at.map_id, pose_a)
+        return OpenPassage(begun.at.map_id, pose_a, begun.cov, int(self._crossing_ns), int(t_at), int(end_log_ns), rows,
+                           images, view if len(view) else None)
+
+    def _carry(self, p: OpenPassage) -> None:
+        """Take up the passage the log before ended in: the link point begun at its crossing, the
+        odometry since and the images around it, as if this log were that one's continuation."""
+        self._link_begun = _LinkBegun(PoseAt(p.map_a, p.pose_a, p.crossing_stamp_ns), p.cov)
+        self._crossing_ns = p.crossing_log_ns
+        for r in p.odometry:
+            self.mapping.odometry.append(int(r[0]), r[1:4])
+        for side, im in p.images:
+            (self.recent.front if side == "front" else self.recent.rear).append(im)
+        self._carried_view = p.laser_view
 
     # --- link points and candidates ------------------------------------------------------------
     def _store_candidate(self, step, tx, scan) -> None:
@@ -252,6 +292,9 @@ class Actions:
         """Keep the laser's view of a place (scan + local submap in its frame) for the laser
         check; the store keeps it as the place's point cloud of kind ``laser_view``."""
         xy = self.recognition.local.around(at.map_id, at.T_map_base)
+        if len(xy) == 0 and kind == "link_point" and self._carried_view is not None:
+            xy = self._carried_view  # a passage carried over: the view the log before had of it
+        self._carried_view = None
         if len(xy) == 0:
             return
         self.memory.keep_laser_cloud(place_key(kind, ident), xy)

@@ -135,7 +135,7 @@ def build(ws: Workspace, cfg: mmconfig.EffectiveConfig, topics: Topics, options:
     choice = ConfigChoice(ConfigChooser(mmconfig.choice_config(cfg), det_cfg.projection), rc.settle_s, times)
     recent = Recent()
     actions = Actions(cfg, ws, journal, topo, ids, mapping, choice, tracking, recognition, memory, recent, times,
-                      start_at=start.at)
+                      start_at=start.at, carried=start.carried)
     machine = Machine(StateMachine(options.mode), actions, journal)
     loop = RecordLoop(topics, machine, EnvironmentDetector(det_cfg), det_cfg.projection, choice, mapping,
                       recognition, tracking, recent, journal, times, start=start,

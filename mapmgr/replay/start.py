@@ -15,6 +15,10 @@ a whole-map branch and bound, refined, accepted only when unique). Then
 
 ``--on-map N`` narrows the search to map N; ``--on-map N --initial-pose X Y YAW`` skips it
 (the laser's pose at the log's first scan, as ``mapmgr localise`` prints it).
+
+A log that continues the last one (beginning within ``replay.carry_passage_max_gap_s`` of its
+end), which ended in a door passage, takes that passage up instead (``passage``: a new map with
+the link point begun, event ``PassageCarried``); no search.
 """
 from __future__ import annotations
 
@@ -25,6 +29,7 @@ import numpy as np
 from mapmgr.config import EffectiveConfig
 from mapmgr.events import MenuChoice
 from mapmgr.relocalise.locate import LocaliseError, locate_log, origins_of
+from mapmgr.replay import passage
 from mapmgr.replay.mapping import LaserAt
 from mapmgr.replay.options import ReplayOptions
 from mapmgr.replay.topics import Topics
@@ -34,6 +39,7 @@ from readers.core.geometry import se2_compose
 
 RELOCALISED = "Relocalised"
 NOT_RELOCALISED = "NotRelocalised"
+PASSAGE_CARRIED = "PassageCarried"
 
 
 @dataclass(frozen=True)
@@ -44,6 +50,7 @@ class Start:
     at: LaserAt | None = None  # where the laser is in that map (None: at the map's origin)
     event_kind: str | None = None  # Relocalised / NotRelocalised (None: a first run, or a resume)
     event_payload: dict | None = None
+    carried: passage.OpenPassage | None = None  # the door passage the log before ended in, continued
 
     def menu_choice(self, t_ns: int) -> MenuChoice:
         if self.map_id is not None:
@@ -61,6 +68,10 @@ def decide_start(ws: Workspace, log, cfg: EffectiveConfig, topics: Topics, optio
     """The start of a replay into ``ws`` (opened already); see the module docstring."""
     if options.resume or not ws.maps():
         return Start(options.on_map)  # a first run (resumed or not): nothing stored to localise in
+    if options.on_map is None and options.initial_pose is None:
+        carried = _continued_passage(ws, log, cfg, topics)
+        if carried is not None:
+            return carried
     if options.initial_pose is not None:
         pose = np.asarray(options.initial_pose, dtype=np.float64).reshape(1, 3)
         payload = {"method": "initial_pose", "map_id": int(options.on_map), "pose": [float(v) for v in pose[0]],
@@ -84,6 +95,22 @@ def decide_start(ws: Workspace, log, cfg: EffectiveConfig, topics: Topics, optio
     q = found.query
     T_map_laser = np.array([se2_compose(loc.pose, p) for p in q.poses])  # every posed scan of the query
     return Start(int(loc.map_id), LaserAt(int(loc.map_id), T_map_laser, q.stamps_ns.copy()), RELOCALISED, payload)
+
+
+def _continued_passage(ws: Workspace, log, cfg: EffectiveConfig, topics: Topics) -> Start | None:
+    """The passage the last run ended in, when this log begins right after that run's end."""
+    open_passage = passage.stored(ws)
+    if open_passage is None:
+        return None
+    t0 = passage.first_log_time(log, topics.wanted())
+    max_gap = cfg.sections["replay"].carry_passage_max_gap_s
+    gap_s = None if t0 is None else (t0 - open_passage.end_log_ns) * 1e-9
+    if gap_s is None or not -0.05 <= gap_s <= max_gap:
+        return None
+    payload = {"method": "passage_carried", "gap_s": round(gap_s, 4), **open_passage.summary(),
+               "reason": f"the log begins {gap_s:.3f} s after the last one ended in a door passage from map "
+                         f"{open_passage.map_a}: a new map with the link point begun there"}
+    return Start(None, None, PASSAGE_CARRIED, payload, open_passage)
 
 
 def _not_relocalised(payload: dict) -> Start:

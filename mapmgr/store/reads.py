@@ -55,7 +55,7 @@ def checkpoint(con: sqlite3.Connection, run_id: int) -> CheckpointRow | None:
     return None if row is None else CheckpointRow(row[0], row[1], row[2], row[3], bytes(row[4]))
 
 
-_START_EVENTS = ("Relocalised", "NotRelocalised")
+_START_EVENTS = ("Relocalised", "NotRelocalised", "PassageCarried")
 
 
 def sessions(con: sqlite3.Connection) -> list[SessionRow]:
@@ -91,6 +91,9 @@ def _session(run: RunRow, index: int, t0, t1, finished: bool, lp_made, ev, made)
         return SessionRow(run.run_id, run.source, t0, t1, finished, start, run.on_map, None, None, None, None,
                           made, lp_made)
     kind, p = ev[0], json.loads(ev[1])
+    if kind == "PassageCarried":
+        return SessionRow(run.run_id, run.source, t0, t1, finished, "passage_carried", None, None, None, None,
+                          p.get("reason"), made, lp_made)
     start = ("initial_pose" if p.get("method") == "initial_pose" else "relocalised") if kind == "Relocalised" \
         else "not_relocalised"
     pose = tuple(float(v) for v in p["pose"]) if p.get("pose") is not None and kind == "Relocalised" else None

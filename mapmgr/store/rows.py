@@ -137,7 +137,8 @@ class SessionRow:
     first_log_time_ns: int | None  # the log time span the session's events cover
     last_log_time_ns: int | None
     finished: bool  # the run ended with EndOfLog (not interrupted)
-    start: str  # new_workspace, relocalised, not_relocalised, initial_pose, on_map (an old run's --on-map)
+    start: str  # new_workspace, relocalised, not_relocalised, initial_pose, on_map (an old run's --on-map),
+    # passage_carried (the log continues the one before, which ended in a door passage: ``replay.passage``)
     map_id: int | None  # the stored map the session started on
     pose: tuple[float, float, float] | None  # the laser's pose at the log's first scan in that map
     score: float | None  # the localisation's score, and the runner-up's
