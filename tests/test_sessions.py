@@ -6,6 +6,7 @@ Fast tests use the small world (one room, one door); the campus tour cut in two,
 world, and the sessions not relocalised that join the graph at a known door are slow."""
 from __future__ import annotations
 
+import dataclasses
 import json
 import shutil
 import sqlite3
@@ -256,17 +257,24 @@ def test_campus_cut_in_the_north_yard_is_not_placed_in_the_south_yard(sample_log
 
 
 @pytest.mark.slow
-def test_a_log_cut_inside_a_door_passage_is_continued_by_the_next(sample_logs, whole_tour, tmp_path):
+@pytest.mark.parametrize("cut_s, check_running", [(20.0, False), (60.0, True)])
+def test_a_log_cut_inside_a_door_passage_is_continued_by_the_next(sample_logs, whole_tour, tmp_path, cut_s,
+                                                                   check_running):
     """Cut at 20 s, 1.1 s after the hall's south door (crossed at 18.9 s): the first log ends with
-    the link point begun and the yard's configuration still being measured. The next log begins
-    0.05 s later and takes the passage up: the yard becomes a new outdoor map with the link point
-    into it, so the maps and link points are the whole tour's (before: localised in the hall's
-    map, which the yard was then mapped into: profiles i i o o)."""
-    parts = split_mcap(sample_logs / "campus.mcap", [20.0], tmp_path / "parts")
+    the link point begun and the yard's configuration still being measured. Cut at 60 s, 1.5 s
+    after the lab's north door: the image check against the lab door's candidate is still
+    comparing. The next log begins 0.05 s later and takes the passage up (the check run again on
+    its images first): the yard becomes a new outdoor map with the link point into it, so the
+    maps and link points are the whole tour's (before: at 20 s the yard was mapped into the hall's
+    map, profiles i i o o; at 60 s the lab-yard link point was lost, and the start refused)."""
+    parts = split_mcap(sample_logs / "campus.mcap", [cut_s], tmp_path / "parts")
     ws = tmp_path / "ws"
     replay([parts[0]], ws)
     with Workspace.open(ws, writable=False) as w:
-        assert w.meta("open_passage") and len(w.link_points()) == 0
+        stored = w.meta("open_passage")
+        n_lps = len(w.link_points())
+    assert stored and (json.loads(stored)["check"] is not None) is check_running
+    assert n_lps == (0 if cut_s == 20.0 else 2)
     r2 = replay([parts[1]], ws)
     assert r2.relocalisation["kind"] == "PassageCarried", r2.relocalisation
     whole_lps, whole_profiles = whole_tour
@@ -312,6 +320,11 @@ def test_an_open_passage_is_taken_up_only_by_a_log_that_begins_right_after(tmp_p
     assert _continued_passage(ws, log_from(p.end_log_ns + 3_600_000_000_000), cfg, topics) is None
     assert _continued_passage(ws, log_from(p.end_log_ns - 5_000_000_000), cfg, topics) is None
     assert _continued_passage(SimpleNamespace(meta=lambda key: ""), log_from(p.end_log_ns), cfg, topics) is None
+    # the image check was still running: with no front camera to run it again, nothing is carried
+    pending = dataclasses.replace(p, check={"sides": {"candidate:0": ["rear"]}, "started_ns": p.end_log_ns})
+    ws_pending = SimpleNamespace(meta=lambda key: pending.to_json())
+    no_camera = SimpleNamespace(wanted=lambda: ["/scan"], front=None)
+    assert _continued_passage(ws_pending, log_from(p.end_log_ns + 50_000_000), cfg, no_camera) is None
 
 
 # --- a chain of maps with no place in the world joins at a known candidate (fast) -------------

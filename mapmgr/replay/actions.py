@@ -192,9 +192,20 @@ class Actions:
             tx.set_meta(passage.KEY, "")
 
     def _open_passage(self, end_log_ns: int) -> OpenPassage | None:
-        begun = self._link_begun
-        if begun is None or self._crossing_ns is None:
+        begun, check = self._link_begun, None
+        if self._crossing_ns is None:
             return None
+        if begun is None:  # the image place check still comparing: carried with it (``passage``)
+            running = self.recognition._checking
+            here = self.mapping.pose_at_log(end_log_ns)
+            if running is None or here is None:
+                return None
+            cov = self.mapping.left_cov
+            begun = _LinkBegun(here, cov if cov is not None else self.mapping.initial_cov)
+            sides: dict[str, list[str]] = {}
+            for key, side, _ in running.stored:
+                sides.setdefault(key, []).append(side)
+            check = {"sides": sides, "started_ns": int(running.started_ns)}
         t_at = self._crossing_stamp(None, begun.at.stamp_ns)
         pose_a = self.mapping.dead_reckon(begun.at, t_at)
         odo = self.mapping.odometry
@@ -204,7 +215,7 @@ class Actions:
         images = tuple((side, im) for side, im in (("front", front), ("rear", rear)) if im is not None)
         view = self.recognition.local.around(begun.at.map_id, pose_a)
         return OpenPassage(begun.at.map_id, pose_a, begun.cov, int(self._crossing_ns), int(t_at), int(end_log_ns), rows,
-                           images, view if len(view) else None)
+                           images, view if len(view) else None, check)
 
     def _carry(self, p: OpenPassage) -> None:
         """Take up the passage the log before ended in: the link point begun at its crossing, the

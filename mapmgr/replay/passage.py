@@ -6,7 +6,8 @@ link point: EndOfLog finished the run, and the next session was localised somewh
 and mapped the new side into an old map. The link point needs the robot's motion from the
 crossing to the new map's first scan, which only a log that *continues* the first one has.
 
-So at EndOfLog with a link point begun (state START_MAPPING), the run stores its open passage
+So at EndOfLog with a link point begun (state START_MAPPING), or with the image place check
+still comparing (KILL_MAPPING: the place the door leads to not yet known), the run stores its open passage
 in the workspace (``meta`` key ``open_passage``, JSON): the map left and the robot's pose there
 at the crossing, its covariance, the crossing time, the odometry from the crossing to the log's
 end, the images kept around the crossing (for the link point's front and rear images) and the
@@ -17,8 +18,12 @@ within ``carry_passage_max_gap_s`` of the first log's end (one recording split i
 ``rosbag record --split`` makes; a log of another day does not continue any passage): it
 starts as "record a new map" with the link point begun, the configuration choice measures its
 first seconds, and the new map starts with the link point into it, as in one replay (event
-``PassageCarried``, no global search). Otherwise the passage is left, and the session is
-localised as any other.
+``PassageCarried``, no global search). A passage whose image check was still running is first
+checked again with the next log's front images (the same places and sides, ``places.PlaceCheck``):
+not recognised, it is carried; recognised, or undecided by the log's end, it is not (the place
+behind the door is known: the global search finds the robot there). Otherwise the passage is
+left, and the session is localised as any other. A laser place check (no camera) still running
+at the end is not carried.
 """
 from __future__ import annotations
 
@@ -44,6 +49,8 @@ class OpenPassage:
     odometry: np.ndarray  # (K, 4): stamp_ns, x, y, yaw from just before the crossing to the end
     images: tuple[tuple[str, Image], ...]  # (front | rear, image) kept around the crossing
     laser_view: np.ndarray | None  # (N, 2) the laser's view of the place, in the crossing pose's frame
+    check: dict | None = None  # the image place check still running at the end: {"sides": {place key:
+    # [sides]}, "started_ns"}; None: it had answered (not recognised) and the link point was begun
 
     def to_json(self) -> str:
         imgs = []
@@ -62,7 +69,7 @@ class OpenPassage:
                            "odometry": [[int(r[0]), float(r[1]), float(r[2]), float(r[3])] for r in self.odometry],
                            "images": imgs,
                            "laser_view": None if self.laser_view is None else
-                           np.round(np.asarray(self.laser_view, dtype=float), 4).tolist()})
+                           np.round(np.asarray(self.laser_view, dtype=float), 4).tolist(), "check": self.check})
 
     @classmethod
     def from_json(cls, text: str) -> "OpenPassage":
@@ -78,7 +85,8 @@ class OpenPassage:
         odo = np.array(d["odometry"], dtype=np.float64).reshape(-1, 4)
         return cls(int(d["map_a"]), np.array(d["pose_a"], dtype=np.float64), np.array(d["cov"], dtype=np.float64),
                    int(d["crossing_log_ns"]), int(d["crossing_stamp_ns"]), int(d["end_log_ns"]), odo, tuple(imgs),
-                   None if d["laser_view"] is None else np.array(d["laser_view"], dtype=np.float64).reshape(-1, 2))
+                   None if d["laser_view"] is None else np.array(d["laser_view"], dtype=np.float64).reshape(-1, 2),
+                   d.get("check"))
 
     def summary(self) -> dict:
         return {"map_left": self.map_a, "pose_at_crossing": [round(float(v), 4) for v in self.pose_a],

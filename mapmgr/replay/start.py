@@ -107,10 +107,37 @@ def _continued_passage(ws: Workspace, log, cfg: EffectiveConfig, topics: Topics)
     gap_s = None if t0 is None else (t0 - open_passage.end_log_ns) * 1e-9
     if gap_s is None or not -0.05 <= gap_s <= max_gap:
         return None
-    payload = {"method": "passage_carried", "gap_s": round(gap_s, 4), **open_passage.summary(),
+    check = {}
+    if open_passage.check is not None:  # the image check was still running: it runs again here
+        d = _check_again(ws, log, cfg, topics, open_passage.check)
+        if d is None or d.stored_id is not None:
+            return None
+        check = {"place_check": {"places_compared": d.places_compared, "best_median": d.best_median,
+                                 "threshold": d.threshold}}
+    payload = {"method": "passage_carried", "gap_s": round(gap_s, 4), **open_passage.summary(), **check,
                "reason": f"the log begins {gap_s:.3f} s after the last one ended in a door passage from map "
                          f"{open_passage.map_a}: a new map with the link point begun there"}
     return Start(None, None, PASSAGE_CARRIED, payload, open_passage)
+
+
+def _check_again(ws: Workspace, log, cfg: EffectiveConfig, topics: Topics, check: dict):
+    """The image place check the last log ended in, run on this log's front images (its
+    ``PlaceDecision``; None without a front camera or when the log ends before it decides)."""
+    from mapmgr.replay.places import PlaceCheck, PlaceMemory, parse_place_key
+    from mapmgr.tracker import SearchHit
+    if topics.front is None:
+        return None
+    mcfg = cfg.sections["feature_matching"]
+    memory = PlaceMemory(ws, mcfg)
+    sides = {k: tuple(v) for k, v in check["sides"].items()}
+    hits = [SearchHit(*parse_place_key(k), -1, 0.0) for k in sides]
+    running = PlaceCheck(mcfg, memory.features, hits, {k: memory.images(k) for k in sides}, int(check["started_ns"]),
+                         sides)
+    for rec in log.iter_records([topics.front]):
+        d = running.update(rec)
+        if d is not None:
+            return d
+    return None
 
 
 def _not_relocalised(payload: dict) -> Start:
