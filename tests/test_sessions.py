@@ -308,7 +308,8 @@ def test_an_open_passage_is_taken_up_only_by_a_log_that_begins_right_after(tmp_p
     assert q.map_a == 0 and np.allclose(q.pose_a, p.pose_a) and np.allclose(q.odometry, p.odometry)
     assert q.images[0][0] == "rear" and q.images[0][1].jpeg == jpeg and q.images[0][1].pixels.shape == (8, 8, 3)
     assert np.allclose(q.laser_view, p.laser_view) and q.crossing_stamp_ns == p.crossing_stamp_ns
-    ws = SimpleNamespace(meta=lambda key: p.to_json() if key == "open_passage" else None)
+    ws = SimpleNamespace(meta=lambda key: p.to_json() if key == "open_passage" else None,
+                         maps=lambda: [SimpleNamespace(map_id=0)])
     topics = SimpleNamespace(wanted=lambda: ["/scan"])
     cfg = load_config()
 
@@ -319,10 +320,13 @@ def test_an_open_passage_is_taken_up_only_by_a_log_that_begins_right_after(tmp_p
     assert start.map_id is None  # a new map (the link point begun leads into it)
     assert _continued_passage(ws, log_from(p.end_log_ns + 3_600_000_000_000), cfg, topics) is None
     assert _continued_passage(ws, log_from(p.end_log_ns - 5_000_000_000), cfg, topics) is None
-    assert _continued_passage(SimpleNamespace(meta=lambda key: ""), log_from(p.end_log_ns), cfg, topics) is None
+    assert _continued_passage(SimpleNamespace(meta=lambda key: "", maps=lambda: []), log_from(p.end_log_ns), cfg,
+                              topics) is None
+    gone = SimpleNamespace(meta=ws.meta, maps=lambda: [SimpleNamespace(map_id=3)])  # map 0 deleted since
+    assert _continued_passage(gone, log_from(p.end_log_ns + 50_000_000), cfg, topics) is None
     # the image check was still running: with no front camera to run it again, nothing is carried
     pending = dataclasses.replace(p, check={"sides": {"candidate:0": ["rear"]}, "started_ns": p.end_log_ns})
-    ws_pending = SimpleNamespace(meta=lambda key: pending.to_json())
+    ws_pending = SimpleNamespace(meta=lambda key: pending.to_json(), maps=ws.maps)
     no_camera = SimpleNamespace(wanted=lambda: ["/scan"], front=None)
     assert _continued_passage(ws_pending, log_from(p.end_log_ns + 50_000_000), cfg, no_camera) is None
 

@@ -17,7 +17,7 @@ a whole-map branch and bound, refined, accepted only when unique). Then
 (the laser's pose at the log's first scan, as ``mapmgr localise`` prints it).
 
 A log that continues the last one (beginning within ``replay.carry_passage_max_gap_s`` of its
-end), which ended in a door passage, takes that passage up instead (``passage``: a new map with
+end), which ended in a door passage, takes that passage up in the automated variant instead (``passage``: a new map with
 the link point begun, event ``PassageCarried``); no search.
 """
 from __future__ import annotations
@@ -68,7 +68,7 @@ def decide_start(ws: Workspace, log, cfg: EffectiveConfig, topics: Topics, optio
     """The start of a replay into ``ws`` (opened already); see the module docstring."""
     if options.resume or not ws.maps():
         return Start(options.on_map)  # a first run (resumed or not): nothing stored to localise in
-    if options.on_map is None and options.initial_pose is None:
+    if options.on_map is None and options.initial_pose is None and options.mode == "automated":
         carried = _continued_passage(ws, log, cfg, topics)
         if carried is not None:
             return carried
@@ -100,7 +100,7 @@ def decide_start(ws: Workspace, log, cfg: EffectiveConfig, topics: Topics, optio
 def _continued_passage(ws: Workspace, log, cfg: EffectiveConfig, topics: Topics) -> Start | None:
     """The passage the last run ended in, when this log begins right after that run's end."""
     open_passage = passage.stored(ws)
-    if open_passage is None:
+    if open_passage is None or open_passage.map_a not in {m.map_id for m in ws.maps()}:  # (deleted since)
         return None
     t0 = passage.first_log_time(log, topics.wanted())
     max_gap = cfg.sections["replay"].carry_passage_max_gap_s
