@@ -13,6 +13,11 @@ the world frame (the found map's stored origin composed with the pose, against t
 relative to the first map's origin): that includes the link-point chain's drift, but shows a
 gross error where the found map has no keyframe near the truth.
 
+A piece that begins right after a piece that ended inside a door passage takes that passage up
+(PassageCarried, ``mapmgr/replay/passage.py``): it is not searched, so it has no localisation
+error. An ambiguous search is put to the stored places near each candidate
+(``mapmgr/relocalise/confirm.py``); the reason line then says what they answered.
+
 Wrong place: the corridor log replayed into the workspace of the campus's first 60 s must be
 refused (NotRelocalised).
 
