@@ -33,7 +33,7 @@ from mapmgr.config import ReplayConfig
 from mapmgr.perception.errors import PerceptionError
 from mapmgr.perception.feature_matcher import FeatureMatchingConfig, Features, extract_features, match_features
 from mapmgr.replay.laserplaces import CLOUD_RADIUS_M, laser_match
-from readers.core.geometry import se2_between, se2_compose, se2_inverse, se2_transform_points
+from readers.core.geometry import se2_between, se2_compose, se2_inverse
 from readers.records import Image
 
 
