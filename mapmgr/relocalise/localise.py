@@ -148,11 +148,17 @@ def close_candidates(pts: np.ndarray, pts_all: np.ndarray, hits: dict[int, Hit],
     thr = cfg.max_ambiguity * best_score
     radius, yaw = cfg.exclusion_m, np.deg2rad(cfg.exclusion_yaw_deg)
     found: list[tuple[float, int, np.ndarray, float]] = []  # (score, map, refined pose, refined score)
-    for k, h in hits.items():
+    # places of maps that agree in the world are grouped below, so up to twice max_candidates are
+    # enumerated; beyond that the answer is "too many" at once (measured: FR079's 14 maps, cut at
+    # 540 s, spent 86 s enumerating places before this bound)
+    budget = 2 * cfg.max_candidates
+    for k, h in sorted(hits.items(), key=lambda kh: -kh[1].score):
         if h.score <= thr:
             continue
         mine = [h]
-        while len(mine) <= cfg.max_candidates:
+        while True:  # every place of this map above thr, or "too many" (not a partial list)
+            if len(mine) > cfg.max_candidates or len(found) + len(mine) > budget:
+                return None
             nxt = runner_up(by_id[k].pyramid, pts, mine, min_score=thr, radius_m=radius, yaw_rad=yaw,
                             yaw_step_rad=yaw_step_for(pts, by_id[k].pyramid.resolution_m))
             if nxt is None:
