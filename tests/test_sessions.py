@@ -196,8 +196,14 @@ def whole_tour(sample_logs, tmp_path_factory):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("cut_s", [30.0, 40.0])
+@pytest.mark.parametrize("cut_s", [30.0, 40.0, 96.8])
 def test_campus_in_two_recordings_matches_one_replay(sample_logs, whole_tour, tmp_path, cut_s, request):
+    """30 and 40 s: the start is unique in the maps. 96.8 s (in the hall, 2 s before its south
+    door): three places fit nearly as well (0.71 in the south yard's map, 0.70, and 0.65 in the
+    hall's), and the stored places near each decide: the hall-yard link point's images match the
+    hall's candidate (median 22 inliers, threshold 15), link point 3's do not match another (4),
+    the third has none near: the lowest-scoring candidate is the answer (refused as ambiguous
+    before)."""
     parts = split_mcap(sample_logs / "campus.mcap", [cut_s], tmp_path / "parts")
     if cut_s == 30.0:  # the first 30 s are replayed once for the module
         ws = _copy(request.getfixturevalue("campus_first_30s"), tmp_path)
@@ -207,6 +213,8 @@ def test_campus_in_two_recordings_matches_one_replay(sample_logs, whole_tour, tm
     r2 = replay([parts[1]], ws)
     d = r2.relocalisation
     assert d["kind"] == "Relocalised", d
+    if cut_s == 96.8:
+        assert "confirmed by link_point:" in d["reason"] and d["confirmation"]["chosen"] is not None, d["reason"]
     err = np.asarray(d["pose"]) - _truth_in_map(_truth_laser(sample_logs), ws / f"map_{d['map_id']}.db",
                                                 d["query"]["first_stamp_ns"], d["query"]["first_stamp_ns"])
     assert np.hypot(err[0], err[1]) < 0.1 and abs(np.degrees(np.angle(np.exp(1j * err[2])))) < 2.0, err
