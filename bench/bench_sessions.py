@@ -41,6 +41,7 @@ session was localised in, compares a pose the first session mapped with one the 
 
 Run: .venv/bin/python bench/bench_sessions.py [--cuts 20,30,...] [--multi 30:60,40:90] [--no-foreign]
      .venv/bin/python bench/bench_sessions.py --real [--real-cuts 540,...] [--csail-cuts 212,...]
+     .venv/bin/python bench/bench_sessions.py --foreign-grid
 Prints CPU time and the load average (other processes share the machine).
 """
 from __future__ import annotations
@@ -213,6 +214,36 @@ def foreign(tmp: Path) -> None:
           f"runner-up {d.get('runner_up_score') or 0:.2f}): {d.get('reason')}; cpu {time.process_time() - c0:.1f} s")
 
 
+def foreign_grid(tmp: Path, step_s: float = 10.0) -> None:
+    """Wrong place, both ways, from several starts: each sample world's log located (``locate_log``,
+    the replay's search with the stored places' confirmation) in the workspace of the whole other
+    world; every start must be refused."""
+    from mapmgr.config import load_config
+    from mapmgr.relocalise.locate import locate_log
+    from mapmgr.slam.config import profile_config
+    cfg = load_config()
+    rc = cfg.sections["relocalise"]
+    for world in (CAMPUS, CORRIDOR):
+        replay([world], tmp / world.stem)
+    wrong = 0
+    for log, ws in ((CORRIDOR, CAMPUS.stem), (CAMPUS, CORRIDOR.stem)):
+        with open_log(log) as src:
+            t = [r.log_time_ns for r in src.iter_records(["/scan"])]
+        for start in np.arange(0.0, (t[-1] - t[0]) * 1e-9 - 6.0, step_s):
+            c0 = time.process_time()
+            with open_log(log) as src:
+                r = locate_log(src, tmp / ws, profile_config(rc.query_profile), rc, start_s=float(start),
+                               matcher_cfg=cfg.sections["feature_matching"], replay_cfg=cfg.sections["replay"])
+            loc = r.localisation
+            wrong += loc.localised
+            said = "; ".join(f"{e['place']} {e['by']} {e['score']:g}/{e['threshold']:g}" for v in
+                             (loc.confirmation or {}).get("verdicts", []) for e in v)
+            print(f"foreign grid: {log.stem} from {start:g} s into the {ws} workspace: "
+                  f"{'LOCALISED' if loc.localised else 'refused'} ({loc.score:.2f}/{loc.runner_up_score:.2f}, "
+                  f"{r.window_s:g} s){'; stored places: ' + said if said else ''}; cpu {time.process_time() - c0:.1f} s")
+    print(f"foreign grid: {wrong} wrongly localised")
+
+
 def two_sessions(parts: list[Path], ws: Path, label: str):
     """The first part replayed into ``ws``, then the second as a new session: (its result, the
     line that says how the second session started)."""
@@ -358,11 +389,19 @@ def main() -> None:
     ap.add_argument("--cuts", default="20,30,40,50,60,70,80,90,95,100")
     ap.add_argument("--multi", default="30:60,40:90")
     ap.add_argument("--no-foreign", action="store_true")
+    ap.add_argument("--foreign-grid", action="store_true",
+                    help="only: each sample world's log from every 10 s located in the other world's workspace")
     ap.add_argument("--real", action="store_true", help="the real logs' two sessions only (FR079, CSAIL)")
     ap.add_argument("--real-cuts", default="540", help="FR079's cuts, s of logger time (FR079 lasts 1061 s); '' none")
     ap.add_argument("--csail-cuts", default="", help="CSAIL's cuts, s of logger time (CSAIL lasts 424 s)")
     ap.add_argument("--csail-baseline", action="store_true", help="the same relations in one replay of all of CSAIL")
     a = ap.parse_args()
+    if a.foreign_grid:
+        print(f"load average at start: {os.getloadavg()}")
+        with tempfile.TemporaryDirectory() as tmp_s:
+            foreign_grid(Path(tmp_s))
+        print(f"load average at end: {os.getloadavg()}")
+        return
     if a.real:
         print(f"load average at start: {os.getloadavg()}")
         for c in [float(v) for v in a.real_cuts.split(",") if v]:
