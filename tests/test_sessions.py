@@ -6,6 +6,7 @@ Fast tests use the small world (one room, one door); the campus tour cut in two,
 world, and the sessions not relocalised that join the graph at a known door are slow."""
 from __future__ import annotations
 
+import dataclasses
 import json
 import shutil
 import sqlite3
@@ -195,8 +196,14 @@ def whole_tour(sample_logs, tmp_path_factory):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("cut_s", [30.0, 40.0])
+@pytest.mark.parametrize("cut_s", [30.0, 40.0, 96.8])
 def test_campus_in_two_recordings_matches_one_replay(sample_logs, whole_tour, tmp_path, cut_s, request):
+    """30 and 40 s: the start is unique in the maps. 96.8 s (in the hall, 2 s before its south
+    door): three places fit nearly as well (0.71 in the south yard's map, 0.70, and 0.65 in the
+    hall's), and the stored places near each decide: the hall-yard link point's images match the
+    hall's candidate (median 22 inliers, threshold 15), link point 3's do not match another (4),
+    the third has none near: the lowest-scoring candidate is the answer (refused as ambiguous
+    before)."""
     parts = split_mcap(sample_logs / "campus.mcap", [cut_s], tmp_path / "parts")
     if cut_s == 30.0:  # the first 30 s are replayed once for the module
         ws = _copy(request.getfixturevalue("campus_first_30s"), tmp_path)
@@ -206,6 +213,8 @@ def test_campus_in_two_recordings_matches_one_replay(sample_logs, whole_tour, tm
     r2 = replay([parts[1]], ws)
     d = r2.relocalisation
     assert d["kind"] == "Relocalised", d
+    if cut_s == 96.8:
+        assert "confirmed by link_point:" in d["reason"] and d["confirmation"]["chosen"] is not None, d["reason"]
     err = np.asarray(d["pose"]) - _truth_in_map(_truth_laser(sample_logs), ws / f"map_{d['map_id']}.db",
                                                 d["query"]["first_stamp_ns"], d["query"]["first_stamp_ns"])
     assert np.hypot(err[0], err[1]) < 0.1 and abs(np.degrees(np.angle(np.exp(1j * err[2])))) < 2.0, err
@@ -253,6 +262,81 @@ def test_campus_cut_in_the_north_yard_is_not_placed_in_the_south_yard(sample_log
     replay([parts[0]], ws)
     r = replay([parts[1]], ws)
     assert r.relocalisation["kind"] == "NotRelocalised" or r.relocalisation["map_id"] != 1
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("cut_s, check_running", [(20.0, False), (60.0, True)])
+def test_a_log_cut_inside_a_door_passage_is_continued_by_the_next(sample_logs, whole_tour, tmp_path, cut_s,
+                                                                   check_running):
+    """Cut at 20 s, 1.1 s after the hall's south door (crossed at 18.9 s): the first log ends with
+    the link point begun and the yard's configuration still being measured. Cut at 60 s, 1.5 s
+    after the lab's north door: the image check against the lab door's candidate is still
+    comparing. The next log begins 0.05 s later and takes the passage up (the check run again on
+    its images first): the yard becomes a new outdoor map with the link point into it, so the
+    maps and link points are the whole tour's (before: at 20 s the yard was mapped into the hall's
+    map, profiles i i o o; at 60 s the lab-yard link point was lost, and the start refused)."""
+    parts = split_mcap(sample_logs / "campus.mcap", [cut_s], tmp_path / "parts")
+    ws = tmp_path / "ws"
+    replay([parts[0]], ws)
+    with Workspace.open(ws, writable=False) as w:
+        stored = w.meta("open_passage")
+        n_lps = len(w.link_points())
+    assert stored and (json.loads(stored)["check"] is not None) is check_running
+    assert n_lps == (0 if cut_s == 20.0 else 2)
+    r2 = replay([parts[1]], ws)
+    assert r2.relocalisation["kind"] == "PassageCarried", r2.relocalisation
+    whole_lps, whole_profiles = whole_tour
+    with Workspace.open(ws, writable=False) as w:
+        lps = [(lp.map_a, lp.map_b, lp.global_pose) for lp in w.link_points()]
+        profiles = [m.profile for m in w.maps()]
+        starts = [s.start for s in w.sessions()]
+        assert not w.meta("open_passage")  # the second log ended outside a passage: cleared
+    assert profiles == whole_profiles and len(lps) == len(whole_lps)
+    for wa, wb, wg in whole_lps:
+        gaps = [np.hypot(*(g.mean[:2] - wg[:2])) for a, b, g in lps if g is not None and {a, b} == {wa, wb}]
+        assert gaps and min(gaps) < 0.3, (wa, wb, wg, gaps)
+    assert starts == ["new_workspace", "passage_carried"]
+
+
+def test_an_open_passage_is_taken_up_only_by_a_log_that_begins_right_after(tmp_path):
+    """The stored passage round-trips, and only a log beginning within carry_passage_max_gap_s of
+    the first log's end takes it up (a log of another day is localised as any other)."""
+    from types import SimpleNamespace
+    from mapmgr.replay.passage import OpenPassage
+    from mapmgr.replay.start import _continued_passage
+    from readers.records import JpegImage
+    import cv2
+    px = np.full((8, 8, 3), 90, np.uint8)
+    jpeg = cv2.imencode(".jpg", px)[1].tobytes()
+    p = OpenPassage(0, np.array([1.0, 2.0, 0.5]), np.eye(3) * 0.01, 18_900_000_000, 18_900_000_123, 19_950_000_000,
+                    np.array([[18_800_000_000, 1.0, 2.0, 0.5], [19_900_000_000, 1.3, 2.1, 0.5]]),
+                    (("rear", JpegImage("/rear", 17_000_000_000, 17_000_000_001, "cam", px, "bgr8", jpeg=jpeg)),),
+                    np.array([[0.5, 1.0], [2.0, -1.0]]))
+    q = OpenPassage.from_json(p.to_json())
+    assert q.map_a == 0 and np.allclose(q.pose_a, p.pose_a) and np.allclose(q.odometry, p.odometry)
+    assert q.images[0][0] == "rear" and q.images[0][1].jpeg == jpeg and q.images[0][1].pixels.shape == (8, 8, 3)
+    assert np.allclose(q.laser_view, p.laser_view) and q.crossing_stamp_ns == p.crossing_stamp_ns
+    ws = SimpleNamespace(meta=lambda key: p.to_json() if key == "open_passage" else None,
+                         maps=lambda: [SimpleNamespace(map_id=0)])
+    topics = SimpleNamespace(wanted=lambda: ["/scan"])
+    cfg = load_config()
+
+    def log_from(t_ns):
+        return SimpleNamespace(iter_records=lambda topics: iter([SimpleNamespace(log_time_ns=t_ns)]))
+    start = _continued_passage(ws, log_from(p.end_log_ns + 50_000_000), cfg, topics)
+    assert start is not None and start.event_kind == "PassageCarried" and start.carried.map_a == 0
+    assert start.map_id is None  # a new map (the link point begun leads into it)
+    assert _continued_passage(ws, log_from(p.end_log_ns + 3_600_000_000_000), cfg, topics) is None
+    assert _continued_passage(ws, log_from(p.end_log_ns - 5_000_000_000), cfg, topics) is None
+    assert _continued_passage(SimpleNamespace(meta=lambda key: "", maps=lambda: []), log_from(p.end_log_ns), cfg,
+                              topics) is None
+    gone = SimpleNamespace(meta=ws.meta, maps=lambda: [SimpleNamespace(map_id=3)])  # map 0 deleted since
+    assert _continued_passage(gone, log_from(p.end_log_ns + 50_000_000), cfg, topics) is None
+    # the image check was still running: with no front camera to run it again, nothing is carried
+    pending = dataclasses.replace(p, check={"sides": {"candidate:0": ["rear"]}, "started_ns": p.end_log_ns})
+    ws_pending = SimpleNamespace(meta=lambda key: pending.to_json(), maps=ws.maps)
+    no_camera = SimpleNamespace(wanted=lambda: ["/scan"], front=None)
+    assert _continued_passage(ws_pending, log_from(p.end_log_ns + 50_000_000), cfg, no_camera) is None
 
 
 # --- a chain of maps with no place in the world joins at a known candidate (fast) -------------
