@@ -33,6 +33,18 @@ of 0.1 m cells) was then measured once (0.808 / 0.808: chairs joined to the desk
 beside them) and dropped, a choice between two variants made on these labels. The rule is OFF by
 default (``GapConfig.jamb_reach_m`` = 0): it misses office-floor doors (open leaves hiding their
 wall, walls seen for under 1 m); ``--jamb-reach-m 1`` measures it.
+
+Then ``see_through`` (a wall is opaque: no beam passes through the wall line beyond a jamb) and
+the 30 s memory, designed from the same pictures and sized before FR079 was measured with them
+(1 m, 0.3, +-20 deg, 0.2 m; tuned only on the office floors and the simulated worlds). Each design
+measured ONCE on FR079 (precision / recall; default before: 0.697 / 0.885):
+  1. see_through, 8 s memory:                                   0.846 / 0.846
+  2. see_through, 30 s memory (the default now):                0.880 / 0.846
+  3. 2 + jamb_reach 1 m on the 30 s memory's points:            0.875 / 0.808 (chairs joined to
+     the furniture beside them over 30 s; office floors 0.991 / 0.921, unchanged)
+  4. 2 + a wall at a right angle allowed on one side, as wall_coverage allows (corner doors):
+     0.774 / 0.923 (office floors 0.991 / 0.930): the furniture's sides pass as such walls
+Dropped: 3 and 4. The aim (both >= 0.9) is not met.
 """
 from __future__ import annotations
 
@@ -98,7 +110,8 @@ def margins(trace: dict, t_s: float, cfg: DetectorConfig = DetectorConfig()) -> 
                      f"{b['wide_before_m']:.2f} after {b['wide_after_m']:.2f} (>= "
                      f"{b['width_m'] + gc.wide_margin_m:.2f}) walls {min(b['wall_cover']):.1f} (>= "
                      f"{gc.wall_cover:g}) jamb reach {min(b.get('jamb_reach_m', (np.inf,))):.2f} (>= "
-                     f"{gc.jamb_reach_m:g}){' FAILS ' + ','.join(b['fails']) if b['fails'] else ''}")
+                     f"{gc.jamb_reach_m:g}) seen through {max(b.get('see_through', (0.0,))):.2f} (<= "
+                     f"{gc.see_through_max:g}){' FAILS ' + ','.join(b['fails']) if b['fails'] else ''}")
     else:
         parts.append(f"no narrowest point of {gc.pass_min_m:g}-{2 * gc.width_max_m:g} m on the path")
     c = near(trace["crossings"], t_s, 2.0)

@@ -526,3 +526,33 @@ def test_front_laser_between_a_wall_end_and_a_row_of_chairs_is_no_passage():
     assert any("jamb_reach" in g["fails"] for g in det.trace["gaps"])
     # the rule is off by default (see GapConfig.jamb_reach_m): then this is a passage
     assert len(passages(drive_front(EnvironmentDetector(), walls, into_the_room(0.35), 24.0))) == 1
+
+
+def test_see_through_a_wall_beside_a_door_and_past_a_chair():
+    """A wall is opaque: from the corridor side (sensor at y = -1 looking north) no beam
+    passes the door wall y = 0 beyond the jambs (x = -0.4, 0.4); past a chair standing free
+    at the east "jamb", the beams cross the line into the room; a glass pane that returns
+    some points counts as wall; a wall no beam reached counts as wall."""
+    from mapmgr.perception.gapcheck import see_through
+
+    def rays(segments):  # from the corridor, approaching the door: 1.5 m to 0.5 m from it
+        return [(np.array([0.0, y, math.pi / 2]),
+                 np.asarray(front_scan_at(0.0, (0.0, y, math.pi / 2), segments).ranges_m, float), FRONT)
+                for y in np.linspace(-1.5, -0.5, 5)]
+
+    jambs = np.array([[-0.4, 0.0], [0.4, 0.0]])
+    back = (-6, 5, 6, 5)  # the room's far wall
+    door_wall = [(-6, 0, -0.4, 0), (0.4, 0, 6, 0), back]
+    pts_wall = np.column_stack((np.r_[np.linspace(-2, -0.4, 17), np.linspace(0.4, 2, 17)], np.zeros(34)))
+    assert see_through(rays(door_wall), pts_wall, jambs, 1.0, 0.15) == (0.0, 0.0)
+    # the west jamb a wall's end, the east one a 0.5 m chair's side: beyond it the room goes on
+    chair = [(0.4, 0, 0.9, 0), (0.9, 0, 0.9, 0.5), (0.9, 0.5, 0.4, 0.5), (0.4, 0.5, 0.4, 0)]
+    pts_chair = np.vstack((pts_wall[:17], np.column_stack((np.linspace(0.4, 0.9, 6), np.zeros(6)))))
+    a, b = see_through(rays([(-6, 0, -0.4, 0), back, *chair]), pts_chair, jambs, 1.0, 0.15)
+    assert a == 0.0 and b > DetectorConfig().gap.see_through_max
+    # the same beams, but the wall beyond the east jamb is glass returning a few points
+    glass = np.column_stack((np.arange(0.45, 1.5, 0.1), np.zeros(11)))
+    a, b = see_through(rays([(-6, 0, -0.4, 0), back, *chair]), np.vstack((pts_chair, glass)), jambs, 1.0, 0.15)
+    assert b == 0.0
+    # no beam at all (nothing seen beyond the line): no evidence against a wall
+    assert see_through([], pts_chair, jambs, 1.0, 0.15) == (0.0, 0.0)

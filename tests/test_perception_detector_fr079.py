@@ -41,10 +41,12 @@ def test_fr079_crossing_times_and_door_positions_meet_the_aims(fr079):
 
 @pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason="issue 11's aim (precision and recall >= 0.9) is not met: "
-                   "measured precision 0.697 (23 hits, 10 false passages, all inside rooms: between "
-                   "furniture, between a wall and a chair row, beside an open door leaf; 9 of them "
-                   "front+gap), recall 0.885 (23 of 26 clear crossings), median time error 0.094 s; "
-                   "see bench/bench_doors.py --only fr079 --pictures DIR")
+                   "measured precision 0.880 (22 hits, 3 false passages, all inside rooms: between "
+                   "a desk's end and a wall's end, between a chair and an open leaf's edge, between "
+                   "furniture), recall 0.846 (22 of 26 clear crossings: a corner door whose wall "
+                   "line beyond one jamb is open, see_through; a door deduplicated behind the "
+                   "false passage 2 s before it; wide_before; way_around), median time error "
+                   "0.091 s; see bench/bench_doors.py --only fr079 --pictures DIR")
 def test_fr079_precision_and_recall_meet_the_aims(fr079):
     _, s = _score(fr079)
     assert s.precision >= 0.9 and s.recall >= 0.9
@@ -53,11 +55,12 @@ def test_fr079_precision_and_recall_meet_the_aims(fr079):
 @pytest.mark.slow
 def test_fr079_precision_and_recall_do_not_fall_back(fr079):
     """Below the aims, a floor under what is measured (bench_doors --only fr079: precision
-    0.697 = 23 / 33, recall 0.885 = 23 / 26), less one passage: one false passage more
-    (23 / 34 = 0.676) or one clear crossing missed (22 / 26 = 0.846) still passes, two do not."""
+    0.880 = 22 / 25, recall 0.846 = 22 / 26), less one passage: one false passage more
+    (22 / 26 = 0.846) or one clear crossing missed (21 / 26 = 0.808) still passes, two do not
+    (22 / 27 = 0.815, 20 / 26 = 0.769)."""
     _, s = _score(fr079)
-    assert s.precision >= 0.67
-    assert s.recall >= 0.84
+    assert s.precision >= 0.84
+    assert s.recall >= 0.80
 
 
 @pytest.mark.slow

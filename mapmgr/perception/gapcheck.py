@@ -19,8 +19,10 @@ a wall), where no straight wall runs THROUGH a jamb along the path on both sides
 line (``through_wall``: a jamb is a wall's end; the space between a wall along the path and a
 chair or cabinet beside it is no doorway), where each jamb is the end of something larger than
 free-standing furniture (``jamb_reach``: the points joined to it reach ``jamb_reach_m``; the
-space between a wall's end and a chair is no doorway; off by default, see ``GapConfig``) and where no way around the gap was seen
-(``separation``: furniture in a room has one).
+space between a wall's end and a chair is no doorway; off by default, see ``GapConfig``), where
+no beam passed through the wall line beyond either jamb (``see_through``: a wall is opaque;
+beside a chair, a desk's end or an open leaf's edge the room goes on) and where no way around
+the gap was seen in the last ``memory_s`` (``separation``: furniture in a room has one).
 The jambs are the mean points of the two sides' nearest reveals there (``GapEvidence``).
 
 With a 360 deg scan this check works too; the detector then accepts either it or the rear view
@@ -41,7 +43,11 @@ from readers.core.config import ranged
 @dataclass(frozen=True)
 class GapConfig:
     keep_s: float = ranged(8.0, gt=0.0)  # scan history kept
-    memory_s: float = ranged(8.0, ge=0.0)  # ... and for the separation test (the way around a gap)
+    # ... and for the separation test (the way around a gap) and see_through's beams: 30 s, the
+    # robot's recent local map (8 s before; office floors and simulated worlds measure the same
+    # with both, and the longer the robot has looked around a room, the likelier it saw the way
+    # around a gap between furniture)
+    memory_s: float = ranged(30.0, ge=0.0)
     static_s: float = ranged(0.6, ge=0.0)  # a point counts once its cell was hit over this span (not moving)
     near_m: float = ranged(3.5, gt=0.0)  # only points this close to the sensor are kept
     step_m: float = ranged(0.1, gt=0.0)  # path sampling
@@ -72,6 +78,19 @@ class GapConfig:
     # < 0.9; office seed 1: 8 of 26 crossings) whose jamb is an open leaf hiding its wall, or
     # whose walls were seen for under 1 m within near_m (reach 0.70-0.94 m)
     jamb_reach_m: float = ranged(0.0, ge=0.0)
+    # a door sits in a WALL, and a wall is opaque: no beam passes through the door line beyond
+    # either jamb, within ``opaque_m`` of it (``see_through``). A 0.1 m bin of that stretch is
+    # SEEN THROUGH when beams of the last ``memory_s`` crossed the line there and ended at least
+    # ``beyond_m`` past it while no static point lies on the line there (a glass pane returns
+    # some points; space no beam has crossed is given the benefit of the doubt). Beside a
+    # chair, a desk's end or an open leaf's edge the room goes on: the line beyond is seen
+    # through. 1 m: larger than any free-standing chair, the size chosen for jamb_reach;
+    # 0 turns the rule off. Sizes chosen before FR079 was measured with them; office floors
+    # (tuned) 0.991 / 0.921 with and without it, simulated worlds 1.000 / 1.000; FR079 (test
+    # set, measured once per design): see bench/bench_doors.py
+    opaque_m: float = ranged(1.0, ge=0.0)
+    see_through_max: float = ranged(0.3, ge=0.0, le=1.0)  # fraction of those bins seen through, per side
+    beyond_m: float = ranged(0.2, ge=0.0)  # a beam's end this far past the line crossed it
     separation_radius_m: float = ranged(3.0, ge=0.0)  # no way around the gap seen within this (0: not checked)
     separation_width_frac: float = ranged(0.5, ge=0.0)  # a way around must be this much of the gap's width wide
 
@@ -277,13 +296,19 @@ class GapFinder:
             ("through_wall", c.through_m <= c.reveal_m or not through_wall(
                 pts, smp.jambs, c.reveal_m, c.through_m, c.wall_band_m, c.wall_cover)),
             ("jamb_reach", min(reach) >= c.jamb_reach_m)) if not ok]
+        seen = (0.0, 0.0)
+        if not fails and c.opaque_m > 0:
+            seen = see_through(history.rays(), pts, smp.jambs, c.opaque_m, c.wall_band_m, c.beyond_m)
+            if max(seen) > c.see_through_max:
+                fails.append("see_through")
         if not fails and c.separation_radius_m > 0 and not separates(
                 *history.memory(), smp.jambs, c.separation_radius_m,
                 clearance_m=max(0.2, c.separation_width_frac * w)):
             fails.append("way_around")
         if self.trace is not None:
             self.trace.append({"t_ns": smp.t_ns, "width_m": w, "wide_before_m": wb, "wide_after_m": wa,
-                               "wall_cover": cover, "jamb_reach_m": reach, "fails": fails})
+                               "wall_cover": cover, "jamb_reach_m": reach, "see_through": seen,
+                               "fails": fails})
         if fails:
             return None
         return GapEvidence(smp.t_ns, smp.jambs.copy(), w, wb, wa, cover)
@@ -372,6 +397,74 @@ def jamb_reach(pts: np.ndarray, jamb: np.ndarray, window_m: float, cell_m: float
     if not len(own):
         return 0.0
     return float(min(d[np.isin(labels, own)].max(), window_m))
+
+
+def see_through(rays, pts: np.ndarray, jambs: np.ndarray, reach_m: float, band_m: float,
+                beyond_m: float = 0.2, start_m: float = 0.1, bin_m: float = 0.1,
+                turn_deg: float = 20.0, turn_step_deg: float = 5.0) -> tuple[float, float]:
+    """How much of the wall line beyond each jamb (from ``start_m`` to ``reach_m`` past it) the
+    beams saw through: the fraction of ``bin_m`` bins that a beam crossed (its sensor on one
+    side of the line, its end at least ``beyond_m`` past the other side) and that hold no point
+    of ``pts`` within ``band_m`` of the line. The wall line leaves the jamb along the door line
+    turned by up to ``turn_deg`` (the door line joins two jamb estimates, and an open leaf or
+    a frame can put one of them a few cm off the wall): per side, the least seen-through of
+    those directions counts. ``rays``: [(sensor pose (x, y, yaw), ranges_m float[B],
+    angles_rad float[B])] in the points' frame.
+
+    A wall is opaque: beyond a doorway's jambs the wall goes on and no beam passes through it
+    (a thick wall's near face, a frame or a pose error of a few cm keeps a beam's end within
+    ``beyond_m``). Beyond a chair, a desk's end or an open leaf's edge standing in a room, the
+    room goes on and the beams that looked past it cross every such line. A glass pane lets
+    most beams through but returns some points: a bin with a point counts as wall. A bin no
+    beam crossed counts as wall too (with a front laser much of a wall is never seen from
+    behind): the rule errs towards "door"."""
+    pts = np.asarray(pts, dtype=np.float64).reshape(-1, 2)
+    nbins = max(1, int(round((reach_m - start_m) / bin_m)))
+    a, b = np.asarray(jambs, dtype=np.float64)
+    u0 = (b - a) / max(float(np.linalg.norm(b - a)), 1e-9)
+    sensors, hits = [], []
+    for pose, r, ang in rays:
+        r = np.asarray(r, dtype=np.float64)
+        r = np.where(np.isposinf(r), 30.0, r)  # no return: the beam went on (as clean_ranges caps it)
+        ok = np.isfinite(r) & (r > 0.05)
+        if not ok.any():
+            continue
+        th = pose[2] + np.asarray(ang)[ok]
+        s = np.asarray(pose[:2], dtype=np.float64)
+        hits.append(s + r[ok, None] * np.column_stack((np.cos(th), np.sin(th))))
+        sensors.append(np.broadcast_to(s, (int(ok.sum()), 2)))
+    S = np.concatenate(sensors) if sensors else np.zeros((0, 2))
+    H = np.concatenate(hits) if hits else np.zeros((0, 2))
+    R = max(reach_m + 2 * band_m, 0.5)
+    pts = pts[np.minimum(np.hypot(*(pts - a).T), np.hypot(*(pts - b).T)) <= R]
+
+    def seen(jamb: np.ndarray, away: np.ndarray) -> float:
+        """The least seen-through fraction of the lines leaving ``jamb`` within ``turn_deg``
+        of the direction ``away``."""
+        best = 1.0
+        for t in np.radians(np.arange(-turn_deg, turn_deg + 1e-9, max(turn_step_deg, 1e-3))):
+            c, sn = np.cos(t), np.sin(t)
+            u = np.array([c * away[0] - sn * away[1], sn * away[0] + c * away[1]])
+            n = np.array([-u[1], u[0]])
+            walled = np.zeros(nbins, bool)
+            q = pts - jamb
+            on = np.abs(q @ n) <= band_m
+            k = np.floor((q[on] @ u - start_m) / bin_m).astype(int)
+            walled[k[(k >= 0) & (k < nbins)]] = True
+            os_, oh = (S - jamb) @ n, (H - jamb) @ n
+            cross = (np.sign(oh) != np.sign(os_)) & (np.abs(oh) >= beyond_m) & (np.abs(os_) > 1e-6)
+            crossed = np.zeros(nbins, bool)
+            if cross.any():
+                f = os_[cross] / (os_[cross] - oh[cross])
+                xs, xh = (S[cross] - jamb) @ u, (H[cross] - jamb) @ u
+                k = np.floor((xs + f * (xh - xs) - start_m) / bin_m).astype(int)
+                crossed[k[(k >= 0) & (k < nbins)]] = True
+            best = min(best, float((crossed & ~walled).sum() / nbins))
+            if best == 0.0:
+                break
+        return best
+
+    return seen(a, -u0), seen(b, u0)
 
 
 def through_wall(pts: np.ndarray, jambs: np.ndarray, reveal_m: float, through_m: float, band_m: float,
