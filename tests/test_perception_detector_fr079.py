@@ -43,9 +43,10 @@ def test_fr079_crossing_times_and_door_positions_meet_the_aims(fr079):
 @pytest.mark.xfail(strict=True, reason="issue 11's aim (precision and recall >= 0.9) is not met: "
                    "measured precision 0.880 (22 hits, 3 false passages, all inside rooms: between "
                    "a desk's end and a wall's end, between a chair and an open leaf's edge, between "
-                   "furniture), recall 0.846 (22 of 26 clear crossings: a corner door whose wall "
-                   "line beyond one jamb is open, see_through; a door deduplicated behind the "
-                   "false passage 2 s before it; wide_before; way_around), median time error "
+                   "furniture), recall 0.846 (22 of 26 clear crossings: FR02 and FR14 once each, their "
+                   "wall line beyond one jamb seen through (see_through 0.44 > 0.3); FR15 "
+                   "deduplicated behind the false passage 2 s before it; FR12 wide_before), "
+                   "median time error "
                    "0.091 s; see bench/bench_doors.py --only fr079 --pictures DIR")
 def test_fr079_precision_and_recall_meet_the_aims(fr079):
     _, s = _score(fr079)
