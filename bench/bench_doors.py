@@ -44,7 +44,9 @@ measured ONCE on FR079 (precision / recall; default before: 0.697 / 0.885):
      the furniture beside them over 30 s; office floors 0.991 / 0.921, unchanged)
   4. 2 + a wall at a right angle allowed on one side, as wall_coverage allows (corner doors):
      0.774 / 0.923 (office floors 0.991 / 0.930): the furniture's sides pass as such walls
-Dropped: 3 and 4. The aim (both >= 0.9) is not met.
+Dropped: 3 and 4. The aim (both >= 0.9) is not met. With design 2 the office floors measure
+0.991 / 0.921 (tuned; unchanged) and 0.971 / 0.943 (held-out; 0.970 / 0.929 before), the
+simulated worlds 1.000 / 1.000, the generated EVALUATION set 0.946 / 0.979 (0.943 before).
 """
 from __future__ import annotations
 
