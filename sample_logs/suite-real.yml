@@ -28,15 +28,16 @@ cases:
         max: {cartographer.trans_mean_m: 0.1}
   # FR079: door passages against the hand-labelled crossings (26 clear, 11 ambiguous = don't care).
   # The bounds are a regression floor, not the aim (issue 11's aim: precision and recall 0.9,
-  # median time error 0.5 s). The detector with the through-wall jamb rule (main at 0ec88f2) finds
-  # 23 of the 26 crossings with 10 false passages (recall 0.885, precision 0.697, median time
-  # error 0.094 s); the floor sits just under that. Raise it as the detector improves.
+  # median time error 0.5 s). The detector with the see_through rule (an opaque wall beyond each
+  # jamb) finds 22 of the 26 crossings with 3 false passages (recall 0.846, precision 0.880,
+  # median time error 0.091 s; before it, 0.885 / 0.697); the floor sits just under that.
+  # Raise it as the detector improves.
   - name: fr079-doors
     log: ../../shared/data/carmen/freiburg-079-corrected.log.gz
     pipeline: detect
     truth: {doors: ../../shared/data/carmen/freiburg-079.doors.yaml}
     metrics:
-      doors: {min: {recall: 0.85, precision: 0.67, n_clear: 26}, max: {median_time_error_s: 0.5}}
+      doors: {min: {recall: 0.84, precision: 0.86, n_clear: 26}, max: {median_time_error_s: 0.5}}
   # EAPD polygon maps from the corrected poses: the compact binary at least 20x smaller than an
   # 8-bit grid of the same extent, and its free space agreeing with the grid of the same scans
   - name: aces-polygon-map
