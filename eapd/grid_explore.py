@@ -22,7 +22,9 @@ What explore_lite (m-explore) and move_base do, kept so that the comparison with
   ``progress_timeout_s`` (explore_lite's 30 s);
 * the goal is kept across replans while it stays the best (explore_lite does not resend it);
 * ``bounds``, the area to explore, as EAPD gets it: a cluster's cells outside it are left out
-  (its goal is taken on its part inside), and a cluster wholly outside is "beyond the world".
+  (its goal is taken on its part inside), and a cluster whose part inside is shorter than
+  ``min_frontier_length_m`` is "beyond the world" (on world 1001 a one-cell part at the edge
+  was a goal no path reached, blacklisted, and still counted as reachable at the end).
   Without them the grid drove out through a yard's open edge to its 6 m margin, where free
   space never ends (generated indoor_outdoor world 1001).
 """
@@ -141,7 +143,7 @@ class GridStrategy:
                 continue
             if self._inside is not None:
                 inside = self._inside[c[:, 0], c[:, 1]]
-                if not inside.any():
+                if inside.sum() < min_cells:  # what is inside is too short to be a frontier
                     self._beyond.append(self._xy(c, res).mean(axis=0))
                     continue
                 c = c[inside]

@@ -252,6 +252,23 @@ def test_grid_wavefront_on_the_ring_box_gives_the_step_counts_of_a_plain_bfs():
         assert np.array_equal(_bfs(passable, s), _bfs_by_queue(passable, s)), (H, W, s)
 
 
+def test_grid_frontier_whose_part_inside_the_bounds_is_too_short_is_beyond_the_world():
+    # generated world 1001: a cluster along a yard's open edge kept one cell inside the bounds;
+    # that cell was a goal no path reached, was blacklisted, and counted as reachable at the end
+    cfg = ExploreConfig()
+    geo = GridGeometry.covering(np.array([0.0, 0.0]), np.array([10.0, 10.0]), 0.05)
+    xs_room = lambda x1: Region.from_rings([np.array([[0, 0], [x1, 0], [x1, 10], [0, 10]], dtype=float)])  # noqa: E731
+    found, beyond = {}, {}
+    for x1 in (0.08, 2.0):  # the frontier at y = 5 runs 10 m; one 0.1 m cell or 2 m of it inside
+        g = GridStrategy(cfg, geo, bounds=xs_room(x1))
+        ys = g.grid.geometry.centres_y()
+        g.grid.observed[ys < 5.0, :] = True
+        g.grid.log_odds[ys < 5.0, :] = -2.0
+        found[x1], beyond[x1] = g.frontiers(np.array([1.0, 2.0])), len(g._beyond)
+    assert found[0.08] == [] and beyond[0.08] == 1
+    assert len(found[2.0]) == 1 and beyond[2.0] == 0 and found[2.0][0][1][0] < 2.0  # goal inside
+
+
 def _door_grid(cfg: ExploreConfig) -> GridStrategy:
     """A 10 x 10 m room seen everywhere, split at y = 5 by a wall with a 1 m door (x 4.5-5.5)."""
     g = GridStrategy(cfg, GridGeometry.covering(np.array([0.0, 0.0]), np.array([10.0, 10.0]), 0.05))
