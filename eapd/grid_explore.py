@@ -69,7 +69,7 @@ class GridStrategy:
         self._cost = None  # navfn's traversal cost per costmap cell, made with it
         self._left: list = []
         self._small: list = []  # centres of the clusters the last frontier search found too small
-        self._beyond: list = []  # centres of the clusters it found wholly outside ``bounds``
+        self._beyond: list = []  # centres of the clusters with too little of them inside ``bounds``
 
     def integrate(self, scan, pose_xyyaw) -> None:
         self.grid.integrate_scan(scan, np.asarray(pose_xyyaw), self.cfg.map.map_laser_range)

@@ -45,8 +45,8 @@ class MapSnapshot:
         (5 mm, inside the final shrink below). Mitred joins (Clipper's limit 4) reach up to
         4 x ``robot_radius`` past a sharp vertex, and a wall's end seen as a thin spike is one:
         a 0.95 m door's C-space closed behind the robot and cut it off from every frontier
-        (generated indoor_outdoor world 1003). After simplification the round offset ends up
-        with no more vertices than the mitred one did. The result is simplified by
+        (generated indoor_outdoor world 1003). The cost: 1.46x the vertices on the ACES map
+        after simplification (``bench/bench_cspace_joins.py``). The result is simplified by
         ``poly_epsilon / 2`` and shrunk by as much again, so the simplification never moves the
         boundary towards an obstacle by more than a rounding error; pieces smaller than
         ``min_cspace_area_m2`` are dropped.

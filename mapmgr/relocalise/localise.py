@@ -124,6 +124,11 @@ def same_place(origins: Origins | None, map_a: int, pose_a, map_b: int, pose_b, 
         return False
     a = se2_compose(np.asarray(origins[map_a], dtype=np.float64), np.asarray(pose_a, dtype=np.float64))
     b = se2_compose(np.asarray(origins[map_b], dtype=np.float64), np.asarray(pose_b, dtype=np.float64))
+    return near_pose(a, b, cfg)
+
+
+def near_pose(a, b, cfg: RelocaliseConfig) -> bool:
+    """Two poses of one frame within ``exclusion_m`` and ``exclusion_yaw_deg``: one place."""
     d_yaw = abs(float(np.angle(np.exp(1j * (a[2] - b[2])))))
     return float(np.hypot(a[0] - b[0], a[1] - b[1])) <= cfg.exclusion_m and d_yaw <= np.deg2rad(cfg.exclusion_yaw_deg)
 
@@ -169,8 +174,7 @@ def close_candidates(pts: np.ndarray, pts_all: np.ndarray, hits: dict[int, Hit],
             f = refine(by_id[k].fine, pts_all, m.pose, cfg.refine_iterations)
             p = np.asarray(f.pose, dtype=np.float64)
             # two lattice peaks of one basin refine to one pose: one place
-            if any(np.hypot(*(p[:2] - q[:2])) < radius and abs(np.angle(np.exp(1j * (p[2] - q[2])))) < yaw
-                   for _, _, q, _ in refined):
+            if any(near_pose(p, q, cfg) for _, _, q, _ in refined):
                 continue
             refined.append((m.score, k, p, float(f.score)))
         found += refined
@@ -327,11 +331,8 @@ def confirmed_by_shorter(loc: Localisation, shorter: Localisation, window_s: flo
     # the shorter window's best fit, or one of the places it found nearly as good (ambiguous)
     fits = [(shorter.map_id, shorter.pose)] + [mp for c in shorter.candidates for mp in c.members]
     for map_id, pose in fits:
-        if same_place(origins, loc.map_id, loc.pose, map_id, pose, cfg):
-            return loc
-        d_m = float(np.hypot(loc.pose[0] - pose[0], loc.pose[1] - pose[1]))
-        d_yaw = abs(float(np.angle(np.exp(1j * (loc.pose[2] - pose[2])))))
-        if map_id == loc.map_id and d_m <= cfg.exclusion_m and d_yaw <= np.deg2rad(cfg.exclusion_yaw_deg):
+        if same_place(origins, loc.map_id, loc.pose, map_id, pose, cfg) or \
+                (map_id == loc.map_id and near_pose(loc.pose, pose, cfg)):
             return loc
     d_m = float(np.hypot(loc.pose[0] - shorter.pose[0], loc.pose[1] - shorter.pose[1]))
     d_yaw = abs(float(np.angle(np.exp(1j * (loc.pose[2] - shorter.pose[2])))))

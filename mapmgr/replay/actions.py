@@ -28,7 +28,6 @@ from mapmgr.replay.choice import ConfigChoice
 from mapmgr.replay.journal import Journal, SkippedTx
 from mapmgr.replay import passage
 from mapmgr.replay.mapping import LaserAt, Mapping, PoseAt
-from mapmgr.replay.passage import OpenPassage
 from mapmgr.replay.places import PlaceMemory, parse_place_key, place_key
 from mapmgr.replay.recognition import PlaceRecognition
 from mapmgr.replay.sensors import Recent
@@ -90,7 +89,7 @@ class Actions:
     def __init__(self, cfg: EffectiveConfig, ws: Workspace, journal: Journal, topo: Topology, ids: Ids,
                  mapping: Mapping, choice: ConfigChoice, tracking: Tracking, recognition: PlaceRecognition,
                  memory: PlaceMemory, recent: Recent, times: StageTimes, *, start_at: LaserAt | None = None,
-                 carried: OpenPassage | None = None) -> None:
+                 carried: passage.OpenPassage | None = None) -> None:
         self.mm, self.rc = cfg.map_manager, cfg.sections["replay"]
         self.ws, self.journal, self.topo, self.ids = ws, journal, topo, ids
         self.mapping, self.choice, self.tracking = mapping, choice, tracking
@@ -191,7 +190,7 @@ class Actions:
         elif self.ws.meta(passage.KEY):
             tx.set_meta(passage.KEY, "")
 
-    def _open_passage(self, end_log_ns: int) -> OpenPassage | None:
+    def _open_passage(self, end_log_ns: int) -> passage.OpenPassage | None:
         begun, check = self._link_begun, None
         if self._crossing_ns is None:
             return None
@@ -214,10 +213,10 @@ class Actions:
         front, rear = self._link_point_images()
         images = tuple((side, im) for side, im in (("front", front), ("rear", rear)) if im is not None)
         view = self.recognition.local.around(begun.at.map_id, pose_a)
-        return OpenPassage(begun.at.map_id, pose_a, begun.cov, int(self._crossing_ns), int(t_at), int(end_log_ns), rows,
+        return passage.OpenPassage(begun.at.map_id, pose_a, begun.cov, int(self._crossing_ns), int(t_at), int(end_log_ns), rows,
                            images, view if len(view) else None, check)
 
-    def _carry(self, p: OpenPassage) -> None:
+    def _carry(self, p: passage.OpenPassage) -> None:
         """Take up the passage the log before ended in: the link point begun at its crossing, the
         odometry since and the images around it, as if this log were that one's continuation."""
         self._link_begun = _LinkBegun(PoseAt(p.map_a, p.pose_a, p.crossing_stamp_ns), p.cov)
