@@ -170,9 +170,10 @@ def run_pieces(cuts: list[float], truth: Truth, whole, tmp: Path) -> list[dict]:
         d = r.relocalisation
         row = {"piece": k, "cpu_s": cpu, "decision": "first" if d is None else d["kind"]}
         if d is not None:
-            start_ns = d["query"]["first_stamp_ns"] if "query" in d else None
+            start_ns = d["query"]["first_stamp_ns"] if "query" in d else d.get("stamp_ns")  # (continued: its scan)
             row.update(score=d.get("score"), ru=d.get("runner_up_score"), map=d.get("map_id"),
-                       reason=d.get("reason"), window=d.get("query", {}).get("window_s"))
+                       reason=d.get("reason"), window=d.get("query", {}).get("window_s"), method=d.get("method"),
+                       search=d.get("search"))
             before = t0_log + int(sorted(cuts)[k - 1] * 1e9)
             if start_ns is not None:
                 row["mapped_dist_m"] = nearest_keyframe_any_map(ws, truth, start_ns, before)
@@ -200,6 +201,8 @@ def run_pieces(cuts: list[float], truth: Truth, whole, tmp: Path) -> list[dict]:
               f"from the mapped trajectory; {err}; cpu {r['cpu_s']:.1f} s")
         if r["decision"] != "Relocalised":
             print(f"    reason: {r.get('reason')}")
+        elif r.get("method") == "continued":  # the search refused it; the first scan matched the last end
+            print(f"    continued (laser match {r['score']:.2f}); the search had refused it: {r['search'].get('reason')}")
     return rows
 
 
@@ -254,7 +257,9 @@ def two_sessions(parts: list[Path], ws: Path, label: str):
     c0 = time.process_time()
     r2 = replay([parts[1]], ws)
     d = r2.relocalisation
-    return r2, (f"real: second half: {d['kind']} map {d.get('map_id')} score {d.get('score') or 0:.2f} runner-up "
+    how = "" if d.get("method") != "continued" else \
+        f" (continued: first scan matched the first half's end at {d['score']:.2f}; the search: {d['search'].get('reason')})"
+    return r2, (f"real: second half: {d['kind']}{how} map {d.get('map_id')} score {d.get('score') or 0:.2f} runner-up "
                 f"{d.get('runner_up_score') or 0:.2f}, window {d.get('query', {}).get('window_s')} s, search "
                 f"{d.get('elapsed_s')} s; cpu {time.process_time() - c0:.1f} s")
 
@@ -270,7 +275,7 @@ def real_fr079(tmp: Path, cut_s: float) -> None:
     r2, line = two_sessions(parts, ws, f"FR079 cut at {cut_s:g} s (logger time)")
     d = r2.relocalisation
     if d.get("pose") is not None and d.get("map_id") is not None:  # localised, or the refused best fit
-        start_ns = d["query"]["first_stamp_ns"]
+        start_ns = d["query"]["first_stamp_ns"] if "query" in d else d["stamp_ns"]  # (continued: its first scan)
         tr, dmin = truth.in_map(ws / f"map_{d['map_id']}.db", start_ns, start_ns)  # the first half's keyframes
         what = "error" if d["kind"] == "Relocalised" else "the refused best fit's error"
         if tr is None:

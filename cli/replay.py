@@ -49,8 +49,10 @@ def relocalisation_line(d: dict) -> str:
     """Where the session's log was found in the stored maps, or why it was not."""
     if d["kind"] == "Relocalised":
         x, y, yaw = d["pose"]
-        how = (f"score {d['score']:.2f}, runner-up {d['runner_up_score']:.2f}" if d.get("method") == "global_search"
-               else "--initial-pose")
+        how = {"global_search": lambda: f"score {d['score']:.2f}, runner-up {d['runner_up_score']:.2f}",
+               "continued": lambda: (f"continues the log before it, {d['gap_s']:.3f} s after its end: first scan "
+                                     f"matched at {d['score']:.2f}; the search had refused it"),
+               }.get(d.get("method"), lambda: "--initial-pose")()
         return f"relocalised:     map {d['map_id']} at x={x:.3f} m y={y:.3f} m yaw={math.degrees(yaw):.2f} deg ({how})"
     return (f"not relocalised: {d['reason']}; the log starts a new map with no link to the others "
             "(pass --on-map N --initial-pose X Y YAW to place it)")

@@ -48,6 +48,10 @@ def session_text(row: dict) -> str:
         how = f"score {row['score']:.2f}, runner-up {row['runner_up_score']:.2f}" if row["score"] is not None \
             else "--initial-pose"
         where = f"relocalised in map {row['map_id']} at ({x:.2f}, {y:.2f}, {yaw:.2f}) ({how})"
+    elif row["start"] == "continued":
+        x, y, yaw = row["pose"]
+        where = (f"continues map {row['map_id']} at ({x:.2f}, {y:.2f}, {yaw:.2f}) where the log before it ended "
+                 f"(first scan matched, score {row['score']:.2f}; the search had refused it)")
     elif row["start"] == "not_relocalised":
         where = f"not relocalised ({row['reason']})"
     elif row["start"] == "passage_carried":

@@ -144,8 +144,10 @@ class ReplayConfig:
     # is the same door seen again (at full sensor rates the detector fires at every approach): not stored
     place_check: Literal["auto", "laser"] = "auto"  # auto: images when there is a front camera, else
     # the laser; laser: the laser even with cameras
-    carry_passage_max_gap_s: float = ranged(0.5, ge=0.0)  # a log beginning this soon after the last run's end,
-    # which ended in a door passage, continues that passage (replay/passage.py)
+    carry_passage_max_gap_s: float = ranged(0.5, ge=0.0)  # a log beginning this soon after the last run's end
+    # continues it: a door passage the run ended in is carried (replay/passage.py), and a log the global search
+    # refuses continues the map the run ended mapping, when its first scan matches the end (replay/continued.py)
+    continue_refused_log: bool = True  # false: a refused log starts a new map even when it continues the last one
     checkpoint_every_s: float = ranged(20.0, gt=0.0)  # log time between two stored replay states
     # (what --resume starts from; a shorter period costs more writes, a longer one more replay)
 

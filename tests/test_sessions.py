@@ -252,16 +252,50 @@ def test_a_corridor_log_is_not_relocalised_in_the_campus(sample_logs, whole_tour
 
 @pytest.mark.slow
 def test_campus_cut_in_the_north_yard_is_not_placed_in_the_south_yard(sample_logs, tmp_path):
-    """The 80 s cut starts in the north yard, which the first 80 s never mapped. It was placed in
-    the south yard's map (map 1), 11.9 m / 180 deg off, on the sessions branch alone; on the
-    merged main (whose SLAM, which stitches the query, gained the degeneracy check) it is refused
-    as ambiguous (0.53 against 0.45, ratio 0.85 at the 0.85 limit: a thin margin;
-    bench/bench_sessions.py --cuts 80)."""
+    """The search alone (``continue_refused_log`` off): the 80 s cut starts in the north yard,
+    which the first 80 s saw for 21 s. It was once placed in the south yard's map (map 1), 11.9 m
+    / 180 deg off; now it is refused as ambiguous (bench/bench_sessions.py --cuts 80)."""
     parts = split_mcap(sample_logs / "campus.mcap", [80.0], tmp_path / "parts")
     ws = tmp_path / "ws"
     replay([parts[0]], ws)
-    r = replay([parts[1]], ws)
+    search_only = load_config(values={"replay": {"continue_refused_log": False}})
+    r = replay([parts[1]], ws, config=search_only)
     assert r.relocalisation["kind"] == "NotRelocalised" or r.relocalisation["map_id"] != 1
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("cut_s", [23.0, 80.0])
+def test_a_refused_cut_continues_the_map_the_first_log_ended_mapping(sample_logs, whole_tour, tmp_path, cut_s):
+    """23 s: the first log ends 0.34 s after the south yard's map began, so that map holds almost
+    nothing and no map fits the second log's first seconds. 80 s: the north yard was seen for
+    21 s, and the search finds the south yard nearly as good (refused as ambiguous). Both second
+    logs begin 0.05 s after the first ended, and their first scans match its last view: they
+    continue the yard's map at the matched pose (before: a fifth, unlinked map), within 0.1 m /
+    2 deg of the truth, and the maps and link points are the whole tour's."""
+    parts = split_mcap(sample_logs / "campus.mcap", [cut_s], tmp_path / "parts")
+    ws = tmp_path / "ws"
+    replay([parts[0]], ws)
+    with Workspace.open(ws, writable=False) as w:
+        ended = json.loads(w.meta("last_pose"))
+    r2 = replay([parts[1]], ws)
+    d = r2.relocalisation
+    assert d["kind"] == "Relocalised" and d["method"] == "continued", d
+    assert d["map_id"] == ended["map_id"] and d["search"]["reason"] and 0 <= d["gap_s"] <= 0.5
+    err = np.asarray(d["pose"]) - _truth_in_map(_truth_laser(sample_logs), ws / f"map_{d['map_id']}.db",
+                                                d["stamp_ns"], d["stamp_ns"])
+    assert np.hypot(err[0], err[1]) < 0.1 and abs(np.degrees(np.angle(np.exp(1j * err[2])))) < 2.0, err
+    whole_lps, whole_profiles = whole_tour
+    with Workspace.open(ws, writable=False) as w:
+        lps = [(lp.map_a, lp.map_b, lp.global_pose) for lp in w.link_points()]
+        profiles = [m.profile for m in w.maps()]
+        starts = [s.start for s in w.sessions()]
+    assert profiles == whole_profiles and len(lps) == len(whole_lps)
+    for wa, wb, wg in whole_lps:
+        gaps = [np.hypot(*(g.mean[:2] - wg[:2])) for a, b, g in lps if g is not None and {a, b} == {wa, wb}]
+        assert gaps and min(gaps) < 0.3, (wa, wb, wg, gaps)
+    assert starts == ["new_workspace", "continued"]
+    text = subprocess.run([MAPMGR, "graph", str(ws)], capture_output=True, text=True, timeout=120).stdout
+    assert f"continues map {d['map_id']} at" in text and "the search had refused it" in text, text
 
 
 @pytest.mark.slow
@@ -480,3 +514,74 @@ def test_an_unlocalised_chain_of_maps_joins_at_a_known_candidate(sample_logs, ca
     assert all(e[0] < 0.3 and e[1] < 2.0 for e in errors.values()), errors
     with Workspace.open(ws, writable=False) as w:
         assert all(lp.global_pose is not None for lp in w.link_points())
+
+
+# --- a refused log that continues the last one: the map it ended on, where the first scan fits --
+
+def _end_and_scan(start_pose, next_pose, world=None):
+    """A run's stored end at ``start_pose`` in the L room (the view: the scan there, in the laser
+    frame), and the next log's first scan taken at ``next_pose``."""
+    from mapmgr.replay import continued
+    from tests.support.slam_world import l_room, make_scan, raycast, segments
+    segs = segments(l_room())
+    view_scan = make_scan(raycast(segs, start_pose), 1_000)
+    last = continued.ended_at(4, np.asarray(start_pose), 1_000, 2_000_000_000,
+                              continued.scan_points(view_scan), np.zeros(3))
+    nxt = make_scan(raycast(segments(world) if world is not None else segs, next_pose), 2_050_000_000)
+    return last, nxt
+
+
+def test_a_continuing_log_starts_where_its_first_scan_matches_the_stored_end():
+    """The stored end round-trips; the next log's first scan, 0.2 m and 4 deg on, matches the
+    stored view and gives its own pose (not the stored one); a scan of another room does not match."""
+    from mapmgr.replay import continued
+    start, moved = np.array([3.0, 1.5, 0.3]), np.array([3.2, 1.55, 0.3 + np.deg2rad(4)])
+    last, nxt = _end_and_scan(start, moved)
+    back = continued.LastPose.from_json(last.to_json())
+    assert back.map_id == 4 and np.allclose(back.T_map_laser, start) and np.allclose(back.view, last.view, atol=1e-4)
+    rc = load_config().sections["replay"]
+    m = continued.continue_from(back, nxt, rc)
+    assert m["accepted"] and m["score"] >= rc.laser_place_thr, m
+    err = m["T_map_laser"] - moved
+    assert np.hypot(err[0], err[1]) < 0.05 and abs(err[2]) < np.deg2rad(1.0), err
+    assert abs(m["moved_m"] - 0.206) < 0.05
+    other = [np.array([[0, 0], [7, 0], [7, 3], [0, 3], [0, 0]], float)]  # a plain 7 m x 3 m room
+    _, foreign = _end_and_scan(start, np.array([2.0, 1.5, 0.0]), world=other)
+    assert not continued.continue_from(back, foreign, rc)["accepted"]
+
+
+def test_only_a_refused_log_beginning_right_after_a_mapping_end_continues_it():
+    """The gates of ``start._continued_session``: the log begins within carry_passage_max_gap_s of
+    the stored end, the map still exists, --on-map (when given) names it, the option is on; then
+    the start is a Relocalised event with method ``continued`` at the matched pose, the refused
+    search's answer kept beside it."""
+    from types import SimpleNamespace
+    from mapmgr.replay.start import _continued_session
+    start, moved = np.array([3.0, 1.5, 0.3]), np.array([3.1, 1.5, 0.3])
+    last, nxt = _end_and_scan(start, moved)
+    ws = SimpleNamespace(meta=lambda key: last.to_json() if key == "last_pose" else None,
+                         maps=lambda: [SimpleNamespace(map_id=4)])
+    topics = SimpleNamespace(wanted=lambda: ["/scan"], scan="/scan")
+    cfg = load_config()
+    opts = ReplayOptions()
+
+    def log_from(t_ns):
+        scan = dataclasses.replace(nxt, log_time_ns=t_ns, stamp_ns=t_ns)
+        return SimpleNamespace(iter_records=lambda topics: iter([scan]))
+    refused = {"reason": "ambiguous: map 4 scores 0.50 but ...", "score": 0.5, "runner_up_score": 0.45}
+    s = _continued_session(ws, log_from(last.end_log_ns + 50_000_000), cfg, topics, opts, dict(refused))
+    assert s is not None and s.map_id == 4 and s.event_kind == "Relocalised"
+    p = s.event_payload
+    assert p["method"] == "continued" and p["search"]["reason"] == refused["reason"] and p["gap_s"] == 0.05
+    assert np.allclose(p["pose"][:2], moved[:2], atol=0.05) and s.at.map_id == 4
+    assert int(s.at.stamps_ns[0]) == last.end_log_ns + 50_000_000  # the pose is the first scan's
+    for t in (last.end_log_ns + 3_600_000_000_000, last.end_log_ns - 5_000_000_000):  # another day; before the end
+        assert _continued_session(ws, log_from(t), cfg, topics, opts, dict(refused)) is None
+    right_after = log_from(last.end_log_ns + 50_000_000)
+    gone = SimpleNamespace(meta=ws.meta, maps=lambda: [SimpleNamespace(map_id=0)])  # map 4 deleted since
+    assert _continued_session(gone, right_after, cfg, topics, opts, dict(refused)) is None
+    assert _continued_session(ws, right_after, cfg, topics, ReplayOptions(on_map=0), dict(refused)) is None
+    off = load_config(values={"replay": {"continue_refused_log": False}})
+    assert _continued_session(ws, right_after, off, topics, opts, dict(refused)) is None
+    nothing = SimpleNamespace(meta=lambda key: "", maps=ws.maps)
+    assert _continued_session(nothing, right_after, cfg, topics, opts, dict(refused)) is None

@@ -26,7 +26,7 @@ from mapmgr.config import EffectiveConfig
 from mapmgr.events import DoorPassed, Event, MenuChoice, PlaceNotRecognised, PlaceRecognised
 from mapmgr.replay.choice import ConfigChoice
 from mapmgr.replay.journal import Journal, SkippedTx
-from mapmgr.replay import passage
+from mapmgr.replay import continued, passage
 from mapmgr.replay.mapping import LaserAt, Mapping, PoseAt
 from mapmgr.replay.places import PlaceMemory, parse_place_key, place_key
 from mapmgr.replay.recognition import PlaceRecognition
@@ -35,7 +35,7 @@ from mapmgr.replay.sessions import MapRecord
 from mapmgr.replay.timing import StageTimes
 from mapmgr.replay.tracking import Tracking
 from mapmgr.slam.config import config_from_json, profile_config
-from mapmgr.statemachine import Action, Step, menu_choice_after
+from mapmgr.statemachine import Action, State, Step, menu_choice_after
 from mapmgr.store import Tx, Workspace
 from mapmgr.topology import Candidate, LinkPoint, MapNode, Topology, TopologyError
 from readers.core.geometry import se2_between, se2_compose, se2_inverse
@@ -183,12 +183,29 @@ class Actions:
 
     def _finish(self, step, tx, scan) -> None:
         """The log ends: an open door passage (the link point begun, the new map not yet started)
-        is stored for the log that continues this one (``passage``); any other end clears it."""
+        is stored for the log that continues this one (``passage``); an end while mapping stores
+        where it ended (``continued``); any other end clears both."""
         open_passage = self._open_passage(step.log_time_ns)
         if open_passage is not None:
             tx.set_meta(passage.KEY, open_passage.to_json())
         elif self.ws.meta(passage.KEY):
             tx.set_meta(passage.KEY, "")
+        last = self._last_pose(step) if open_passage is None else None
+        if last is not None:
+            tx.set_meta(continued.KEY, last.to_json())
+        elif self.ws.meta(continued.KEY):
+            tx.set_meta(continued.KEY, "")
+
+    def _last_pose(self, step) -> continued.LastPose | None:
+        """Where the run ended mapping: the last SLAM pose of the map (KILL_SLAM ran just before),
+        dead reckoned by the odometry to the log's last record."""
+        left = self.mapping.left
+        if step.from_state != State.MAPPING or left is None or left.map_id != self.mapping.current_map:
+            return None
+        here = self.mapping.pose_at_log(step.log_time_ns)
+        view = self.recognition.local.around(here.map_id, here.T_map_base, last=1)  # its last scan
+        return continued.ended_at(here.map_id, here.T_map_base, here.stamp_ns, step.log_time_ns, view,
+                                  self.mapping.T_base_laser())
 
     def _open_passage(self, end_log_ns: int) -> passage.OpenPassage | None:
         begun, check = self._link_begun, None

@@ -57,11 +57,12 @@ class LocalCloud:
         pts = voxel_downsample(se2_transform_points(T_base_laser, pts), VOXEL_M) if len(pts) else pts
         self._scans.append((int(map_id), np.asarray(T_map_base, dtype=np.float64), pts, int(scan.log_time_ns)))
 
-    def around(self, map_id: int, T_map_base: np.ndarray, since_ns: int | None = None) -> np.ndarray:
+    def around(self, map_id: int, T_map_base: np.ndarray, since_ns: int | None = None,
+               last: int | None = None) -> np.ndarray:
         """The local submap (N, 2) in the base frame of ``T_map_base`` (scans of ``map_id`` only,
-        and only those logged from ``since_ns`` on when given)."""
-        parts = [se2_transform_points(se2_between(T_map_base, T), p) for m, T, p, t in self._scans
-                 if m == map_id and len(p) and (since_ns is None or t >= since_ns)]
+        only those logged from ``since_ns`` on when given, and only the ``last`` of those)."""
+        kept = [(T, p) for m, T, p, t in self._scans if m == map_id and len(p) and (since_ns is None or t >= since_ns)]
+        parts = [se2_transform_points(se2_between(T_map_base, T), p) for T, p in kept[-last if last else 0:]]
         if not parts:
             return np.zeros((0, 2))
         pts = np.vstack(parts)

@@ -18,7 +18,9 @@ a whole-map branch and bound, refined, accepted only when unique). Then
 
 A log that continues the last one (beginning within ``replay.carry_passage_max_gap_s`` of its
 end), which ended in a door passage, takes that passage up in the automated variant instead (``passage``: a new map with
-the link point begun, event ``PassageCarried``); no search.
+the link point begun, event ``PassageCarried``); no search. A log the search refuses that
+begins right after the last run ended mapping, and whose first scan matches that end, continues
+that map there (``continued``: a ``Relocalised`` event with method ``continued``).
 """
 from __future__ import annotations
 
@@ -29,7 +31,7 @@ import numpy as np
 from mapmgr.config import EffectiveConfig
 from mapmgr.events import MenuChoice
 from mapmgr.relocalise.locate import LocaliseError, locate_log, origins_of
-from mapmgr.replay import passage
+from mapmgr.replay import continued, passage
 from mapmgr.replay.mapping import LaserAt
 from mapmgr.replay.options import ReplayOptions
 from mapmgr.replay.topics import Topics
@@ -91,7 +93,7 @@ def decide_start(ws: Workspace, log, cfg: EffectiveConfig, topics: Topics, optio
     loc = found.localisation
     payload = {"method": "global_search", **found.to_dict()}
     if not loc.localised:
-        return _not_relocalised(payload)
+        return _continued_session(ws, log, cfg, topics, options, payload) or _not_relocalised(payload)
     q = found.query
     T_map_laser = np.array([se2_compose(loc.pose, p) for p in q.poses])  # every posed scan of the query
     return Start(int(loc.map_id), LaserAt(int(loc.map_id), T_map_laser, q.stamps_ns.copy()), RELOCALISED, payload)
@@ -118,6 +120,40 @@ def _continued_passage(ws: Workspace, log, cfg: EffectiveConfig, topics: Topics)
                "reason": f"the log begins {gap_s:.3f} s after the last one ended in a door passage from map "
                          f"{open_passage.map_a}: a new map with the link point begun there"}
     return Start(None, None, PASSAGE_CARRIED, payload, open_passage)
+
+
+def _continued_session(ws: Workspace, log, cfg: EffectiveConfig, topics: Topics, options: ReplayOptions,
+                       search: dict) -> Start | None:
+    """The map the last run ended mapping, for a log the search refused that begins right after
+    that end and whose first scan matches it (``continued``); None otherwise."""
+    rc = cfg.sections["replay"]
+    last = continued.stored(ws)
+    if not rc.continue_refused_log or last is None or last.map_id not in {m.map_id for m in ws.maps()}:
+        return None
+    if options.on_map is not None and int(options.on_map) != last.map_id:
+        return None
+    t0 = passage.first_log_time(log, topics.wanted())
+    gap_s = None if t0 is None else (t0 - last.end_log_ns) * 1e-9
+    if gap_s is None or not -0.05 <= gap_s <= rc.carry_passage_max_gap_s:
+        return None
+    scan = continued.first_scan(log, topics.scan)
+    if scan is None:
+        return None
+    m = continued.continue_from(last, scan, rc)
+    if not m["accepted"]:
+        search["continuation"] = {"gap_s": round(gap_s, 4), "map_id": last.map_id, "score": m["score"],
+                                  "threshold": m["threshold"]}
+        return None
+    T = np.asarray(m["T_map_laser"], dtype=np.float64)
+    refused = {k: search.get(k) for k in ("reason", "score", "runner_up_score", "map_id", "pose") if k in search}
+    payload = {"method": "continued", "map_id": last.map_id, "pose": [float(v) for v in T], "localised": True,
+               "stamp_ns": int(scan.stamp_ns), "gap_s": round(gap_s, 4), "score": m["score"], "threshold": m["threshold"], "moved_m": m["moved_m"],
+               "search": refused,
+               "reason": f"the log begins {gap_s:.3f} s after the last one ended mapping map {last.map_id}, and its "
+                         f"first scan matches that end (score {m['score']:.2f} >= {m['threshold']:.2f}); the global "
+                         f"search had refused it ({search.get('reason')})"}
+    return Start(last.map_id, LaserAt(last.map_id, T.reshape(1, 3), np.array([int(scan.stamp_ns)], dtype=np.int64)),
+                 RELOCALISED, payload)
 
 
 def _check_again(ws: Workspace, log, cfg: EffectiveConfig, topics: Topics, check: dict):

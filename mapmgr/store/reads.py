@@ -94,8 +94,9 @@ def _session(run: RunRow, index: int, t0, t1, finished: bool, lp_made, ev, made)
     if kind == "PassageCarried":
         return SessionRow(run.run_id, run.source, t0, t1, finished, "passage_carried", None, None, None, None,
                           p.get("reason"), made, lp_made)
-    start = ("initial_pose" if p.get("method") == "initial_pose" else "relocalised") if kind == "Relocalised" \
-        else "not_relocalised"
+    method = p.get("method")
+    start = ({"initial_pose": "initial_pose", "continued": "continued"}.get(method, "relocalised")
+             if kind == "Relocalised" else "not_relocalised")
     pose = tuple(float(v) for v in p["pose"]) if p.get("pose") is not None and kind == "Relocalised" else None
     return SessionRow(run.run_id, run.source, t0, t1, finished, start,
                       p.get("map_id") if kind == "Relocalised" else None, pose, p.get("score"),

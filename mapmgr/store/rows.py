@@ -138,7 +138,8 @@ class SessionRow:
     last_log_time_ns: int | None
     finished: bool  # the run ended with EndOfLog (not interrupted)
     start: str  # new_workspace, relocalised, not_relocalised, initial_pose, on_map (an old run's --on-map),
-    # passage_carried (the log continues the one before, which ended in a door passage: ``replay.passage``)
+    # passage_carried (the log continues the one before, which ended in a door passage: ``replay.passage``),
+    # continued (refused by the search, it continues the map the one before ended mapping: ``replay.continued``)
     map_id: int | None  # the stored map the session started on
     pose: tuple[float, float, float] | None  # the laser's pose at the log's first scan in that map
     score: float | None  # the localisation's score, and the runner-up's
