@@ -19,7 +19,8 @@ What explore_lite (m-explore) and move_base do, kept so that the comparison with
 * the global planner is A* over those costs (navfn's ``allow_unknown``: unknown cells are
   traversable at navfn's cost for them, 253, five times a free cell's), and a goal is
   blacklisted when no path reaches it or when the robot makes no progress towards it for
-  ``progress_timeout_s`` (explore_lite's 30 s);
+  ``progress_timeout_s`` (explore_lite's 30 s); when every cluster left is blacklisted, each gets
+  one more try before the run ends (a deviation: explore_lite stops there);
 * the goal is kept across replans while it stays the best (explore_lite does not resend it);
 * ``bounds``, the area to explore, as EAPD gets it: a cluster's cells outside it are left out
   (its goal is taken on its part inside), and a cluster whose part inside is shorter than
@@ -70,6 +71,7 @@ class GridStrategy:
         self._left: list = []
         self._small: list = []  # centres of the clusters the last frontier search found too small
         self._beyond: list = []  # centres of the clusters with too little of them inside ``bounds``
+        self._retried: list = []  # blacklisted goals given their one more try
 
     def integrate(self, scan, pose_xyyaw) -> None:
         self.grid.integrate_scan(scan, np.asarray(pose_xyyaw), self.cfg.map.map_laser_range)
@@ -159,6 +161,8 @@ class GridStrategy:
         bad = np.asarray(exclude_xy, dtype=float).reshape(-1, 2)
         found = self.frontiers(robot_xy)
         failed = [bool(len(bad)) and float(np.hypot(*(bad - g).T).min()) < 0.5 for _, g, _ in found]
+        if found and all(failed):
+            failed = self._retry(found, failed, exclude_xy)
         cands = [(c, g) for (c, g, _), f in zip(found, failed) if not f]
         # what is left and why, as EAPD's verdicts: the goal-able clusters are not "dropped"
         self._left = [_left(g, "too small") for g in self._small] + \
@@ -176,6 +180,20 @@ class GridStrategy:
             exclude_xy.append(goal.copy())  # explore_lite blacklists a goal move_base aborts
             self._goal = None
             raise
+
+    def _retry(self, found, failed, exclude_xy) -> list[bool]:
+        """Every cluster left was blacklisted: each gets one more try (explore_lite stops here).
+        A goal blacklisted for no progress may be reachable once the map has grown (measured:
+        generated indoor_outdoor 1002 ended with one such 5-cell cluster reachable from the
+        start); one that fails again stays blacklisted, so the run still ends."""
+        again = [f and not any(np.hypot(*(r - g)) < 0.5 for r in self._retried) for (_, g, _), f in zip(found, failed)]
+        if not any(again):
+            return failed
+        for (_, g, _), a in zip(found, again):
+            if a:
+                self._retried.append(g.copy())
+                exclude_xy[:] = [b for b in exclude_xy if float(np.hypot(*(np.asarray(b) - g))) >= 0.5]
+        return [f and not a for f, a in zip(failed, again)]
 
     def keeps_plan(self) -> bool:
         """Never: explore_lite replans at its planner frequency (``replan_period_s``)."""

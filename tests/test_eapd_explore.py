@@ -220,6 +220,26 @@ def test_grid_baseline_finds_frontiers_from_closer_than_robot_radius_to_a_wall()
     assert len(near_wall) == len(g.frontiers(START[:2])) >= 1
 
 
+def test_grid_baseline_gives_blacklisted_goals_one_more_try_when_nothing_else_is_left():
+    """Every cluster left blacklisted: the baseline does not stop at once (generated
+    indoor_outdoor 1002 ended with a reachable 5-cell cluster it had given up on for no
+    progress); each goal gets one more try, and one that fails again ends the run."""
+    from eapd.errors import ExplorationFinished
+    cfg = ExploreConfig()
+    g = GridStrategy(cfg, GridGeometry.covering(np.array([0.0, 0.0]), np.array([9.0, 8.0]), 0.05, 1.0))
+    goal = np.array([4.0, 3.0])
+    g.frontiers = lambda robot_xy: [(1.0, goal.copy(), 12)]
+    g._astar = lambda a, b: np.vstack([a, b])
+    excluded = [goal + [0.1, 0.0], np.array([8.0, 7.0])]  # the goal blacklisted before, and another place
+    plan = g.plan(START[:2], excluded)
+    assert np.allclose(plan.points_m[-1], goal)
+    assert len(excluded) == 1 and np.allclose(excluded[0], [8.0, 7.0])  # only the retried goal's entry went
+    excluded.append(goal.copy())  # it fails again
+    with pytest.raises(ExplorationFinished):
+        g.plan(START[:2], excluded)
+    assert [d["reason"] for d in g.dropped_frontiers()] == ["failed before"]
+
+
 def _bfs_by_queue(passable: np.ndarray, s) -> np.ndarray:
     """8-connected step counts by a plain queue: the reference for the wavefront."""
     from collections import deque
