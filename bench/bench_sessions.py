@@ -42,6 +42,7 @@ session was localised in, compares a pose the first session mapped with one the 
 Run: .venv/bin/python bench/bench_sessions.py [--cuts 20,30,...] [--multi 30:60,40:90] [--no-foreign]
      .venv/bin/python bench/bench_sessions.py --real [--real-cuts 540,...] [--csail-cuts 212,...]
      .venv/bin/python bench/bench_sessions.py --foreign-grid
+     .venv/bin/python bench/bench_sessions.py --foreign-generated indoor   (the generated EVALUATION worlds)
 Prints CPU time and the load average (other processes share the machine).
 """
 from __future__ import annotations
@@ -247,6 +248,49 @@ def foreign_grid(tmp: Path, step_s: float = 10.0) -> None:
     print(f"foreign grid: {wrong} wrongly localised")
 
 
+def foreign_generated(tmp: Path, kind: str, seeds: list[int], step_s: float = 40.0) -> None:
+    """Wrong place on generated worlds (``readers.sim.worldsets``' EVALUATION set: nobody tuned
+    the search or its confirmation on them): each world's log simulated and replayed into its
+    own workspace; then each log located, from every ``step_s`` of it, in every other world's
+    workspace (all must be refused) and in its own (a control: the search is not refusing
+    everything; the same log's scans, so trivially easy)."""
+    from exporters.simlog import write_simulated_log
+    from mapmgr.config import load_config
+    from mapmgr.relocalise.locate import locate_log
+    from mapmgr.slam.config import profile_config
+    from readers.sim.generate import write_world
+    cfg = load_config()
+    rc = cfg.sections["relocalise"]
+    logs = {}
+    for seed in seeds:
+        world = write_world(seed, tmp / f"{kind}{seed}.yaml", kind=kind)
+        logs[seed] = tmp / f"{kind}{seed}.mcap"
+        write_simulated_log(world, logs[seed])
+        c0 = time.process_time()
+        r = replay([logs[seed]], tmp / f"ws{seed}")
+        print(f"generated {kind} {seed}: {len(r.maps)} maps, {r.link_points} link points; cpu "
+              f"{time.process_time() - c0:.1f} s", flush=True)
+    wrong = tried = own = own_tried = 0
+    for a in seeds:
+        with open_log(logs[a]) as src:
+            t = [r.log_time_ns for r in src.iter_records(["/scan"])]
+        for start in np.arange(0.0, (t[-1] - t[0]) * 1e-9 - 12.0, step_s):
+            for b in seeds:
+                with open_log(logs[a]) as src:
+                    r = locate_log(src, tmp / f"ws{b}", profile_config(rc.query_profile), rc, start_s=float(start),
+                                   matcher_cfg=cfg.sections["feature_matching"], replay_cfg=cfg.sections["replay"])
+                loc = r.localisation
+                if a == b:
+                    own, own_tried = own + loc.localised, own_tried + 1
+                    continue
+                wrong, tried = wrong + loc.localised, tried + 1
+                print(f"foreign generated: {kind} {a} from {start:g} s into {b}'s workspace: "
+                      f"{'LOCALISED' if loc.localised else 'refused'} ({loc.score:.2f}/{loc.runner_up_score:.2f}, "
+                      f"{r.window_s:g} s): {loc.reason}", flush=True)
+    print(f"foreign generated {kind}: {wrong} of {tried} starts wrongly localised; control (own workspace): "
+          f"{own} of {own_tried} localised")
+
+
 def two_sessions(parts: list[Path], ws: Path, label: str):
     """The first part replayed into ``ws``, then the second as a new session: (its result, the
     line that says how the second session started)."""
@@ -394,6 +438,8 @@ def main() -> None:
     ap.add_argument("--cuts", default="20,30,40,50,60,70,80,90,95,100")
     ap.add_argument("--multi", default="30:60,40:90")
     ap.add_argument("--no-foreign", action="store_true")
+    ap.add_argument("--foreign-generated", metavar="KIND", choices=("indoor", "indoor_outdoor", "open_space"),
+                    help="wrong place on the generated EVALUATION worlds of KIND (each log in every other's workspace)")
     ap.add_argument("--foreign-grid", action="store_true",
                     help="only: each sample world's log from every 10 s located in the other world's workspace")
     ap.add_argument("--real", action="store_true", help="the real logs' two sessions only (FR079, CSAIL)")
@@ -405,6 +451,13 @@ def main() -> None:
         print(f"load average at start: {os.getloadavg()}")
         with tempfile.TemporaryDirectory() as tmp_s:
             foreign_grid(Path(tmp_s))
+        print(f"load average at end: {os.getloadavg()}")
+        return
+    if a.foreign_generated:
+        from readers.sim.worldsets import EVALUATION_SEEDS
+        print(f"load average at start: {os.getloadavg()}")
+        with tempfile.TemporaryDirectory() as tmp_s:
+            foreign_generated(Path(tmp_s), a.foreign_generated, list(EVALUATION_SEEDS[a.foreign_generated]))
         print(f"load average at end: {os.getloadavg()}")
         return
     if a.real:

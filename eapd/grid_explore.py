@@ -22,6 +22,9 @@ What explore_lite (m-explore) and move_base do, kept so that the comparison with
   ``progress_timeout_s`` (explore_lite's 30 s); when every cluster left is blacklisted, each gets
   one more try before the run ends (a deviation: explore_lite stops there);
 * the goal is kept across replans while it stays the best (explore_lite does not resend it);
+* on arrival the robot turns to face the cluster's unknown side, as EAPD faces its frontier (a
+  deviation: explore_lite's goals have no heading); a goal reached and faced whose frontier is
+  still there is given up, as EAPD gives up a spent goal;
 * ``bounds``, the area to explore, as EAPD gets it: a cluster's cells outside it are left out
   (its goal is taken on its part inside), and a cluster whose part inside is shorter than
   ``min_frontier_length_m`` is "beyond the world" (on world 1001 a one-cell part at the edge
@@ -72,6 +75,8 @@ class GridStrategy:
         self._small: list = []  # centres of the clusters the last frontier search found too small
         self._beyond: list = []  # centres of the clusters with too little of them inside ``bounds``
         self._retried: list = []  # blacklisted goals given their one more try
+        self._failed: list = []  # (goal, why) of every goal this baseline blacklisted
+        self._unknown_side: dict = {}  # goal -> the centre of its cluster's unknown neighbours (faced on arrival)
 
     def integrate(self, scan, pose_xyyaw) -> None:
         self.grid.integrate_scan(scan, np.asarray(pose_xyyaw), self.cfg.map.map_laser_range)
@@ -137,6 +142,7 @@ class GridStrategy:
         near_unknown[:, 1:] |= unknown[:, :-1]
         near_unknown[:, :-1] |= unknown[:, 1:]
         cells = np.isfinite(dist) & near_unknown
+        self._unknown_side = {}
         min_cells = max(1, int(self.cfg.map.min_frontier_length_m / res))
         out, self._small, self._beyond = [], [], []
         for c in _clusters(cells):
@@ -153,6 +159,7 @@ class GridStrategy:
             k = int(np.argmin(np.hypot(*(xy - xy.mean(axis=0)).T)))
             d_m = float(dist[c[:, 0], c[:, 1]].min()) * res
             out.append((POTENTIAL_SCALE * d_m - GAIN_SCALE * len(c) * res, xy[k], len(c)))
+            self._unknown_side[_key(xy[k])] = self._xy(_unknown_next_to(c, unknown), res).mean(axis=0)
         return out
 
     def plan(self, robot_xy, exclude_xy) -> Plan:
@@ -167,7 +174,7 @@ class GridStrategy:
         # what is left and why, as EAPD's verdicts: the goal-able clusters are not "dropped"
         self._left = [_left(g, "too small") for g in self._small] + \
             [_left(g, "beyond the world") for g in self._beyond] + \
-            [_left(g, "failed before") for (_, g, _), f in zip(found, failed) if f]
+            [_left(g, "failed before", self._why_failed(g)) for (_, g, _), f in zip(found, failed) if f]
         if not cands:
             self._goal = None
             raise ExplorationFinished("no reachable frontier cluster left on the grid")
@@ -175,11 +182,20 @@ class GridStrategy:
         if self._goal is None or np.hypot(*(self._goal[0] - goal)) > 1e-9:
             self._goal = [goal, np.inf, 0.0]
         try:
-            return Plan(self._astar(robot_xy, goal))
+            return Plan(self._astar(robot_xy, goal), look_at_xy=self._unknown_side.get(_key(goal)))
         except NoPathError:
             exclude_xy.append(goal.copy())  # explore_lite blacklists a goal move_base aborts
+            self._failed.append((goal.copy(), "no path"))
             self._goal = None
             raise
+
+    def _why_failed(self, goal) -> str:
+        """Why the goal was blacklisted: by the baseline (no path, no progress), else by the run
+        (reached and faced with the frontier still there, or bumping on)."""
+        for xy, why in reversed(self._failed):
+            if float(np.hypot(*(xy - goal))) < 0.5:
+                return why
+        return "reached and faced, still there; or bumping on"
 
     def _retry(self, found, failed, exclude_xy) -> list[bool]:
         """Every cluster left was blacklisted: each gets one more try (explore_lite stops here).
@@ -210,6 +226,7 @@ class GridStrategy:
         self._goal[2] += self.cfg.replan_period_s
         if self._goal[2] >= self.progress_timeout_s:
             exclude_xy.append(self._goal[0].copy())
+            self._failed.append((self._goal[0].copy(), "no progress"))
             self._goal = None
 
     # ---- global planner -------------------------------------------------------------------
@@ -244,6 +261,19 @@ class GridStrategy:
         return {"cells": n, "float32_bytes": 4 * n, "int8_bytes": n}
 
 
+def _key(xy) -> tuple[float, float]:
+    return (round(float(xy[0]), 6), round(float(xy[1]), 6))
+
+
+def _unknown_next_to(cells: np.ndarray, unknown: np.ndarray) -> np.ndarray:
+    """The unknown cells 4-adjacent to ``cells`` (row, col), each once."""
+    H, W = unknown.shape
+    nb = np.vstack([cells + d for d in ((1, 0), (-1, 0), (0, 1), (0, -1))])
+    nb = nb[(nb[:, 0] >= 0) & (nb[:, 0] < H) & (nb[:, 1] >= 0) & (nb[:, 1] < W)]
+    nb = nb[unknown[nb[:, 0], nb[:, 1]]]
+    return np.unique(nb, axis=0) if len(nb) else cells
+
+
 def _coarse_any(mask: np.ndarray, f: int) -> np.ndarray:
     """A cell of the f-times coarser grid is True when any of its f x f cells is (the ragged
     last rows and columns are dropped)."""
@@ -251,8 +281,9 @@ def _coarse_any(mask: np.ndarray, f: int) -> np.ndarray:
     return mask[: rows - rows % f, : cols - cols % f].reshape(rows // f, f, cols // f, f).any(axis=(1, 3))
 
 
-def _left(xy, reason: str) -> dict:
-    return {"x_m": round(float(xy[0]), 2), "y_m": round(float(xy[1]), 2), "reason": reason}
+def _left(xy, reason: str, why: str | None = None) -> dict:
+    d = {"x_m": round(float(xy[0]), 2), "y_m": round(float(xy[1]), 2), "reason": reason}
+    return d if why is None else {**d, "why": why}
 
 
 def _obstacle_distance(occ: np.ndarray, max_cells: float) -> np.ndarray:

@@ -237,7 +237,26 @@ def test_grid_baseline_gives_blacklisted_goals_one_more_try_when_nothing_else_is
     excluded.append(goal.copy())  # it fails again
     with pytest.raises(ExplorationFinished):
         g.plan(START[:2], excluded)
-    assert [d["reason"] for d in g.dropped_frontiers()] == ["failed before"]
+    assert [(d["reason"], d["why"]) for d in g.dropped_frontiers()] == \
+        [("failed before", "reached and faced, still there; or bumping on")]  # the run gave it up, not the baseline
+
+
+def test_grid_baseline_faces_the_unknown_side_of_its_goal_on_arrival():
+    """The plan's look_at_xy is the centre of the goal cluster's unknown neighbours: the robot
+    turns there on arrival, as EAPD faces its frontier (generated indoor_outdoor 1002 ended with
+    a reachable cluster given up at its goal)."""
+    cfg = ExploreConfig()
+    g = GridStrategy(cfg, GridGeometry.covering(np.array([0.0, 0.0]), np.array([9.0, 8.0]), 0.05, 1.0))
+    g.integrate(_sensor(START, 0.0), START)
+    plan = g.plan(START[:2], [])
+    assert plan.look_at_xy is not None
+    res = g.grid.geometry.resolution_m * g.plan_factor
+    goal = plan.points_m[-1]
+    assert np.hypot(*(plan.look_at_xy - goal)) > 0  # not the goal cell: the cluster's unknown side
+    _, _, unknown, _ = g.costmap(START[:2])
+    cells = np.floor((np.array([plan.look_at_xy]) - g.grid.geometry.origin_xy_m) / res).astype(int)
+    r, c = cells[0, 1], cells[0, 0]
+    assert unknown[max(r - 1, 0):r + 2, max(c - 1, 0):c + 2].any()  # the side of the goal the map has not seen
 
 
 def _bfs_by_queue(passable: np.ndarray, s) -> np.ndarray:
