@@ -248,12 +248,14 @@ def foreign_grid(tmp: Path, step_s: float = 10.0) -> None:
     print(f"foreign grid: {wrong} wrongly localised")
 
 
-def foreign_generated(tmp: Path, kind: str, seeds: list[int], step_s: float = 40.0) -> None:
+def foreign_generated(tmp: Path, kind: str, seeds: list[int], step_s: float = 40.0,
+                      located: list[int] | None = None) -> None:
     """Wrong place on generated worlds (``readers.sim.worldsets``' EVALUATION set: nobody tuned
     the search or its confirmation on them): each world's log simulated and replayed into its
     own workspace; then each log located, from every ``step_s`` of it, in every other world's
     workspace (all must be refused) and in its own (a control: the search is not refusing
-    everything; the same log's scans, so trivially easy)."""
+    everything; the same log's scans, so trivially easy). ``located``: only these worlds' logs
+    are located (all by default; two processes can share the work)."""
     from exporters.simlog import write_simulated_log
     from mapmgr.config import load_config
     from mapmgr.relocalise.locate import locate_log
@@ -271,7 +273,7 @@ def foreign_generated(tmp: Path, kind: str, seeds: list[int], step_s: float = 40
         print(f"generated {kind} {seed}: {len(r.maps)} maps, {r.link_points} link points; cpu "
               f"{time.process_time() - c0:.1f} s", flush=True)
     wrong = tried = own = own_tried = 0
-    for a in seeds:
+    for a in located or seeds:
         with open_log(logs[a]) as src:
             t = [r.log_time_ns for r in src.iter_records(["/scan"])]
         for start in np.arange(0.0, (t[-1] - t[0]) * 1e-9 - 12.0, step_s):
@@ -440,6 +442,10 @@ def main() -> None:
     ap.add_argument("--no-foreign", action="store_true")
     ap.add_argument("--foreign-generated", metavar="KIND", choices=("indoor", "indoor_outdoor", "open_space"),
                     help="wrong place on the generated EVALUATION worlds of KIND (each log in every other's workspace)")
+    ap.add_argument("--foreign-step", type=float, default=40.0, metavar="S",
+                    help="--foreign-generated: a start every S seconds of each log")
+    ap.add_argument("--foreign-logs", default="", metavar="SEEDS",
+                    help="--foreign-generated: locate only these worlds' logs (comma-separated seeds)")
     ap.add_argument("--foreign-grid", action="store_true",
                     help="only: each sample world's log from every 10 s located in the other world's workspace")
     ap.add_argument("--real", action="store_true", help="the real logs' two sessions only (FR079, CSAIL)")
@@ -457,7 +463,8 @@ def main() -> None:
         from readers.sim.worldsets import EVALUATION_SEEDS
         print(f"load average at start: {os.getloadavg()}")
         with tempfile.TemporaryDirectory() as tmp_s:
-            foreign_generated(Path(tmp_s), a.foreign_generated, list(EVALUATION_SEEDS[a.foreign_generated]))
+            foreign_generated(Path(tmp_s), a.foreign_generated, list(EVALUATION_SEEDS[a.foreign_generated]),
+                              a.foreign_step, [int(v) for v in a.foreign_logs.split(",") if v] or None)
         print(f"load average at end: {os.getloadavg()}")
         return
     if a.real:

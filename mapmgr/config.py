@@ -169,6 +169,11 @@ class RelocaliseConfig:
     search_points: int = ranged(250, ge=20)  # of which the global search uses this many
     max_candidates: int = ranged(4, ge=2)  # ambiguous: up to this many close places are put to the stored places near them
     confirm_by_places: bool = True  # ambiguous: the link points and candidates near each place may confirm one
+    refute_by_images: bool = True  # unique: refused when the stored places near it were compared by images and
+    # none scored above refute_max_inliers (needs confirm_by_places; relocalise/localise.py)
+    refute_max_inliers: float = ranged(8.0, ge=0.0)  # median inliers at or below which a place's images refute;
+    # between it and feature_matching_thr they neither confirm nor refute (the right place passed at an angle
+    # scored 11 on the campus, cut at 90 s; another building's places 4-5)
     query_profile: Literal["indoor", "outdoor"] = "indoor"  # the SLAM profile that stitches the query
 
 

@@ -107,6 +107,34 @@ def test_finds_the_pose_in_an_asymmetric_room(start):
     assert dist < 0.05 and dyaw < 1.0, (dist, dyaw)
 
 
+@pytest.mark.parametrize("images, localised", [((4.0, 5.0), False), ((8.0,), False), ((11.0, 5.0), True),
+                                               ((40.0,), True), ((), True)])
+def test_a_unique_answer_is_refused_only_when_every_place_passed_scores_low_by_images(images, localised):
+    """A unique answer is put to the stored places near it: refused when every image comparison
+    scored at most refute_max_inliers (another building of the same plan: generated indoor 1011's
+    log was placed in 1013's workspace); a place scoring in between (11: the right place passed
+    at an angle), a match, or no images at all (only a laser view) let it stand."""
+    from mapmgr.relocalise.confirm import PlaceEvidence, Verdict
+    path = loop_path()
+    idx = build_index(0, _stored_map(l_room(), path[::4]))
+    part = path[60:90]
+    q = build_query(iter(_records(l_room(), part, noise_m=0.01, seed=60)), SlamConfig(), window_s=3.0,
+                    scan_topic="/scan", odometry_type=type(make_odom(part[0], 0)), odometry_topic="/odom")
+    asked = []
+
+    def confirm(query, cands):
+        asked.append(len(cands))
+        return [Verdict([PlaceEvidence(f"link_point:{k}", "images", v, 15.0, 5) for k, v in enumerate(images)]
+                        + [PlaceEvidence("link_point:9", "laser", 0.5, 0.72, 300)])]
+    cfg = RelocaliseConfig(window_s=3.0)
+    loc = localise(q, [idx], cfg, None, confirm)
+    assert asked == [1] and loc.localised is localised, loc.reason
+    if not localised:
+        assert "refuted" in loc.reason and loc.confirmation["decision"] == "refuted"
+    off = localise(q, [idx], RelocaliseConfig(window_s=3.0, refute_by_images=False), None, confirm)
+    assert off.localised and len(asked) == 1
+
+
 def test_a_symmetric_room_is_refused_not_guessed():
     # a bare rectangle looks the same turned by 180 degrees: two places fit equally
     room = [np.array([[0, 0], [10, 0], [10, 6], [0, 6], [0, 0]], float)]

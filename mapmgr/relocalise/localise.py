@@ -22,6 +22,17 @@ the stored places near each candidate decide (``confirm.decide``): one candidate
 no other, and the log is localised there (the reason names the place and its score); else it
 stays refused, with the evidence in ``confirmation``.
 
+Unique, refuted by the stored places: the search scores laser geometry only, and a building of
+the same plan (generated indoor worlds share their corridor-and-rooms layout) fits as well as
+the right one (measured: generated EVALUATION indoor 1011's log from 100 s was localised in
+1013's workspace, 0.62 against a runner-up of 0.52). So a unique answer is put to the stored
+places near it too (with ``confirm`` and ``cfg.refute_by_images``): when their images were
+compared with the log's and every one scored at most ``refute_max_inliers`` (8 median inliers;
+confirming needs more than 15), the answer is refused; with no place near it, only a laser view
+(the laser made the answer), or a place scoring in between, it stands. In between, not
+refuted: the right place passed at an angle scores 11 (the campus cut at 90 s, link point 0,
+refuted at the confirmation's 15 and placed only by the 12 s query), another building's 4-5.
+
 Which of the maps that agree is continued: the one whose stored trajectory passes nearest the
 start (``home_map``): a yard's map that saw the start through a door is not where the robot is
 (measured: the campus cut at 84.5 s, in the north yard before its door into the hall, was placed
@@ -260,8 +271,31 @@ def localise(query: Query, indexes: list[MapIndex], cfg: RelocaliseConfig = Relo
             f = refine(by_id[map_id].fine, pts_all, hits[map_id].pose, cfg.refine_iterations)
             pose, fine_score = tuple(float(v) for v in f.pose), f.score
             ru_text += f"; map {map_id} continued (its trajectory passes nearest the start)"
-    return Localisation(True, f"map {best_id}: score {best.score:.2f}, {ru_text}", map_id, pose, best.score, ru_score,
-                        ru_map, fine_score, per_map, time.perf_counter() - t0)
+    won = Localisation(True, f"map {best_id}: score {best.score:.2f}, {ru_text}", map_id, pose, best.score, ru_score,
+                       ru_map, fine_score, per_map, time.perf_counter() - t0)
+    if confirm is None or not cfg.refute_by_images:
+        return won
+    members = [(best_id, tuple(float(v) for v in fine.pose))] + \
+        [(k, tuple(float(v) for v in hits[k].pose)) for k in agree]
+    return _not_refuted(won, query, Candidate(best_id, members[0][1], best.score, fine.score, tuple(members[1:])),
+                        confirm, cfg.refute_max_inliers, t0)
+
+
+def _not_refuted(won: Localisation, query: Query, cand: Candidate, confirm: Confirm, max_inliers: float,
+                 t0: float) -> Localisation:
+    """A unique answer put to the stored places near it: refused when their images were compared
+    and every one scored at most ``max_inliers`` (module docstring); else it stands, with the evidence."""
+    (verdict,) = confirm(query, [cand])
+    images = [e for e in verdict.evidence if e.by == "images"]
+    conf = {"decision": "checked", "chosen": 0, "verdicts": [[e.to_dict() for e in verdict.evidence]]}
+    if not images or any(e.score > max_inliers for e in images):
+        return dataclasses.replace(won, confirmation=conf if verdict.evidence else None,
+                                   elapsed_s=time.perf_counter() - t0)
+    said = ", ".join(f"{e.key} {e.score:.0f}/{e.threshold:g}" for e in images)
+    conf["decision"], conf["chosen"] = "refuted", None
+    return dataclasses.replace(won, localised=False, confirmation=conf, elapsed_s=time.perf_counter() - t0,
+                               reason=f"{won.reason}; refuted: the images of the stored place(s) it passes do not "
+                                      f"match ({said} median inliers, refuted at or below {max_inliers:g})")
 
 
 def _confirmed(refused: Localisation, query: Query, pts, pts_all, hits, by_id, origins, cfg: RelocaliseConfig,
