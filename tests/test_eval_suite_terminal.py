@@ -26,7 +26,7 @@ DETECT = """  - name: {name}
     metrics: {{doors: {{min: {{recall: 0.5}}}}}}
 """
 EXPLORE = """  - name: slow-explore
-    world: {logs}/corridor.yaml
+    world: {logs}/campus.yaml
     pipeline: eapd explore
     metrics: {{explore: {{}}}}
 """
@@ -71,7 +71,9 @@ def test_ctrl_c_stops_the_workers_and_keeps_the_finished_cases(tmp_path):
                          text=True, cwd=tmp_path, env=ENV, start_new_session=True)
     seen = []
     deadline = time.monotonic() + 300
-    for line in p.stderr:  # the explore case takes over a minute; the detect case some seconds
+    # the explore case (the campus: minutes) outlasts the detect case (some seconds); the corridor's
+    # exploration got fast enough (13.9 s on 2 loaded cores) to finish before the Ctrl-C
+    for line in p.stderr:
         seen.append(line)
         if "fast-detect" in line or time.monotonic() > deadline:
             break
