@@ -26,7 +26,7 @@ DETECT = """  - name: {name}
     metrics: {{doors: {{min: {{recall: 0.5}}}}}}
 """
 EXPLORE = """  - name: slow-explore
-    world: {logs}/campus.yaml
+    world: {logs}/corridor.yaml
     pipeline: eapd explore
     metrics: {{explore: {{}}}}
 """
@@ -63,7 +63,10 @@ def test_piped_output_has_no_redraws(tmp_path):
     assert r.stderr.count("PASSED  detect-a") == 1 and "PASSED  detect-a" in r.stdout
 
 
-def test_ctrl_c_stops_the_workers_and_keeps_the_finished_cases(tmp_path):
+def _interrupt_after_the_fast_case(tmp_path: Path):
+    """Run the two-case suite, Ctrl-C it once the fast case has passed: (rc, seconds to stop,
+    stderr after the Ctrl-C, the workers it had, the JSON path)."""
+    tmp_path.mkdir(parents=True, exist_ok=True)
     suite = _suite(tmp_path, DETECT.format(name="fast-detect", logs=LOGS), EXPLORE.format(logs=LOGS))
     out = tmp_path / "r.json"
     p = subprocess.Popen([sys.executable, "-m", "cli.main", "eval", "suite", str(suite), "--workers", "2",
@@ -71,9 +74,7 @@ def test_ctrl_c_stops_the_workers_and_keeps_the_finished_cases(tmp_path):
                          text=True, cwd=tmp_path, env=ENV, start_new_session=True)
     seen = []
     deadline = time.monotonic() + 300
-    # the explore case (the campus: minutes) outlasts the detect case (some seconds); the corridor's
-    # exploration got fast enough (13.9 s on 2 loaded cores) to finish before the Ctrl-C
-    for line in p.stderr:
+    for line in p.stderr:  # the explore case takes about 14 s; the detect case some seconds
         seen.append(line)
         if "fast-detect" in line or time.monotonic() > deadline:
             break
@@ -83,8 +84,17 @@ def test_ctrl_c_stops_the_workers_and_keeps_the_finished_cases(tmp_path):
     t0 = time.monotonic()
     os.killpg(p.pid, signal.SIGINT)  # what a terminal's Ctrl-C does: the whole foreground group
     rc = p.wait(timeout=60)
-    stopped_s = time.monotonic() - t0
-    rest = p.stderr.read()
+    return rc, time.monotonic() - t0, p.stderr.read(), workers, out
+
+
+def test_ctrl_c_stops_the_workers_and_keeps_the_finished_cases(tmp_path):
+    """The explore case can finish before the Ctrl-C lands (it takes about 14 s, the detect case
+    some seconds, on 2 loaded cores): such a run says nothing about Ctrl-C and is run again, up
+    to three times; one run must be interrupted."""
+    for attempt in range(3):
+        rc, stopped_s, rest, workers, out = _interrupt_after_the_fast_case(tmp_path / f"run{attempt}")
+        if not (rc == 0 and "PASSED  slow-explore" in rest):
+            break
     assert rc == 130, rest
     assert stopped_s < 20 and "Traceback" not in rest and "interrupted" in rest
     gone, alive = psutil.wait_procs(workers, timeout=10)
