@@ -26,7 +26,7 @@ DETECT = """  - name: {name}
     metrics: {{doors: {{min: {{recall: 0.5}}}}}}
 """
 EXPLORE = """  - name: slow-explore
-    world: {logs}/corridor.yaml
+    world: {logs}/campus.yaml
     pipeline: eapd explore
     metrics: {{explore: {{}}}}
 """
@@ -63,10 +63,11 @@ def test_piped_output_has_no_redraws(tmp_path):
     assert r.stderr.count("PASSED  detect-a") == 1 and "PASSED  detect-a" in r.stdout
 
 
-def _interrupt_after_the_fast_case(tmp_path: Path):
-    """Run the two-case suite, Ctrl-C it once the fast case has passed: (rc, seconds to stop,
-    stderr after the Ctrl-C, the workers it had, the JSON path)."""
-    tmp_path.mkdir(parents=True, exist_ok=True)
+def test_ctrl_c_stops_the_workers_and_keeps_the_finished_cases(tmp_path):
+    """The explore case explores the campus (minutes), so the detect case (some seconds) passes
+    first: the corridor's exploration, about 10 s in a loaded full run, finished before the
+    Ctrl-C landed in every try. After the Ctrl-C both pipes are drained (``communicate``): a
+    child blocked on a full pipe never exits."""
     suite = _suite(tmp_path, DETECT.format(name="fast-detect", logs=LOGS), EXPLORE.format(logs=LOGS))
     out = tmp_path / "r.json"
     p = subprocess.Popen([sys.executable, "-m", "cli.main", "eval", "suite", str(suite), "--workers", "2",
@@ -74,7 +75,7 @@ def _interrupt_after_the_fast_case(tmp_path: Path):
                          text=True, cwd=tmp_path, env=ENV, start_new_session=True)
     seen = []
     deadline = time.monotonic() + 300
-    for line in p.stderr:  # the explore case takes about 14 s; the detect case some seconds
+    for line in p.stderr:
         seen.append(line)
         if "fast-detect" in line or time.monotonic() > deadline:
             break
@@ -83,18 +84,8 @@ def _interrupt_after_the_fast_case(tmp_path: Path):
     assert workers, "the pool's worker processes"
     t0 = time.monotonic()
     os.killpg(p.pid, signal.SIGINT)  # what a terminal's Ctrl-C does: the whole foreground group
-    rc = p.wait(timeout=60)
-    return rc, time.monotonic() - t0, p.stderr.read(), workers, out
-
-
-def test_ctrl_c_stops_the_workers_and_keeps_the_finished_cases(tmp_path):
-    """The explore case can finish before the Ctrl-C lands (it takes about 14 s, the detect case
-    some seconds, on 2 loaded cores): such a run says nothing about Ctrl-C and is run again, up
-    to three times; one run must be interrupted."""
-    for attempt in range(3):
-        rc, stopped_s, rest, workers, out = _interrupt_after_the_fast_case(tmp_path / f"run{attempt}")
-        if not (rc == 0 and "PASSED  slow-explore" in rest):
-            break
+    _, rest = p.communicate(timeout=60)
+    rc, stopped_s = p.returncode, time.monotonic() - t0
     assert rc == 130, rest
     assert stopped_s < 20 and "Traceback" not in rest and "interrupted" in rest
     gone, alive = psutil.wait_procs(workers, timeout=10)
