@@ -76,7 +76,7 @@ class GridStrategy:
         self._beyond: list = []  # centres of the clusters with too little of them inside ``bounds``
         self._retried: list = []  # blacklisted goals given their one more try
         self._failed: list = []  # (goal, why) of every goal this baseline blacklisted
-        self._unknown_side: dict = {}  # goal -> the centre of its cluster's unknown neighbours (faced on arrival)
+        self._cells_of: dict = {}  # goal -> its cluster's costmap cells (the last frontier search's)
 
     def integrate(self, scan, pose_xyyaw) -> None:
         self.grid.integrate_scan(scan, np.asarray(pose_xyyaw), self.cfg.map.map_laser_range)
@@ -142,7 +142,7 @@ class GridStrategy:
         near_unknown[:, 1:] |= unknown[:, :-1]
         near_unknown[:, :-1] |= unknown[:, 1:]
         cells = np.isfinite(dist) & near_unknown
-        self._unknown_side = {}
+        self._cells_of = {}
         min_cells = max(1, int(self.cfg.map.min_frontier_length_m / res))
         out, self._small, self._beyond = [], [], []
         for c in _clusters(cells):
@@ -159,7 +159,7 @@ class GridStrategy:
             k = int(np.argmin(np.hypot(*(xy - xy.mean(axis=0)).T)))
             d_m = float(dist[c[:, 0], c[:, 1]].min()) * res
             out.append((POTENTIAL_SCALE * d_m - GAIN_SCALE * len(c) * res, xy[k], len(c)))
-            self._unknown_side[_key(xy[k])] = self._xy(_unknown_next_to(c, unknown), res).mean(axis=0)
+            self._cells_of[_key(xy[k])] = c  # its unknown side is worked out for the chosen goal only
         return out
 
     def plan(self, robot_xy, exclude_xy) -> Plan:
@@ -182,12 +182,20 @@ class GridStrategy:
         if self._goal is None or np.hypot(*(self._goal[0] - goal)) > 1e-9:
             self._goal = [goal, np.inf, 0.0]
         try:
-            return Plan(self._astar(robot_xy, goal), look_at_xy=self._unknown_side.get(_key(goal)))
+            return Plan(self._astar(robot_xy, goal), look_at_xy=self._unknown_side(goal))
         except NoPathError:
             exclude_xy.append(goal.copy())  # explore_lite blacklists a goal move_base aborts
             self._failed.append((goal.copy(), "no path"))
             self._goal = None
             raise
+
+    def _unknown_side(self, goal) -> np.ndarray | None:
+        """The centre of the goal cluster's unknown neighbours: where the robot faces on arrival."""
+        c = self._cells_of.get(_key(goal))
+        if c is None:
+            return None
+        _, _, unknown, res = self._costmap
+        return self._xy(_unknown_next_to(c, unknown), res).mean(axis=0)
 
     def _why_failed(self, goal) -> str:
         """Why the goal was blacklisted: by the baseline (no path, no progress), else by the run

@@ -104,10 +104,8 @@ def _continued_passage(ws: Workspace, log, cfg: EffectiveConfig, topics: Topics)
     open_passage = passage.stored(ws)
     if open_passage is None or open_passage.map_a not in {m.map_id for m in ws.maps()}:  # (deleted since)
         return None
-    t0 = passage.first_log_time(log, topics.wanted())
-    max_gap = cfg.sections["replay"].carry_passage_max_gap_s
-    gap_s = None if t0 is None else (t0 - open_passage.end_log_ns) * 1e-9
-    if gap_s is None or not -0.05 <= gap_s <= max_gap:
+    gap_s = _gap_after(log, topics, open_passage.end_log_ns, cfg.sections["replay"].carry_passage_max_gap_s)
+    if gap_s is None:
         return None
     check = {}
     if open_passage.check is not None:  # the image check was still running: it runs again here
@@ -122,6 +120,14 @@ def _continued_passage(ws: Workspace, log, cfg: EffectiveConfig, topics: Topics)
     return Start(None, None, PASSAGE_CARRIED, payload, open_passage)
 
 
+def _gap_after(log, topics: Topics, end_log_ns: int, max_gap_s: float) -> float | None:
+    """Seconds from ``end_log_ns`` (the last run's end) to this log's first record, when the log
+    continues that run (within ``max_gap_s``); None otherwise."""
+    t0 = passage.first_log_time(log, topics.wanted())
+    gap_s = None if t0 is None else (t0 - end_log_ns) * 1e-9
+    return gap_s if gap_s is not None and -0.05 <= gap_s <= max_gap_s else None
+
+
 def _continued_session(ws: Workspace, log, cfg: EffectiveConfig, topics: Topics, options: ReplayOptions,
                        search: dict) -> Start | None:
     """The map the last run ended mapping, for a log the search refused that begins right after
@@ -132,9 +138,8 @@ def _continued_session(ws: Workspace, log, cfg: EffectiveConfig, topics: Topics,
         return None
     if options.on_map is not None and int(options.on_map) != last.map_id:
         return None
-    t0 = passage.first_log_time(log, topics.wanted())
-    gap_s = None if t0 is None else (t0 - last.end_log_ns) * 1e-9
-    if gap_s is None or not -0.05 <= gap_s <= rc.carry_passage_max_gap_s:
+    gap_s = _gap_after(log, topics, last.end_log_ns, rc.carry_passage_max_gap_s)
+    if gap_s is None:
         return None
     scan = continued.first_scan(log, topics.scan)
     if scan is None:
